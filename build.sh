@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# facecast build entry point.
+#   ./build.sh demo   install what is missing, build, run the main job on the bundled input
+#   ./build.sh test   the same set-up, then every test (Release, and the unit tests under ASan+UBSan)
+#   ./build.sh build  install and build only
+#   ./build.sh bench  build, then run the benchmarks (bench/run.sh)
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$ROOT"
+JOBS="${JOBS:-$(nproc)}"
+
+# Debian packages the build and the tests need.
+PACKAGES=(
+  cmake g++ ninja-build pkg-config
+  catch2
+  gzip zstd
+)
+
+log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }
+
+install_missing() {
+  local missing=()
+  for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  log "installing: ${missing[*]}"
+  local sudo=()
+  [ "$(id -u)" -eq 0 ] || sudo=(sudo)
+  "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+  "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+build_release() {
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build build -j "$JOBS"
+}
+
+build_sanitized() {
+  cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DFACECAST_SANITIZE=ON \
+        -DFACECAST_BUILD_BENCH=OFF >/dev/null
+  cmake --build build-asan -j "$JOBS"
+}
+
+run_demo() {
+  mkdir -p demo/out
+  local bin=build/bin
+  log "encoding demo/speech.fap (a bundled speech-like track) to demo/out/speech.fba"
+  "$bin/facecast-fba" encode demo/speech.fap demo/out/speech.fba --bounds fitted --fap-quant 4 --symmetric
+  "$bin/facecast-fba" info demo/out/speech.fba
+  "$bin/facecast-fba" decode demo/out/speech.fba demo/out/speech.fap
+  log "decoded back to demo/out/speech.fap"
+}
+
+run_tests() {
+  log "tests (Release)"
+  ctest --test-dir build --output-on-failure -j "$JOBS"
+  log "unit tests under AddressSanitizer + UndefinedBehaviorSanitizer"
+  build_sanitized
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+    ctest --test-dir build-asan --output-on-failure -j "$JOBS" -L unit
+}
+
+case "${1:-}" in
+  demo)  install_missing; build_release; run_demo ;;
+  test)  install_missing; build_release; run_tests ;;
+  build) install_missing; build_release ;;
+  bench) install_missing; build_release; bench/run.sh ;;
+  *) echo "usage: $0 demo|test|build|bench" >&2; exit 2 ;;
+esac

@@ -1,0 +1,12 @@
+# codec/: the FAP model and the MPEG-4 FBA bitstream. Standard library only.
+add_library(facecast_codec
+  src/fap.cpp
+  src/fapu.cpp
+  src/fap_frame.cpp
+  src/arith.cpp
+  src/syntax.cpp
+  src/fba_encoder.cpp
+  src/fba_decoder.cpp
+)
+add_library(facecast::codec ALIAS facecast_codec)
+target_include_directories(facecast_codec PUBLIC include PRIVATE src)

@@ -1,0 +1,138 @@
+// The 16-bit adaptive arithmetic coder of the FBA predictive mode (internal to codec/).
+//
+// A Witten-Neal-Cleary style integer coder as section 4 of mpeg4-fba.md describes it: top 65535,
+// quarter points 16384/32768/49152, cumulative frequency tables that count down from the total
+// to 0, static uniform models for intra symbols and adaptive models (+1 per symbol, every count
+// halved rounding up once the total reaches 16383) for predictive ones. Start-code emulation is
+// prevented by a stuffed 1 after 22 consecutive zero bits of coded data.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "bits.hpp"
+
+namespace facecast::codec::detail {
+
+inline constexpr int kTop = 65535;
+inline constexpr int kQ1 = 16384;
+inline constexpr int kQ2 = 32768;
+inline constexpr int kQ3 = 49152;
+inline constexpr int kMaxFrequency = 16383;
+inline constexpr int kMaxZeroRun = 22;
+// After a block the decoder has read this many bits beyond the encoder's 2 flush bits.
+inline constexpr int kLookAheadGiveBack = 14;
+
+// Where a symbol lies in its model: the cumulative counts above and below it (the table counts
+// down: cum_high = cumul[s], cum_low = cumul[s + 1]) and the model total (cumul[0]).
+struct SymbolSpan {
+    int cum_high;
+    int cum_low;
+    int total;
+};
+
+// n equally likely symbols; intra symbols use it and it never adapts.
+class UniformModel {
+  public:
+    explicit UniformModel(int n = 1) : n_(n) {}
+    int size() const { return n_; }
+    SymbolSpan span_of(int s) const { return {n_ - s, n_ - s - 1, n_}; }
+    // The symbol whose span holds cum (0 <= cum < total).
+    int find(int cum) const { return n_ - 1 - cum; }
+
+  private:
+    int n_;
+};
+
+// Counts per symbol with a Fenwick tree for the sums, so that wide alphabets (up to 3721
+// symbols) cost log(n) per symbol rather than n.
+class AdaptiveModel {
+  public:
+    explicit AdaptiveModel(int n = 1);
+    int size() const { return static_cast<int>(freq_.size()); }
+    int total() const { return total_; }
+    SymbolSpan span_of(int s) const {
+        const int below = prefix(s);  // counts of symbols 0..s-1
+        return {total_ - below, total_ - below - freq_[static_cast<std::size_t>(s)], total_};
+    }
+    int find(int cum) const;
+    void update(int s);
+    int frequency(int s) const { return freq_[static_cast<std::size_t>(s)]; }
+
+  private:
+    int prefix(int k) const {
+        int sum = 0;
+        for (int i = k; i > 0; i -= i & -i) sum += tree_[static_cast<std::size_t>(i)];
+        return sum;
+    }
+    void rebuild();
+
+    std::vector<int> freq_;
+    std::vector<int> tree_;  // 1-based Fenwick tree over freq_
+    int total_ = 0;
+    int top_bit_ = 1;  // highest power of two <= size, for find()
+};
+
+class ArithEncoder {
+  public:
+    explicit ArithEncoder(BitWriter& out) : out_(&out) {}
+    void encode(const SymbolSpan& span);
+    // Ends a block with the two bits that make any continuation decode right.
+    void flush();
+
+  private:
+    void emit_with_pending(unsigned bit);
+    void put_stuffed(unsigned bit);
+
+    BitWriter* out_;
+    int low_ = 0;
+    int high_ = kTop;
+    int pending_ = 0;
+    int zero_run_ = 0;
+};
+
+// Decodes one block: start() reads the 16-bit look-ahead, finish() gives back the part of it
+// that belongs to the next field. See codec/README.md for how the give-back counts bits.
+class ArithDecoder {
+  public:
+    explicit ArithDecoder(BitReader& in) : in_(&in) {}
+    void start();
+    // Returns the cumulative count the next symbol lies at; the caller finds the symbol in
+    // its model and calls consume() with that symbol's span.
+    int target(int total) const;
+    void consume(const SymbolSpan& span);
+    // Repositions the reader right after the encoder's flush bits. Returns false when the
+    // block held a missing stuffing bit (22 zeros followed by a 0) within its own bits.
+    bool finish();
+    bool lost_sync() const { return lost_sync_; }
+    std::uint64_t stuffing_error_at() const { return stuffing_error_at_; }
+
+    template <class Model>
+    int decode(const Model& model, SymbolSpan& span) {
+        const int s = model.find(target(model_total(model)));
+        span = model.span_of(s);
+        consume(span);
+        return s;
+    }
+
+  private:
+    static int model_total(const UniformModel& m) { return m.size(); }
+    static int model_total(const AdaptiveModel& m) { return m.total(); }
+    unsigned next_bit();
+
+    BitReader* in_;
+    int low_ = 0;
+    int high_ = kTop;
+    int code_ = 0;
+    int zero_run_ = 0;
+    bool lost_sync_ = false;
+    std::uint64_t block_start_ = 0;
+    std::uint64_t coded_bits_ = 0;  // bits read, not counting stuffing
+    // Coded-bit counts at which a stuffing bit was skipped, for the give-back.
+    std::vector<std::uint64_t> stuffing_at_;
+    std::uint64_t stuffing_error_coded_ = 0;
+    std::uint64_t stuffing_error_at_ = 0;
+    bool stuffing_error_ = false;
+};
+
+}  // namespace facecast::codec::detail

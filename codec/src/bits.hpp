@@ -1,0 +1,89 @@
+// Bit-level input and output, most significant bit first (internal to codec/).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace facecast::codec::detail {
+
+class BitWriter {
+  public:
+    void put(int nbits, std::uint32_t value) {
+        for (int i = nbits - 1; i >= 0; --i) put_bit((value >> i) & 1u);
+    }
+    void put_bit(unsigned bit) {
+        if ((bits_ & 7u) == 0) bytes_.push_back(0);
+        if (bit) bytes_.back() |= static_cast<std::uint8_t>(0x80u >> (bits_ & 7u));
+        ++bits_;
+    }
+    std::uint64_t bit_count() const { return bits_; }
+    bool byte_aligned() const { return (bits_ & 7u) == 0; }
+
+    // The bytes written, the last one zero-padded if it is not complete.
+    const std::vector<std::uint8_t>& bytes() const { return bytes_; }
+
+    // Drops the first n complete bytes (they have been handed out); bit_count() keeps counting
+    // from the start of the stream.
+    void drop_front(std::size_t n) {
+        bytes_.erase(bytes_.begin(), bytes_.begin() + static_cast<std::ptrdiff_t>(n));
+        dropped_ += n;
+    }
+    std::uint64_t dropped_bytes() const { return dropped_; }
+
+  private:
+    std::vector<std::uint8_t> bytes_;
+    std::uint64_t bits_ = 0;  // total bits written since the start
+    std::uint64_t dropped_ = 0;
+};
+
+// Reads bits from a buffer that may end before the stream does. Reading past the end gives
+// zeros and remembers that it happened, so that a caller can tell "corrupt" from "incomplete".
+class BitReader {
+  public:
+    BitReader(std::span<const std::uint8_t> data, std::uint64_t available_bits,
+              std::uint64_t start_bit = 0)
+        : data_(data), limit_(available_bits), pos_(start_bit) {}
+
+    unsigned get_bit() {
+        unsigned bit = 0;
+        if (pos_ < limit_) {
+            bit = (data_[static_cast<std::size_t>(pos_ >> 3)] >> (7 - (pos_ & 7u))) & 1u;
+        } else {
+            overran_ = true;
+        }
+        ++pos_;
+        return bit;
+    }
+    std::uint32_t get(int nbits) {
+        std::uint32_t v = 0;
+        for (int i = 0; i < nbits; ++i) v = (v << 1) | get_bit();
+        return v;
+    }
+    // Looks at bits without consuming them (zeros past the end, without marking an overrun).
+    std::uint32_t peek_at(std::uint64_t at, int nbits) const {
+        std::uint32_t v = 0;
+        for (int i = 0; i < nbits; ++i, ++at) {
+            unsigned bit = 0;
+            if (at < limit_)
+                bit = (data_[static_cast<std::size_t>(at >> 3)] >> (7 - (at & 7u))) & 1u;
+            v = (v << 1) | bit;
+        }
+        return v;
+    }
+
+    std::uint64_t position() const { return pos_; }
+    void seek(std::uint64_t pos) { pos_ = pos; }
+    std::uint64_t limit() const { return limit_; }
+    bool overran() const { return overran_; }
+    bool at_end() const { return pos_ >= limit_; }
+
+  private:
+    std::span<const std::uint8_t> data_;
+    std::uint64_t limit_;
+    std::uint64_t pos_;
+    bool overran_ = false;
+};
+
+}  // namespace facecast::codec::detail

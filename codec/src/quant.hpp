@@ -1,0 +1,48 @@
+// Quantisation and reconstruction of coded values (internal). The encoder reconstructs with the
+// same functions the decoder uses, so its closed loop sees exactly what a decoder will.
+#pragma once
+
+#include <algorithm>
+#include <cstdlib>
+
+#include "syntax.hpp"
+
+namespace facecast::codec::detail {
+
+// The reference coder's quantiser: 0 for |x| <= step/2, else (|x| + step/2) / step, signed;
+// a step of 0 means no quantisation.
+constexpr int quantise(int x, int step) {
+    if (step == 0) return x;
+    const int mag = x < 0 ? -x : x;
+    const int level = mag <= step / 2 ? 0 : (mag + step / 2) / step;
+    return x < 0 ? -level : level;
+}
+
+struct CodedValue {
+    int symbol;    // index into the model: quantised value minus the range minimum
+    int recon;     // what the decoder reconstructs
+    bool clipped;  // the quantised value had to be clipped to the range
+};
+
+constexpr int reconstruct_intra(int symbol, int step, IntRange range) {
+    return dequantise(symbol + range.min, step);
+}
+constexpr int reconstruct_pred(int symbol, int prev, int step, IntRange range) {
+    return prev + dequantise(symbol + range.min, step);
+}
+
+constexpr CodedValue code_intra(int value, int step, IntRange range) {
+    const int q = quantise(value, step);
+    const int c = std::clamp(q, range.min, range.max);
+    const int s = c - range.min;
+    return {s, reconstruct_intra(s, step, range), c != q};
+}
+
+constexpr CodedValue code_pred(int value, int prev, int step, IntRange range) {
+    const int q = quantise(value - prev, step);
+    const int c = std::clamp(q, range.min, range.max);
+    const int s = c - range.min;
+    return {s, reconstruct_pred(s, prev, step, range), c != q};
+}
+
+}  // namespace facecast::codec::detail

@@ -1,0 +1,279 @@
+// facecast-fba: encode .fap to MPEG-4 FBA, decode it back, and describe streams.
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "facecast/codec/fba_decoder.hpp"
+#include "facecast/codec/fba_encoder.hpp"
+#include "facecast/formats/fap_file.hpp"
+#include "facecast/formats/fba_file.hpp"
+
+namespace {
+
+using namespace facecast;
+
+constexpr const char* kUsage =
+    "usage:\n"
+    "  facecast-fba encode IN.fap OUT.fba [--fap-quant N] [--intra-every N]\n"
+    "               [--bounds fitted|widest|default] [--overflow intra|clip] [--symmetric]\n"
+    "               [--time-codes] [--start-codes] [--reference-choices] [--quiet]\n"
+    "  facecast-fba decode IN.fba OUT.fap [--no-symmetry-fill]\n"
+    "  facecast-fba info FILE.fba|FILE.fap\n";
+
+struct UsageError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+int parse_int(std::string_view flag, const char* s, int lo, int hi) {
+    char* end = nullptr;
+    errno = 0;
+    const long v = std::strtol(s, &end, 10);
+    if (errno || end == s || *end || v < lo || v > hi)
+        throw UsageError(std::string(flag) + " takes a whole number from " + std::to_string(lo) +
+                         " to " + std::to_string(hi) + ", got '" + s + "'");
+    return static_cast<int>(v);
+}
+
+// Right-side FAPs that mirror the left side (within half a quantiser step) in every frame are
+// dropped; the decoder copies them back from the left side.
+int drop_symmetric(codec::FapTrack& track, int fap_quant) {
+    int dropped = 0;
+    for (int right = codec::kFirstLowLevelFap; right <= codec::kNumFaps; ++right) {
+        const int left = codec::symmetric_counterpart(right);
+        if (left == 0 || left > right) continue;
+        const int tolerance = codec::fap_info(right).quant_step * std::max(fap_quant, 1) / 2;
+        const bool mirrors =
+            std::all_of(track.frames.begin(), track.frames.end(), [&](const codec::TrackFrame& t) {
+                const codec::FapFrame& f = t.faps;
+                if (!f.has(right)) return true;
+                return f.has(left) && std::abs(f.value(left) - f.value(right)) <= tolerance;
+            });
+        const bool present =
+            std::any_of(track.frames.begin(), track.frames.end(),
+                        [&](const codec::TrackFrame& t) { return t.faps.has(right); });
+        if (!mirrors || !present) continue;
+        for (codec::TrackFrame& t : track.frames) t.faps.clear(right);
+        ++dropped;
+    }
+    return dropped;
+}
+
+int cmd_encode(const std::vector<std::string>& args) {
+    if (args.size() < 2) throw UsageError("encode needs IN.fap and OUT.fba");
+    codec::FbaEncoderOptions opt;
+    opt.bounds = codec::BoundsMode::Fitted;
+    bool symmetric = false, quiet = false, reference = false;
+    for (std::size_t i = 2; i < args.size(); ++i) {
+        const std::string& a = args[i];
+        auto value = [&]() -> const char* {
+            if (i + 1 >= args.size()) throw UsageError(a + " needs a value");
+            return args[++i].c_str();
+        };
+        if (a == "--fap-quant")
+            opt.fap_quant = parse_int(a, value(), 0, 31);
+        else if (a == "--intra-every")
+            opt.intra_interval = parse_int(a, value(), 0, 1'000'000);
+        else if (a == "--bounds") {
+            const std::string v = value();
+            if (v == "fitted")
+                opt.bounds = codec::BoundsMode::Fitted;
+            else if (v == "widest")
+                opt.bounds = codec::BoundsMode::Widest;
+            else if (v == "default")
+                opt.bounds = codec::BoundsMode::Default;
+            else
+                throw UsageError("--bounds takes fitted, widest or default, got '" + v + "'");
+        } else if (a == "--overflow") {
+            const std::string v = value();
+            if (v == "intra")
+                opt.overflow = codec::OverflowPolicy::Intra;
+            else if (v == "clip")
+                opt.overflow = codec::OverflowPolicy::Clip;
+            else
+                throw UsageError("--overflow takes intra or clip, got '" + v + "'");
+        } else if (a == "--symmetric")
+            symmetric = true;
+        else if (a == "--time-codes")
+            opt.time_code_on_intra = true;
+        else if (a == "--start-codes")
+            opt.plane_start_codes = true;
+        else if (a == "--reference-choices")
+            reference = true;
+        else if (a == "--quiet")
+            quiet = true;
+        else
+            throw UsageError("unknown option '" + a + "'");
+    }
+    formats::FapFile in = formats::read_fap_file(args[0]);
+    if (in.track.frames.empty()) throw std::runtime_error(args[0] + ": the file holds no frames");
+    for (const codec::TrackFrame& t : in.track.frames)
+        if (t.faps.empty())
+            throw std::runtime_error(args[0] + ": frame " + std::to_string(t.number) +
+                                     " masks no FAP; an FBA plane must carry at least one");
+    opt.frame_rate = codec::FrameRate::nearest(in.track.fps);
+    if (reference) {
+        // What the reference lineage's encoder does (../shared/conformance-vectors).
+        opt.bounds = codec::BoundsMode::Widest;
+        opt.frame_rate_on_every_intra = false;
+    }
+    int dropped = 0;
+    if (symmetric) dropped = drop_symmetric(in.track, opt.fap_quant);
+    if (opt.bounds == codec::BoundsMode::Fitted) {
+        std::vector<codec::FapFrame> frames;
+        frames.reserve(in.track.frames.size());
+        for (const auto& t : in.track.frames) frames.push_back(t.faps);
+        opt.limits = codec::fit_limits(frames, opt.fap_quant);
+    }
+    std::vector<codec::EncodeEvent> events;
+    const std::vector<std::uint8_t> bytes = codec::encode_track(in.track, opt, &events);
+    formats::write_binary_file(args[1], bytes);
+    if (!quiet) {
+        const double secs =
+            static_cast<double>(in.track.frames.back().number + 1) / opt.frame_rate.hz();
+        std::fprintf(stderr, "%s: %zu frames, %zu bytes, %.3f kbit/s", args[1].c_str(),
+                     in.track.frames.size(), bytes.size(), bytes.size() * 8.0 / secs / 1000.0);
+        if (dropped) std::fprintf(stderr, ", %d right-side FAPs carried by symmetry", dropped);
+        std::fprintf(stderr, "\n");
+        std::size_t shown = 0;
+        for (const codec::EncodeEvent& e : events) {
+            if (shown++ == 20) {
+                std::fprintf(stderr, "  ... and %zu more\n", events.size() - 20);
+                break;
+            }
+            std::fprintf(stderr, "  %s\n", e.to_string().c_str());
+        }
+    }
+    return 0;
+}
+
+int cmd_decode(const std::vector<std::string>& args) {
+    if (args.size() < 2) throw UsageError("decode needs IN.fba and OUT.fap");
+    bool fill = true;
+    for (std::size_t i = 2; i < args.size(); ++i) {
+        if (args[i] == "--no-symmetry-fill")
+            fill = false;
+        else
+            throw UsageError("unknown option '" + args[i] + "'");
+    }
+    codec::FapTrack track;
+    try {
+        track = formats::read_fba_file(args[0]);
+    } catch (const codec::FbaError& e) {
+        throw std::runtime_error(args[0] + ": " + e.what());
+    }
+    if (fill)
+        for (codec::TrackFrame& t : track.frames) codec::fill_symmetric(t.faps);
+    formats::FapWriteOptions wo;
+    wo.comment = "decoded by facecast-fba from " + args[0];
+    formats::write_fap_file(args[1], track, wo);
+    return 0;
+}
+
+bool ends_with(const std::string& s, std::string_view suffix) {
+    return s.size() >= suffix.size() &&
+           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+std::string fap_list(const codec::FapMask& used) {
+    // Compact ranges: "3-18 51-60".
+    std::string out;
+    for (int f = 1; f <= codec::kNumFaps; ++f) {
+        if (!used.test(static_cast<std::size_t>(f))) continue;
+        int g = f;
+        while (g + 1 <= codec::kNumFaps && used.test(static_cast<std::size_t>(g + 1))) ++g;
+        if (!out.empty()) out += ' ';
+        out += std::to_string(f);
+        if (g > f) out += "-" + std::to_string(g);
+        f = g;
+    }
+    return out.empty() ? "none" : out;
+}
+
+int cmd_info(const std::vector<std::string>& args) {
+    if (args.size() != 1) throw UsageError("info needs one FILE");
+    const std::string& path = args[0];
+    if (ends_with(path, ".fap")) {
+        const formats::FapFile f = formats::read_fap_file(path);
+        codec::FapMask used;
+        for (const auto& t : f.track.frames) used |= t.faps.mask;
+        std::printf("file        %s (.fap version %s%s)\n", path.c_str(), f.info.version.c_str(),
+                    f.info.crlf ? ", CRLF" : "");
+        std::printf("name        %s\n", f.info.name.c_str());
+        std::printf("frames      %zu (header says %d)\n", f.track.frames.size(),
+                    f.info.declared_frames);
+        std::printf("fps         %g\n", f.track.fps);
+        std::printf("FAPs used   %s (%zu)\n", fap_list(used).c_str(), used.count());
+        for (const auto& d : f.info.deviations)
+            std::printf("deviation   line %d: %s\n", d.line, d.what.c_str());
+        return 0;
+    }
+    const std::vector<std::uint8_t> bytes = formats::read_binary_file(path);
+    std::vector<codec::FbaFrame> planes;
+    try {
+        planes = codec::decode_stream(bytes);
+    } catch (const codec::FbaError& e) {
+        throw std::runtime_error(path + ": " + e.what());
+    }
+    codec::FapMask used;
+    std::size_t intra = 0;
+    std::uint64_t min_bits = UINT64_MAX, max_bits = 0, total_bits = 0;
+    double fps = 0;
+    for (const auto& p : planes) {
+        used |= p.faps.mask;
+        intra += p.intra;
+        min_bits = std::min(min_bits, p.bit_count);
+        max_bits = std::max(max_bits, p.bit_count);
+        total_bits += p.bit_count;
+        if (fps == 0 && p.frame_rate) fps = p.frame_rate->hz();
+    }
+    if (fps == 0) fps = 25;
+    const std::int64_t frames =
+        planes.empty() ? 0 : planes.back().number + 1 + planes.back().skip_after;
+    const double secs = frames / fps;
+    std::printf("file        %s\n", path.c_str());
+    std::printf("bytes       %zu\n", bytes.size());
+    std::printf("planes      %zu (%zu intra, %zu predictive)\n", planes.size(), intra,
+                planes.size() - intra);
+    std::printf("frames      %lld (skipped %lld)\n", static_cast<long long>(frames),
+                static_cast<long long>(frames - static_cast<std::int64_t>(planes.size())));
+    std::printf("fps         %g\n", fps);
+    std::printf("duration    %.3f s\n", secs);
+    std::printf("fap_quant   %d\n", planes.empty() ? 0 : planes.front().fap_quant);
+    std::printf("FAPs used   %s (%zu)\n", fap_list(used).c_str(), used.count());
+    if (!planes.empty())
+        std::printf("bits/frame  mean %.1f, min %llu, max %llu\n",
+                    static_cast<double>(total_bits) / planes.size(),
+                    static_cast<unsigned long long>(min_bits),
+                    static_cast<unsigned long long>(max_bits));
+    std::printf("bitrate     %.3f kbit/s (whole file)\n",
+                secs > 0 ? bytes.size() * 8.0 / secs / 1000.0 : 0.0);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::vector<std::string> args(argv + std::min(argc, 2), argv + argc);
+    const std::string cmd = argc > 1 ? argv[1] : "";
+    try {
+        if (cmd == "encode") return cmd_encode(args);
+        if (cmd == "decode") return cmd_decode(args);
+        if (cmd == "info") return cmd_info(args);
+        if (cmd == "-h" || cmd == "--help") {
+            std::fputs(kUsage, stdout);
+            return 0;
+        }
+        throw UsageError(cmd.empty() ? "no command given" : "unknown command '" + cmd + "'");
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "facecast-fba: %s\n%s", e.what(), kUsage);
+        return 2;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "facecast-fba: error: %s\n", e.what());
+        return 1;
+    }
+}
