@@ -1,1 +1,38 @@
-# tests
+find_package(Catch2 2 CONFIG REQUIRED)
+include(Catch)
+
+# One test executable per library, named like it; every test case is labelled "unit" so that
+# the sanitizer build can run them all (ctest -L unit).
+function(facecast_test target)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${target} ${T_SOURCES})
+  target_link_libraries(${target} PRIVATE ${T_LIBS} Catch2::Catch2WithMain)
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+  target_compile_definitions(${target} PRIVATE
+    FACECAST_SHARED_DIR="${FACECAST_SHARED_DIR}"
+    FACECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    FACECAST_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  catch_discover_tests(${target} PROPERTIES LABELS unit)
+endfunction()
+
+facecast_test(facecast_codec_tests
+  SOURCES
+    codec/fap_table_test.cpp
+    codec/arith_test.cpp
+    codec/fba_roundtrip_test.cpp
+    codec/fba_streaming_test.cpp
+    codec/fba_corrupt_test.cpp
+  LIBS facecast::codec)
+# The arithmetic-coder test reaches into codec's internal headers.
+target_include_directories(facecast_codec_tests PRIVATE ${CMAKE_SOURCE_DIR}/codec/src)
+
+facecast_test(facecast_formats_tests
+  SOURCES
+    formats/fap_file_test.cpp
+    formats/fba_vectors_test.cpp
+  LIBS facecast::formats)
+
+# The command-line tools, run as a user would.
+add_test(NAME facecast_fba_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_fba_test.sh $<TARGET_FILE:facecast-fba> ${FACECAST_SHARED_DIR})
+set_tests_properties(facecast_fba_cli PROPERTIES LABELS "unit;cli")

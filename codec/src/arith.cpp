@@ -4,46 +4,63 @@
 
 namespace facecast::codec::detail {
 
-AdaptiveModel::AdaptiveModel(int n) : freq_(static_cast<std::size_t>(std::max(n, 1)), 1) {
-    while (top_bit_ * 2 <= size()) top_bit_ *= 2;
-    rebuild();
+void AdaptiveModel::reset(int n) {
+    n_ = std::max(n, 1);
+    total_ = n_;
+    top_bit_ = 1;
+    while (top_bit_ * 2 <= n_) top_bit_ *= 2;
+    built_ = false;
 }
 
-void AdaptiveModel::rebuild() {
-    const std::size_t n = freq_.size();
+void AdaptiveModel::build() {
+    // O(n) construction: each node passes its sum on to its parent.
+    const std::size_t n = static_cast<std::size_t>(n_);
     tree_.assign(n + 1, 0);
-    total_ = 0;
     for (std::size_t i = 1; i <= n; ++i) {
-        tree_[i] += freq_[i - 1];
-        total_ += freq_[i - 1];
+        tree_[i] += extra_[i - 1];
         const std::size_t parent = i + (i & (~i + 1));
         if (parent <= n) tree_[parent] += tree_[i];
     }
 }
 
 int AdaptiveModel::find(int cum) const {
-    // The symbol s with cumul[s] > cum >= cumul[s+1], i.e. the smallest s whose counts 0..s
-    // add up to at least total - cum.
+    // The symbol s with cumul[s] > cum >= cumul[s+1]: the smallest s whose counts 0..s add up
+    // to at least total - cum.
     int remaining = total_ - cum;
+    if (!built_) return std::min(remaining, n_) - 1;
     int idx = 0;
     for (int step = top_bit_; step > 0; step >>= 1) {
         const int next = idx + step;
-        if (next <= size() && tree_[static_cast<std::size_t>(next)] < remaining) {
-            idx = next;
-            remaining -= tree_[static_cast<std::size_t>(next)];
+        if (next <= n_) {
+            // A node covers `step` symbols: their base counts plus their extras.
+            const int counts = step + tree_[static_cast<std::size_t>(next)];
+            if (counts < remaining) {
+                idx = next;
+                remaining -= counts;
+            }
         }
     }
-    return std::min(idx, size() - 1);
+    return std::min(idx, n_ - 1);
 }
 
 void AdaptiveModel::update(int s) {
-    if (total_ == kMaxFrequency) {
-        for (int& f : freq_) f = (f + 1) / 2;
-        rebuild();
+    if (!built_) {
+        extra_.assign(static_cast<std::size_t>(n_), 0);
+        tree_.assign(static_cast<std::size_t>(n_) + 1, 0);
+        built_ = true;
     }
-    ++freq_[static_cast<std::size_t>(s)];
+    if (total_ == kMaxFrequency) {
+        // Every count halves, rounding up: (1 + e + 1) / 2 = 1 + e / 2.
+        total_ = n_;
+        for (int& e : extra_) {
+            e /= 2;
+            total_ += e;
+        }
+        build();
+    }
+    ++extra_[static_cast<std::size_t>(s)];
     ++total_;
-    for (int i = s + 1; i <= size(); i += i & -i) ++tree_[static_cast<std::size_t>(i)];
+    for (int i = s + 1; i <= n_; i += i & -i) ++tree_[static_cast<std::size_t>(i)];
 }
 
 void ArithEncoder::encode(const SymbolSpan& span) {

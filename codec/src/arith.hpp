@@ -44,33 +44,40 @@ class UniformModel {
     int n_;
 };
 
-// Counts per symbol with a Fenwick tree for the sums, so that wide alphabets (up to 3721
-// symbols) cost log(n) per symbol rather than n.
+// Counts per symbol, each 1 plus what updates added. The extras live in a Fenwick tree, so that
+// wide alphabets (up to 3721 symbols) cost log(n) per symbol rather than n; and the tree is only
+// built once the first update arrives, so that resetting a model at every intra frame is free.
 class AdaptiveModel {
-  public:
-    explicit AdaptiveModel(int n = 1);
-    int size() const { return static_cast<int>(freq_.size()); }
+public:
+    explicit AdaptiveModel(int n = 1) { reset(n); }
+    // Back to n equally likely symbols (keeps the memory for reuse).
+    void reset(int n);
+    int size() const { return n_; }
     int total() const { return total_; }
     SymbolSpan span_of(int s) const {
-        const int below = prefix(s);  // counts of symbols 0..s-1
-        return {total_ - below, total_ - below - freq_[static_cast<std::size_t>(s)], total_};
+        const int below = s + extra_prefix(s);  // counts of symbols 0..s-1
+        const int f = 1 + (built_ ? extra_[static_cast<std::size_t>(s)] : 0);
+        return {total_ - below, total_ - below - f, total_};
     }
     int find(int cum) const;
     void update(int s);
-    int frequency(int s) const { return freq_[static_cast<std::size_t>(s)]; }
+    int frequency(int s) const { return 1 + (built_ ? extra_[static_cast<std::size_t>(s)] : 0); }
 
-  private:
-    int prefix(int k) const {
+private:
+    int extra_prefix(int k) const {
+        if (!built_) return 0;
         int sum = 0;
         for (int i = k; i > 0; i -= i & -i) sum += tree_[static_cast<std::size_t>(i)];
         return sum;
     }
-    void rebuild();
+    void build();
 
-    std::vector<int> freq_;
-    std::vector<int> tree_;  // 1-based Fenwick tree over freq_
-    int total_ = 0;
-    int top_bit_ = 1;  // highest power of two <= size, for find()
+    int n_ = 1;
+    int total_ = 1;
+    int top_bit_ = 1;     // highest power of two <= n, for find()
+    bool built_ = false;  // extras are all zero until the first update
+    std::vector<int> extra_;
+    std::vector<int> tree_;  // 1-based Fenwick tree over extra_
 };
 
 class ArithEncoder {

@@ -110,9 +110,7 @@ constexpr std::array<std::array<int, 2>, 23> kMirrorPairs{{
 
 }  // namespace
 
-std::span<const FapInfo, kNumFaps> fap_table() {
-    return kFaps;
-}
+std::span<const FapInfo, kNumFaps> fap_table() { return kFaps; }
 
 const FapInfo& fap_info(int fap_number) {
     if (fap_number < 1 || fap_number > kNumFaps)
@@ -151,9 +149,7 @@ std::string_view to_string(FapUnit unit) {
     return "?";
 }
 
-std::span<const FapGroup, kNumFapGroups> fap_groups() {
-    return kGroups;
-}
+std::span<const FapGroup, kNumFapGroups> fap_groups() { return kGroups; }
 
 int symmetric_counterpart(int fap_number) {
     for (const auto& pair : kMirrorPairs) {

@@ -346,21 +346,12 @@ void FbaDecoder::push_plane(std::span<const std::uint8_t> bytes, std::uint64_t b
     impl_->append_bits(bytes, bit_count);
     impl_->plane_end_mark = impl_->avail;
 }
-void FbaDecoder::finish() {
-    impl_->finished = true;
-}
-std::optional<FbaFrame> FbaDecoder::next() {
-    return impl_->next();
-}
-bool FbaDecoder::ended() const {
-    return impl_->ended;
-}
-std::optional<FrameRate> FbaDecoder::frame_rate() const {
-    return impl_->rate;
-}
-std::uint64_t FbaDecoder::bits_consumed() const {
-    return impl_->pos;
-}
+void FbaDecoder::finish() { impl_->finished = true; }
+std::optional<FbaFrame> FbaDecoder::next() { return impl_->next(); }
+bool FbaDecoder::ended() const { return impl_->ended; }
+std::optional<FrameRate> FbaDecoder::frame_rate() const { return impl_->rate; }
+std::uint64_t FbaDecoder::bits_consumed() const { return impl_->pos; }
+std::size_t FbaDecoder::buffered_bytes() const { return impl_->buf.size(); }
 
 std::vector<FbaFrame> decode_stream(std::span<const std::uint8_t> stream,
                                     const FbaDecoderOptions& options) {

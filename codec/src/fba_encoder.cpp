@@ -145,15 +145,9 @@ FbaEncoder& FbaEncoder::operator=(FbaEncoder&&) noexcept = default;
 EncodedFrame FbaEncoder::encode(const FapFrame& frame, int skip_after) {
     return impl_->encode(frame, skip_after);
 }
-void FbaEncoder::request_intra() {
-    impl_->force_intra = true;
-}
-std::uint64_t FbaEncoder::bits_written() const {
-    return impl_->w.bit_count();
-}
-const FbaEncoderOptions& FbaEncoder::options() const {
-    return impl_->opt;
-}
+void FbaEncoder::request_intra() { impl_->force_intra = true; }
+std::uint64_t FbaEncoder::bits_written() const { return impl_->w.bit_count(); }
+const FbaEncoderOptions& FbaEncoder::options() const { return impl_->opt; }
 
 std::vector<std::uint8_t> FbaEncoder::take_bytes() {
     Impl& m = *impl_;

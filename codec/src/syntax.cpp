@@ -30,12 +30,8 @@ void write_skip(BitWriter& w, int skip) {
     }
 }
 
-int default_max(int v) {
-    return (v + kRangeDelta - 1) / kRangeDelta * kRangeDelta;
-}
-int default_min(int v) {
-    return (v - kRangeDelta + 1) / kRangeDelta * kRangeDelta;
-}
+int default_max(int v) { return (v + kRangeDelta - 1) / kRangeDelta * kRangeDelta; }
+int default_min(int v) { return (v - kRangeDelta + 1) / kRangeDelta * kRangeDelta; }
 
 }  // namespace
 
@@ -229,16 +225,13 @@ void CodingState::begin_intra(const IntraHeader& h, const Ranges& after) {
     mask = h.mask;
     if (mask.test(1))
         for (int f = kVisemeSelect1; f <= kVisemeBlend; ++f)
-            ve_models[static_cast<std::size_t>(f)] =
-                AdaptiveModel(ranges.ve_pred[static_cast<std::size_t>(f)].size());
+            ve_models[static_cast<std::size_t>(f)].reset(ranges.ve_pred[static_cast<std::size_t>(f)].size());
     if (mask.test(2))
         for (int f = kExpressionSelect1; f <= kExpressionIntensity2; ++f)
-            ve_models[static_cast<std::size_t>(f)] =
-                AdaptiveModel(ranges.ve_pred[static_cast<std::size_t>(f)].size());
+            ve_models[static_cast<std::size_t>(f)].reset(ranges.ve_pred[static_cast<std::size_t>(f)].size());
     for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f)
         if (mask.test(static_cast<std::size_t>(f)))
-            models[static_cast<std::size_t>(f)] =
-                AdaptiveModel(ranges.pred[static_cast<std::size_t>(f)].size());
+            models[static_cast<std::size_t>(f)].reset(ranges.pred[static_cast<std::size_t>(f)].size());
 }
 
 }  // namespace facecast::codec::detail

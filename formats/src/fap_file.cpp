@@ -40,14 +40,21 @@ std::string quoted(std::string_view t) {
     return s + "'";
 }
 
+// A leading '+' is allowed (from_chars takes only '-'), but not "+-5".
+bool strip_plus(std::string_view& t) {
+    if (t.empty() || t.front() != '+') return true;
+    t.remove_prefix(1);
+    return t.empty() || t.front() != '-';
+}
+
 bool parse_int(std::string_view t, std::int64_t& out) {
-    if (!t.empty() && t.front() == '+') t.remove_prefix(1);
+    if (!strip_plus(t)) return false;
     const auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), out);
     return ec == std::errc() && p == t.data() + t.size();
 }
 
 bool parse_double(std::string_view t, double& out) {
-    if (!t.empty() && t.front() == '+') t.remove_prefix(1);
+    if (!strip_plus(t)) return false;
     const auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), out);
     return ec == std::errc() && p == t.data() + t.size() && std::isfinite(out);
 }
@@ -76,6 +83,7 @@ class Parser {
     std::string_view text_;
     std::size_t at_ = 0;
     int line_no_ = 0;
+    int header_line_ = 1;  // comment and blank lines may come before the header
     const FapReadOptions& opt_;
     std::string source_;
     FapFile file_;
@@ -231,6 +239,7 @@ FapFile Parser::parse() {
     Line line;
     if (!next_line(line))
         fail(line_no_, "empty file: expected a header '<version> <name> <fps> <frames>'");
+    header_line_ = line.number;
     parse_header(line);
     file_.track.name = file_.info.name;
     file_.track.fps = file_.info.fps;
@@ -260,8 +269,9 @@ FapFile Parser::parse() {
         file_.track.frames.push_back({number, frame});
     }
     if (static_cast<std::size_t>(file_.info.declared_frames) != file_.track.frames.size())
-        deviate(1, "the header declares " + std::to_string(file_.info.declared_frames) +
-                       " frames, the file holds " + std::to_string(file_.track.frames.size()));
+        deviate(header_line_, "the header declares " + std::to_string(file_.info.declared_frames) +
+                                  " frames, the file holds " +
+                                  std::to_string(file_.track.frames.size()));
     if (opt_.strict && !file_.info.deviations.empty()) {
         std::string msg = std::to_string(file_.info.deviations.size()) +
                           " deviation(s) from the plain .fap form:";
@@ -300,9 +310,10 @@ std::string format_fap(const codec::FapTrack& track, const FapWriteOptions& opti
     std::string name = track.name.empty() ? "facecast" : track.name;
     for (char& c : name)
         if (c == ' ' || c == '\t' || c == '\r' || c == '\n') c = '_';
-    std::ostringstream fps;
-    fps << track.fps;
-    out += options.version + " " + name + " " + fps.str() + " " +
+    // The shortest text that reads back as the same double (29.97002997002997, not 29.97).
+    char fps[64];
+    const auto fps_end = std::to_chars(fps, fps + sizeof fps, track.fps).ptr;
+    out += options.version + " " + name + " " + std::string(fps, fps_end) + " " +
            std::to_string(track.frames.size()) + "\n";
     for (const codec::TrackFrame& tf : track.frames) {
         const FapFrame& f = tf.faps;

@@ -45,6 +45,8 @@ class FbaDecoder {
     // Frame rate in force (the last one a plane sent).
     std::optional<FrameRate> frame_rate() const;
     std::uint64_t bits_consumed() const;
+    // Input held but not yet consumed (plus what is kept for the current plane).
+    std::size_t buffered_bytes() const;
 
   private:
     struct Impl;
