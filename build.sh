@@ -47,7 +47,7 @@ run_demo() {
   mkdir -p demo/out
   local bin=build/bin
   log "encoding demo/speech.fap (a bundled speech-like track) to demo/out/speech.fba"
-  "$bin/facecast-fba" encode demo/speech.fap demo/out/speech.fba --bounds fitted --fap-quant 4 --symmetric
+  "$bin/facecast-fba" encode demo/speech.fap demo/out/speech.fba --symmetric --error-percent 0.95 --thin-percent 3
   "$bin/facecast-fba" info demo/out/speech.fba
   "$bin/facecast-fba" decode demo/out/speech.fba demo/out/speech.fap
   log "decoded back to demo/out/speech.fap"

@@ -1,1 +1,7 @@
-# bench
+# Benchmarks: speed, bitrate and accuracy. bench/run.sh runs them and prints the tables.
+add_library(facecast_bench_tracks STATIC speech_track.cpp)
+target_include_directories(facecast_bench_tracks PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(facecast_bench_tracks PUBLIC facecast::codec)
+
+add_executable(facecast-bench-fba fba_bench.cpp)
+target_link_libraries(facecast-bench-fba PRIVATE facecast_bench_tracks facecast::formats)

@@ -3,6 +3,7 @@ add_library(facecast_codec
   src/fap.cpp
   src/fapu.cpp
   src/fap_frame.cpp
+  src/fap_track.cpp
   src/arith.cpp
   src/syntax.cpp
   src/fba_encoder.cpp

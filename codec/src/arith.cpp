@@ -65,8 +65,8 @@ void AdaptiveModel::update(int s) {
 
 void ArithEncoder::encode(const SymbolSpan& span) {
     const int length = high_ - low_ + 1;
-    high_ = low_ - 1 + (length * span.cum_high) / span.total;
-    low_ += (length * span.cum_low) / span.total;
+    high_ = low_ - 1 + exact_div(length * span.cum_high, span.total);
+    low_ += exact_div(length * span.cum_low, span.total);
     for (;;) {
         if (high_ < kQ2) {
             emit_with_pending(0);
@@ -108,69 +108,64 @@ void ArithEncoder::put_stuffed(unsigned bit) {
     zero_run_ = bit ? 0 : zero_run_ + 1;
 }
 
-unsigned ArithDecoder::next_bit() {
-    if (zero_run_ == kMaxZeroRun) {
-        // A stuffed 1 follows 22 zeros. A 0 here is an error only if it lies within this
-        // block's own bits, which finish() decides.
-        const std::uint64_t at = in_->position();
-        if (in_->get_bit() == 0 && !stuffing_error_) {
-            stuffing_error_ = true;
-            stuffing_error_at_ = at;
-            stuffing_error_coded_ = coded_bits_;
-        }
-        stuffing_at_.push_back(coded_bits_);
-        zero_run_ = 0;
+void ArithDecoder::skip_stuffing() {
+    // A stuffed 1 follows 22 zeros. A 0 here is an error only if it lies within this block's
+    // own bits, which finish() decides.
+    const std::uint64_t at = in_->position();
+    if (in_->get_bit() == 0 && !stuffing_error_) {
+        stuffing_error_ = true;
+        stuffing_error_at_ = at;
+        stuffing_error_coded_ = coded_bits_;
     }
-    const unsigned bit = in_->get_bit();
-    zero_run_ = bit ? 0 : zero_run_ + 1;
-    ++coded_bits_;
-    return bit;
+    stuffing_at_.push_back(coded_bits_);
+    zero_run_ = 0;
 }
 
 void ArithDecoder::start() {
     low_ = 0;
     high_ = kTop;
-    code_ = 0;
-    zero_run_ = 0;
     lost_sync_ = false;
     stuffing_error_ = false;
     stuffing_at_.clear();
-    coded_bits_ = 0;
     block_start_ = in_->position();
-    for (int i = 0; i < 16; ++i) code_ = 2 * code_ + static_cast<int>(next_bit());
-}
-
-int ArithDecoder::target(int total) const {
-    const int length = high_ - low_ + 1;
-    const int cum = ((code_ - low_ + 1) * total - 1) / length;
-    // A well-formed stream keeps low <= code <= high; corrupt bits cannot break that either,
-    // but clamp so that a model is never indexed outside its table.
-    return std::clamp(cum, 0, total - 1);
+    // 16 bits cannot hold a run of 22 zeros, so no stuffing bit can sit among them.
+    const std::uint32_t bits = in_->get(16);
+    code_ = static_cast<int>(bits);
+    zero_run_ = 0;
+    for (std::uint32_t b = bits; zero_run_ < 16 && (b & 1u) == 0; b >>= 1) ++zero_run_;
+    coded_bits_ = 16;
 }
 
 void ArithDecoder::consume(const SymbolSpan& span) {
-    const int length = high_ - low_ + 1;
-    high_ = low_ - 1 + (length * span.cum_high) / span.total;
-    low_ += (length * span.cum_low) / span.total;
-    if (code_ < low_ || code_ > high_) lost_sync_ = true;
+    // Locals rather than members in the loop: it runs once per bit of the stream.
+    int low = low_;
+    int high = high_;
+    int code = code_;
+    const int length = high - low + 1;
+    high = low - 1 + exact_div(length * span.cum_high, span.total);
+    low += exact_div(length * span.cum_low, span.total);
+    if (code < low || code > high) lost_sync_ = true;
     for (;;) {
-        if (high_ < kQ2) {
+        if (high < kQ2) {
             // nothing to subtract
-        } else if (low_ >= kQ2) {
-            code_ -= kQ2;
-            low_ -= kQ2;
-            high_ -= kQ2;
-        } else if (low_ >= kQ1 && high_ < kQ3) {
-            code_ -= kQ1;
-            low_ -= kQ1;
-            high_ -= kQ1;
+        } else if (low >= kQ2) {
+            code -= kQ2;
+            low -= kQ2;
+            high -= kQ2;
+        } else if (low >= kQ1 && high < kQ3) {
+            code -= kQ1;
+            low -= kQ1;
+            high -= kQ1;
         } else {
             break;
         }
-        low_ *= 2;
-        high_ = 2 * high_ + 1;
-        code_ = 2 * code_ + static_cast<int>(next_bit());
+        low *= 2;
+        high = 2 * high + 1;
+        code = 2 * code + static_cast<int>(next_bit());
     }
+    low_ = low;
+    high_ = high;
+    code_ = code;
 }
 
 bool ArithDecoder::finish() {

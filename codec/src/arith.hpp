@@ -23,6 +23,12 @@ inline constexpr int kMaxZeroRun = 22;
 // After a block the decoder has read this many bits beyond the encoder's 2 flush bits.
 inline constexpr int kLookAheadGiveBack = 14;
 
+// floor(x / d) for the coder's operands (|x| < 2^31, 0 < d <= 65536), through a double division:
+// the quotient is correctly rounded and, when not a whole number, lies at least 1/d away from
+// one, far more than the rounding error, so truncating it gives the integer quotient exactly.
+// It is markedly faster than a 32-bit integer division on the machines we measured.
+inline int exact_div(int x, int d) { return static_cast<int>(static_cast<double>(x) / d); }
+
 // Where a symbol lies in its model: the cumulative counts above and below it (the table counts
 // down: cum_high = cumul[s], cum_low = cumul[s + 1]) and the model total (cumul[0]).
 struct SymbolSpan {
@@ -48,7 +54,7 @@ class UniformModel {
 // wide alphabets (up to 3721 symbols) cost log(n) per symbol rather than n; and the tree is only
 // built once the first update arrives, so that resetting a model at every intra frame is free.
 class AdaptiveModel {
-public:
+  public:
     explicit AdaptiveModel(int n = 1) { reset(n); }
     // Back to n equally likely symbols (keeps the memory for reuse).
     void reset(int n);
@@ -63,7 +69,7 @@ public:
     void update(int s);
     int frequency(int s) const { return 1 + (built_ ? extra_[static_cast<std::size_t>(s)] : 0); }
 
-private:
+  private:
     int extra_prefix(int k) const {
         if (!built_) return 0;
         int sum = 0;
@@ -106,7 +112,13 @@ class ArithDecoder {
     void start();
     // Returns the cumulative count the next symbol lies at; the caller finds the symbol in
     // its model and calls consume() with that symbol's span.
-    int target(int total) const;
+    int target(int total) const {
+        const int length = high_ - low_ + 1;
+        const int cum = exact_div((code_ - low_ + 1) * total - 1, length);
+        // A well-formed stream keeps low <= code <= high; clamp anyway so that corrupt input
+        // never indexes a model outside its table.
+        return cum < 0 ? 0 : (cum >= total ? total - 1 : cum);
+    }
     void consume(const SymbolSpan& span);
     // Repositions the reader right after the encoder's flush bits. Returns false when the
     // block held a missing stuffing bit (22 zeros followed by a 0) within its own bits.
@@ -125,7 +137,14 @@ class ArithDecoder {
   private:
     static int model_total(const UniformModel& m) { return m.size(); }
     static int model_total(const AdaptiveModel& m) { return m.total(); }
-    unsigned next_bit();
+    unsigned next_bit() {
+        if (zero_run_ == kMaxZeroRun) skip_stuffing();
+        const unsigned bit = in_->get_bit();
+        zero_run_ = bit ? 0 : zero_run_ + 1;
+        ++coded_bits_;
+        return bit;
+    }
+    void skip_stuffing();
 
     BitReader* in_;
     int low_ = 0;

@@ -56,21 +56,33 @@ class BitReader {
         ++pos_;
         return bit;
     }
+    // Up to 32 bits at once.
     std::uint32_t get(int nbits) {
-        std::uint32_t v = 0;
-        for (int i = 0; i < nbits; ++i) v = (v << 1) | get_bit();
+        const std::uint32_t v = peek_at(pos_, nbits);
+        if (pos_ + static_cast<std::uint64_t>(nbits) > limit_) overran_ = true;
+        pos_ += static_cast<std::uint64_t>(nbits);
         return v;
     }
-    // Looks at bits without consuming them (zeros past the end, without marking an overrun).
+    // Looks at up to 32 bits without consuming them (zeros past the end, without marking an
+    // overrun).
     std::uint32_t peek_at(std::uint64_t at, int nbits) const {
-        std::uint32_t v = 0;
-        for (int i = 0; i < nbits; ++i, ++at) {
-            unsigned bit = 0;
-            if (at < limit_)
-                bit = (data_[static_cast<std::size_t>(at >> 3)] >> (7 - (at & 7u))) & 1u;
-            v = (v << 1) | bit;
+        if (nbits == 0) return 0;
+        // Gather the 5 bytes that can hold 32 bits starting anywhere in the first one.
+        std::uint64_t window = 0;
+        const std::uint64_t first = at >> 3;
+        for (std::uint64_t b = 0; b < 5; ++b) {
+            const std::uint64_t byte = first + b;
+            std::uint64_t v = 0;
+            if (byte * 8 < limit_) {
+                v = data_[static_cast<std::size_t>(byte)];
+                const std::uint64_t valid =
+                    limit_ - byte * 8;  // bits of this byte within the limit
+                if (valid < 8) v &= (0xFFu << (8 - valid)) & 0xFFu;
+            }
+            window = (window << 8) | v;
         }
-        return v;
+        const unsigned shift = static_cast<unsigned>(40 - (at & 7u) - static_cast<unsigned>(nbits));
+        return static_cast<std::uint32_t>((window >> shift) & ((std::uint64_t{1} << nbits) - 1));
     }
 
     std::uint64_t position() const { return pos_; }

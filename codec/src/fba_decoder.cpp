@@ -208,21 +208,23 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
         fail(abs_bit(problem->bit), problem->message);
     }
 
-    IntraHeader ih;
-    Ranges after;
+    // Only intra planes need these (both are sizeable to build).
+    std::optional<IntraHeader> ih;
+    std::optional<Ranges> after;
     int q = st.fap_quant;
     FapMask mask = st.mask;
     if (ph.intra) {
-        problem = read_intra_header(r, ih, opt.strict_markers);
+        ih.emplace();
+        problem = read_intra_header(r, *ih, opt.strict_markers);
         if (problem) {
             if (r.overran()) return !incomplete();
             fail(abs_bit(problem->bit), problem->message);
         }
-        after = CodingState::ranges_after(st.ranges, ih);
-        q = ih.fap_quant;
-        mask = ih.mask;
+        after = CodingState::ranges_after(st.ranges, *ih);
+        q = ih->fap_quant;
+        mask = ih->mask;
     }
-    const Ranges& ranges = ph.intra ? after : st.ranges;
+    const Ranges& ranges = ph.intra ? *after : st.ranges;
 
     std::array<int, kNumVeFields> ve_sym{};
     std::array<int, kNumVeFields> ve_val{};
@@ -266,13 +268,15 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
         faps.expression.init_face = r.get_bit() != 0;
         faps.expression.define = r.get_bit() != 0;
     }
+    PlaneLayout intra_layout;
+    if (ph.intra) intra_layout = PlaneLayout(mask, q);
+    const PlaneLayout& layout = ph.intra ? intra_layout : st.layout;
     {
         ArithDecoder ad(r);
         ad.start();
-        for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
+        for (const int f : layout.faps) {
             const auto i = static_cast<std::size_t>(f);
-            if (!mask.test(i)) continue;
-            const int step = fap_info(f).quant_step * q;
+            const int step = layout.step[i];
             SymbolSpan span{};
             if (ph.intra) {
                 sym[i] = ad.decode(UniformModel(ranges.intra[i].size()), span);
@@ -298,7 +302,7 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
 
     // Commit: the plane is complete, so the coding state moves on.
     if (ph.intra) {
-        st.begin_intra(ih, after);
+        st.begin_intra(*ih, *after, std::move(intra_layout));
     }
     for (int f = 0; f < kNumVeFields; ++f) {
         const bool present = f <= kVisemeBlend ? mask.test(1) : mask.test(2);
@@ -307,9 +311,8 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
         if (!ph.intra) st.ve_models[i].update(ve_sym[i]);
         st.ve_prev[i] = ve_val[i];
     }
-    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
+    for (const int f : st.layout.faps) {
         const auto i = static_cast<std::size_t>(f);
-        if (!mask.test(i)) continue;
         if (!ph.intra) st.models[i].update(sym[i]);
         st.prev[i] = faps.values[i];
     }
@@ -359,6 +362,7 @@ std::vector<FbaFrame> decode_stream(std::span<const std::uint8_t> stream,
     d.push(stream);
     d.finish();
     std::vector<FbaFrame> frames;
+    frames.reserve(stream.size() / 4);  // a plane takes at least 6 bits; most take more
     while (auto f = d.next()) frames.push_back(std::move(*f));
     return frames;
 }

@@ -126,6 +126,11 @@ struct FbaEncoder::Impl {
 
     int scaler() const { return opt.fap_quant != 0 ? opt.fap_quant : 1; }
     int qstep_for(int fap) const { return fap_info(fap).quant_step * opt.fap_quant; }
+    // How many plain steps make up the coarser coding step asked for this FAP.
+    int coarse_for(int fap) const {
+        const int base = std::max(qstep_for(fap), 1);
+        return std::max(1, opt.steps[static_cast<std::size_t>(fap)] / base);
+    }
 
     EncodedFrame encode(const FapFrame& input, int skip_after);
     bool predictive_fits(const FapFrame& in, std::int64_t number, std::vector<EncodeEvent>& events);
@@ -258,7 +263,8 @@ bool FbaEncoder::Impl::predictive_fits(const FapFrame& in, std::int64_t number,
         if (!in.has(f)) continue;
         const auto i = static_cast<std::size_t>(f);
         const int step = st.qstep(f);
-        const CodedValue cv = code_pred(in.value(f), st.prev[i], step, st.ranges.pred[i]);
+        const CodedValue cv =
+            code_pred(in.value(f), st.prev[i], step, st.ranges.pred[i], coarse_for(f));
         if (!cv.clipped) continue;
         fits = false;
         const int delta = in.value(f) - st.prev[i];
@@ -317,7 +323,7 @@ void FbaEncoder::Impl::write_intra(const FapFrame& in, const IntraHeader& h, std
                                    FapFrame& out, std::vector<EncodeEvent>& events) {
     const Ranges after = CodingState::ranges_after(st.ranges, h);
     write_intra_header(w, h);
-    st.begin_intra(h, after);
+    st.begin_intra(h, after, PlaneLayout(h.mask, h.fap_quant));
 
     const std::array<int, kNumVeFields> ve_in = ve_values(in);
     std::array<int, kNumVeFields> ve_out{};
@@ -353,7 +359,7 @@ void FbaEncoder::Impl::write_intra(const FapFrame& in, const IntraHeader& h, std
         if (!in.has(f)) continue;
         const auto i = static_cast<std::size_t>(f);
         const int step = st.qstep(f);
-        const CodedValue cv = code_intra(in.value(f), step, after.intra[i]);
+        const CodedValue cv = code_intra(in.value(f), step, after.intra[i], coarse_for(f));
         if (cv.clipped)
             events.push_back({EncodeEvent::Kind::Clipped, number, f, in.value(f),
                               fapu_range(after.intra[i], step)});
@@ -402,7 +408,8 @@ void FbaEncoder::Impl::write_predictive(const FapFrame& in, std::int64_t number,
         if (!in.has(f)) continue;
         const auto i = static_cast<std::size_t>(f);
         const int step = st.qstep(f);
-        const CodedValue cv = code_pred(in.value(f), st.prev[i], step, st.ranges.pred[i]);
+        const CodedValue cv =
+            code_pred(in.value(f), st.prev[i], step, st.ranges.pred[i], coarse_for(f));
         if (cv.clipped)
             events.push_back({EncodeEvent::Kind::Clipped, number, f, in.value(f) - st.prev[i],
                               fapu_range(st.ranges.pred[i], step)});
@@ -414,7 +421,8 @@ void FbaEncoder::Impl::write_predictive(const FapFrame& in, std::int64_t number,
     ac.flush();
 }
 
-FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant) {
+FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant,
+                         const std::array<int, kNumFaps + 1>& steps) {
     FapLimitTable t{};
     std::array<bool, kNumFaps + 1> seen{};
     for (std::size_t k = 0; k < frames.size(); ++k) {
@@ -442,9 +450,13 @@ FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant) {
     for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
         const auto i = static_cast<std::size_t>(f);
         if (!seen[i]) continue;
-        const int step = std::max(fap_info(f).quant_step * fap_quant, 1);
+        const int step = std::max({fap_info(f).quant_step * fap_quant, steps[i], 1});
         t[i].pred_min = std::min(t[i].pred_min, 0) - step;
         t[i].pred_max = std::max(t[i].pred_max, 0) + step;
+        if (steps[i] > 0) {  // coarse values round up to half a step beyond the extremes
+            t[i].intra_min -= step / 2;
+            t[i].intra_max += step / 2;
+        }
     }
     return t;
 }

@@ -31,15 +31,22 @@ constexpr int reconstruct_pred(int symbol, int prev, int step, IntRange range) {
     return prev + dequantise(symbol + range.min, step);
 }
 
-constexpr CodedValue code_intra(int value, int step, IntRange range) {
-    const int q = quantise(value, step);
+// `coarse` >= 1 codes on multiples of coarse x step (an encoder-side choice: the decoder only
+// sees symbols that happen to be multiples).
+constexpr int quantise_coarse(int x, int step, int coarse) {
+    if (coarse <= 1) return quantise(x, step);
+    return quantise(x, (step == 0 ? 1 : step) * coarse) * coarse;
+}
+
+constexpr CodedValue code_intra(int value, int step, IntRange range, int coarse = 1) {
+    const int q = quantise_coarse(value, step, coarse);
     const int c = std::clamp(q, range.min, range.max);
     const int s = c - range.min;
     return {s, reconstruct_intra(s, step, range), c != q};
 }
 
-constexpr CodedValue code_pred(int value, int prev, int step, IntRange range) {
-    const int q = quantise(value - prev, step);
+constexpr CodedValue code_pred(int value, int prev, int step, IntRange range, int coarse = 1) {
+    const int q = quantise_coarse(value - prev, step, coarse);
     const int c = std::clamp(q, range.min, range.max);
     const int s = c - range.min;
     return {s, reconstruct_pred(s, prev, step, range), c != q};

@@ -218,20 +218,30 @@ Ranges CodingState::ranges_after(const Ranges& before, const IntraHeader& h) {
     return r;
 }
 
-void CodingState::begin_intra(const IntraHeader& h, const Ranges& after) {
+PlaneLayout::PlaneLayout(const FapMask& mask, int fap_quant) {
+    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
+        if (!mask.test(static_cast<std::size_t>(f))) continue;
+        faps.push_back(f);
+        step[static_cast<std::size_t>(f)] = fap_info(f).quant_step * fap_quant;
+    }
+}
+
+void CodingState::begin_intra(const IntraHeader& h, const Ranges& after, PlaneLayout plane_layout) {
     ranges = after;
     have_intra = true;
     fap_quant = h.fap_quant;
     mask = h.mask;
+    layout = std::move(plane_layout);
     if (mask.test(1))
         for (int f = kVisemeSelect1; f <= kVisemeBlend; ++f)
-            ve_models[static_cast<std::size_t>(f)].reset(ranges.ve_pred[static_cast<std::size_t>(f)].size());
+            ve_models[static_cast<std::size_t>(f)].reset(
+                ranges.ve_pred[static_cast<std::size_t>(f)].size());
     if (mask.test(2))
         for (int f = kExpressionSelect1; f <= kExpressionIntensity2; ++f)
-            ve_models[static_cast<std::size_t>(f)].reset(ranges.ve_pred[static_cast<std::size_t>(f)].size());
-    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f)
-        if (mask.test(static_cast<std::size_t>(f)))
-            models[static_cast<std::size_t>(f)].reset(ranges.pred[static_cast<std::size_t>(f)].size());
+            ve_models[static_cast<std::size_t>(f)].reset(
+                ranges.ve_pred[static_cast<std::size_t>(f)].size());
+    for (const int f : layout.faps)
+        models[static_cast<std::size_t>(f)].reset(ranges.pred[static_cast<std::size_t>(f)].size());
 }
 
 }  // namespace facecast::codec::detail

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "arith.hpp"
 #include "bits.hpp"
@@ -32,9 +33,7 @@ enum VeField : int {
     kNumVeFields = 7,
 };
 // Blend and intensities are divided by fap_quant; the selects are not.
-constexpr bool ve_field_is_scaled(int f) {
-    return f == 2 || f == 4 || f == 6;
-}
+constexpr bool ve_field_is_scaled(int f) { return f == 2 || f == 4 || f == 6; }
 
 struct PlaneHeader {
     bool intra = false;
@@ -86,6 +85,15 @@ struct Ranges {
     Ranges();
 };
 
+// Which low-level FAPs a plane codes, in order, with their quantiser steps: worked out once per
+// intra plane rather than per FAP per frame.
+struct PlaneLayout {
+    std::vector<int> faps;
+    std::array<int, kNumFaps + 1> step{};
+    PlaneLayout() = default;
+    PlaneLayout(const FapMask& mask, int fap_quant);
+};
+
 struct CodingState {
     Ranges ranges;
     bool have_intra = false;
@@ -96,13 +104,14 @@ struct CodingState {
     std::array<int, kNumVeFields> ve_prev{};
     std::array<AdaptiveModel, kNumFaps + 1> models;
     std::array<AdaptiveModel, kNumVeFields> ve_models;
+    PlaneLayout layout;
 
     // The ranges an intra plane with this header leaves in force (the lineage's rules: defaults
     // while FAP 4's intra range is still empty, then the new bounds, then the blend/intensity
     // ranges for this fap_quant).
     static Ranges ranges_after(const Ranges& before, const IntraHeader& h);
-    // Takes over an intra plane's header and ranges, with fresh adaptive models.
-    void begin_intra(const IntraHeader& h, const Ranges& after);
+    // Takes over an intra plane's header, ranges and layout, with fresh adaptive models.
+    void begin_intra(const IntraHeader& h, const Ranges& after, PlaneLayout plane_layout);
 
     // Quantiser step of a low-level FAP (0 means "no scaling": fap_quant 0).
     int qstep(int fap) const { return fap_info(fap).quant_step * fap_quant; }
@@ -110,8 +119,6 @@ struct CodingState {
 };
 
 // value = q * step, or q itself when the step is 0 (the lineage's dequant).
-constexpr int dequantise(int q, int step) {
-    return step != 0 ? q * step : q;
-}
+constexpr int dequantise(int q, int step) { return step != 0 ? q * step : q; }
 
 }  // namespace facecast::codec::detail

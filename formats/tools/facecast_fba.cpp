@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/formats/fap_file.hpp"
@@ -21,8 +22,9 @@ constexpr const char* kUsage =
     "usage:\n"
     "  facecast-fba encode IN.fap OUT.fba [--fap-quant N] [--intra-every N]\n"
     "               [--bounds fitted|widest|default] [--overflow intra|clip] [--symmetric]\n"
-    "               [--time-codes] [--start-codes] [--reference-choices] [--quiet]\n"
-    "  facecast-fba decode IN.fba OUT.fap [--no-symmetry-fill]\n"
+    "               [--error-percent P] [--thin-percent T] [--time-codes] [--start-codes]\n"
+    "               [--reference-choices] [--quiet]\n"
+    "  facecast-fba decode IN.fba OUT.fap [--as-coded]\n"
     "  facecast-fba info FILE.fba|FILE.fap\n";
 
 struct UsageError : std::runtime_error {
@@ -39,28 +41,13 @@ int parse_int(std::string_view flag, const char* s, int lo, int hi) {
     return static_cast<int>(v);
 }
 
-// Right-side FAPs that mirror the left side (within half a quantiser step) in every frame are
-// dropped; the decoder copies them back from the left side.
-int drop_symmetric(codec::FapTrack& track, int fap_quant) {
-    int dropped = 0;
-    for (int right = codec::kFirstLowLevelFap; right <= codec::kNumFaps; ++right) {
-        const int left = codec::symmetric_counterpart(right);
-        if (left == 0 || left > right) continue;
-        const int tolerance = codec::fap_info(right).quant_step * std::max(fap_quant, 1) / 2;
-        const bool mirrors =
-            std::all_of(track.frames.begin(), track.frames.end(), [&](const codec::TrackFrame& t) {
-                const codec::FapFrame& f = t.faps;
-                if (!f.has(right)) return true;
-                return f.has(left) && std::abs(f.value(left) - f.value(right)) <= tolerance;
-            });
-        const bool present =
-            std::any_of(track.frames.begin(), track.frames.end(),
-                        [&](const codec::TrackFrame& t) { return t.faps.has(right); });
-        if (!mirrors || !present) continue;
-        for (codec::TrackFrame& t : track.frames) t.faps.clear(right);
-        ++dropped;
-    }
-    return dropped;
+double parse_percent(std::string_view flag, const char* s) {
+    char* end = nullptr;
+    const double v = std::strtod(s, &end);
+    if (end == s || *end || !(v > 0 && v <= 50))
+        throw UsageError(std::string(flag) + " takes a percentage above 0 and up to 50, got '" + s +
+                         "'");
+    return v;
 }
 
 int cmd_encode(const std::vector<std::string>& args) {
@@ -68,6 +55,7 @@ int cmd_encode(const std::vector<std::string>& args) {
     codec::FbaEncoderOptions opt;
     opt.bounds = codec::BoundsMode::Fitted;
     bool symmetric = false, quiet = false, reference = false;
+    double error_percent = 0, thin_percent = 0;
     for (std::size_t i = 2; i < args.size(); ++i) {
         const std::string& a = args[i];
         auto value = [&]() -> const char* {
@@ -96,6 +84,10 @@ int cmd_encode(const std::vector<std::string>& args) {
                 opt.overflow = codec::OverflowPolicy::Clip;
             else
                 throw UsageError("--overflow takes intra or clip, got '" + v + "'");
+        } else if (a == "--error-percent") {
+            error_percent = parse_percent(a, value());
+        } else if (a == "--thin-percent") {
+            thin_percent = parse_percent(a, value());
         } else if (a == "--symmetric")
             symmetric = true;
         else if (a == "--time-codes")
@@ -121,13 +113,26 @@ int cmd_encode(const std::vector<std::string>& args) {
         opt.bounds = codec::BoundsMode::Widest;
         opt.frame_rate_on_every_intra = false;
     }
+    const codec::UsedRanges used = codec::used_ranges(in.track);
+    if (error_percent > 0) opt.steps = codec::steps_for_error(used, error_percent, opt.fap_quant);
     int dropped = 0;
-    if (symmetric) dropped = drop_symmetric(in.track, opt.fap_quant);
+    // Right-side FAPs that mirror the left within fap_quant FAPU (half a lip step) are left to
+    // the decoder's symmetry fill.
+    if (symmetric) dropped = codec::drop_mirrored(in.track, std::max(opt.fap_quant, 1));
+    const std::size_t source_frames = in.track.frames.size();
+    if (thin_percent > 0) {
+        // Frames that linear interpolation rebuilds within T% of each FAP's range are skipped.
+        codec::FapValueTable tolerance{};
+        for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f)
+            tolerance[static_cast<std::size_t>(f)] =
+                static_cast<int>(thin_percent / 100.0 * used.span(f));
+        in.track = codec::thin_frames(in.track, tolerance);
+    }
     if (opt.bounds == codec::BoundsMode::Fitted) {
         std::vector<codec::FapFrame> frames;
         frames.reserve(in.track.frames.size());
         for (const auto& t : in.track.frames) frames.push_back(t.faps);
-        opt.limits = codec::fit_limits(frames, opt.fap_quant);
+        opt.limits = codec::fit_limits(frames, opt.fap_quant, opt.steps);
     }
     std::vector<codec::EncodeEvent> events;
     const std::vector<std::uint8_t> bytes = codec::encode_track(in.track, opt, &events);
@@ -135,8 +140,9 @@ int cmd_encode(const std::vector<std::string>& args) {
     if (!quiet) {
         const double secs =
             static_cast<double>(in.track.frames.back().number + 1) / opt.frame_rate.hz();
-        std::fprintf(stderr, "%s: %zu frames, %zu bytes, %.3f kbit/s", args[1].c_str(),
-                     in.track.frames.size(), bytes.size(), bytes.size() * 8.0 / secs / 1000.0);
+        std::fprintf(stderr, "%s: %zu frames (%zu coded), %zu bytes, %.3f kbit/s", args[1].c_str(),
+                     source_frames, in.track.frames.size(), bytes.size(),
+                     bytes.size() * 8.0 / secs / 1000.0);
         if (dropped) std::fprintf(stderr, ", %d right-side FAPs carried by symmetry", dropped);
         std::fprintf(stderr, "\n");
         std::size_t shown = 0;
@@ -166,8 +172,12 @@ int cmd_decode(const std::vector<std::string>& args) {
     } catch (const codec::FbaError& e) {
         throw std::runtime_error(args[0] + ": " + e.what());
     }
-    if (fill)
+    // What a player shows: mirrored sides copied back and skipped frames interpolated.
+    // --as-coded writes the planes exactly as the stream carries them.
+    if (fill) {
         for (codec::TrackFrame& t : track.frames) codec::fill_symmetric(t.faps);
+        track = codec::fill_skipped_frames(track);
+    }
     formats::FapWriteOptions wo;
     wo.comment = "decoded by facecast-fba from " + args[0];
     formats::write_fap_file(args[1], track, wo);

@@ -13,7 +13,8 @@ namespace {
 // linear search and linear update, halving (rounding up) when the total reaches 16383.
 struct PlainModel {
     std::vector<int> freq, cumul;
-    explicit PlainModel(int n) : freq(static_cast<std::size_t>(n), 1), cumul(static_cast<std::size_t>(n) + 1) {
+    explicit PlainModel(int n)
+        : freq(static_cast<std::size_t>(n), 1), cumul(static_cast<std::size_t>(n) + 1) {
         for (int j = 0; j < n; ++j) cumul[static_cast<std::size_t>(j)] = n - j;
         cumul[static_cast<std::size_t>(n)] = 0;
     }
@@ -91,7 +92,8 @@ TEST_CASE("symbols survive an encode/decode round trip, stuffing included", "[co
         std::vector<int> symbols(200 + rng() % 300);
         // Every third trial codes long runs of the last symbol, which sits at the bottom of
         // the interval and makes long zero runs: stuffing must kick in.
-        for (int& s : symbols) s = (trial % 3 == 0) ? n - 1 : static_cast<int>(rng() % static_cast<unsigned>(n));
+        for (int& s : symbols)
+            s = (trial % 3 == 0) ? n - 1 : static_cast<int>(rng() % static_cast<unsigned>(n));
 
         BitWriter w;
         {

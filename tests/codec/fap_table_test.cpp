@@ -20,9 +20,12 @@ std::vector<std::string> csv_fields(const std::string& line) {
     std::vector<std::string> out(1);
     bool quoted = false;
     for (char c : line) {
-        if (c == '"') quoted = !quoted;
-        else if (c == ',' && !quoted) out.emplace_back();
-        else if (c != '\r') out.back() += c;
+        if (c == '"')
+            quoted = !quoted;
+        else if (c == ',' && !quoted)
+            out.emplace_back();
+        else if (c != '\r')
+            out.back() += c;
     }
     return out;
 }
@@ -51,7 +54,8 @@ TEST_CASE("every FAP row matches fap-table.csv", "[codec][fap]") {
         if (f[4] == "na") {
             CHECK(info.direction == FapDirection::None);
         } else {
-            CHECK(f[4].substr(0, 2) == (info.direction == FapDirection::Unidirectional ? "U:" : "B:"));
+            CHECK(f[4].substr(0, 2) ==
+                  (info.direction == FapDirection::Unidirectional ? "U:" : "B:"));
             CHECK(info.positive_motion == f[4].substr(2));
         }
         CHECK(info.group == std::stoi(f[5]));
@@ -66,9 +70,11 @@ TEST_CASE("every FAP row matches fap-table.csv", "[codec][fap]") {
 
 TEST_CASE("predictive ranges match the table in mpeg4-fba.md", "[codec][fap]") {
     const std::string md = test::read_text(test::shared_dir() / "reference/mpeg4-fba.md");
-    const std::regex row(R"(\| (\d+) \| (\w+) \| [^|]+\| [^|]+\| [^|]+\| (\d+) \| [^|]+\| (\d+) \| ±(\d+) \| ±(\d+) \|)");
+    const std::regex row(
+        R"(\| (\d+) \| (\w+) \| [^|]+\| [^|]+\| [^|]+\| (\d+) \| [^|]+\| (\d+) \| ±(\d+) \| ±(\d+) \|)");
     int checked = 0;
-    for (auto it = std::sregex_iterator(md.begin(), md.end(), row); it != std::sregex_iterator(); ++it) {
+    for (auto it = std::sregex_iterator(md.begin(), md.end(), row); it != std::sregex_iterator();
+         ++it) {
         const int n = std::stoi((*it)[1]);
         INFO("FAP " << n);
         const FapInfo& info = fap_info(n);
@@ -86,7 +92,8 @@ TEST_CASE("groups cover FAPs 1..68 once, as the bitstream's mask groups", "[code
     int next = 1;
     for (const FapGroup& g : fap_groups()) {
         CHECK(g.first == next);
-        for (int f = g.first; f <= g.last; ++f) CHECK(fap_info(f).group == static_cast<int>(&g - fap_groups().data()) + 1);
+        for (int f = g.first; f <= g.last; ++f)
+            CHECK(fap_info(f).group == static_cast<int>(&g - fap_groups().data()) + 1);
         next = g.last + 1;
     }
     CHECK(next == kNumFaps + 1);
@@ -129,9 +136,9 @@ TEST_CASE("FAPU from a neutral face", "[codec][fapu]") {
     CHECK(u.mw == Approx(50 / 1024.0));
     CHECK(u.irisd == Approx(16 / 1024.0));
     CHECK(u.size_of(FapUnit::AU) == Approx(1e-5));
-    CHECK(u.to_model(3, 1024) == Approx(30.0));           // open_jaw in MNS
-    CHECK(u.to_model(23, 100000) == Approx(1.0));         // yaw_l_eyeball in AU: 1 rad
-    CHECK(u.to_model(19, 512) == Approx(8.0));            // eyelid in IRISD
+    CHECK(u.to_model(3, 1024) == Approx(30.0));    // open_jaw in MNS
+    CHECK(u.to_model(23, 100000) == Approx(1.0));  // yaw_l_eyeball in AU: 1 rad
+    CHECK(u.to_model(19, 512) == Approx(8.0));     // eyelid in IRISD
     CHECK_THROWS_AS(Fapu::from_neutral_face({0, 51, 30, 50, 16}), std::invalid_argument);
 }
 

@@ -12,9 +12,12 @@ using namespace facecast::codec;
 namespace {
 
 std::vector<std::uint8_t> sample_stream(int frames, int q) {
-    auto track = test::random_walk(static_cast<std::uint32_t>(frames + q), frames, test::jaw_and_lips(), 30, 400);
-    for (std::size_t k = 0; k < track.size(); k += 4) track[k].set_viseme({static_cast<int>(k % 15), 2, 40, false});
-    for (std::size_t k = 20; k < track.size(); k += 7) track[k].set_expression({1, 30, 2, 10, false, true});
+    auto track = test::random_walk(static_cast<std::uint32_t>(frames + q), frames,
+                                   test::jaw_and_lips(), 30, 400);
+    for (std::size_t k = 0; k < track.size(); k += 4)
+        track[k].set_viseme({static_cast<int>(k % 15), 2, 40, false});
+    for (std::size_t k = 20; k < track.size(); k += 7)
+        track[k].set_expression({1, 30, 2, 10, false, true});
     FbaEncoderOptions opt;
     opt.fap_quant = q;
     opt.intra_interval = 12;
@@ -72,22 +75,30 @@ TEST_CASE("thousands of random bit flips give frames or a clean error", "[codec]
     CHECK(survived > 0);
 }
 
-TEST_CASE("random garbage and hostile headers are rejected without running away", "[codec][corrupt]") {
+TEST_CASE("random garbage and hostile headers are rejected without running away",
+          "[codec][corrupt]") {
     std::mt19937 rng(99);
     for (int trial = 0; trial < 500; ++trial) {
         std::vector<std::uint8_t> junk(8 + rng() % 600);
         for (auto& b : junk) b = static_cast<std::uint8_t>(rng());
         if (trial % 2) {  // a valid start code in front, so the plane parser sees the junk
-            junk[0] = 0; junk[1] = 0; junk[2] = 1; junk[3] = 0xBA;
+            junk[0] = 0;
+            junk[1] = 0;
+            junk[2] = 1;
+            junk[3] = 0xBA;
         }
         outcome(junk);
     }
     // All ones: an endless-looking skip count, marker bits that pass, huge bounds.
     std::vector<std::uint8_t> ones(4096, 0xFF);
-    ones[0] = 0; ones[1] = 0; ones[2] = 1; ones[3] = 0xBA;
+    ones[0] = 0;
+    ones[1] = 0;
+    ones[2] = 1;
+    ones[3] = 0xBA;
     CHECK(outcome(ones) == -1);
     std::vector<std::uint8_t> zeros(4096, 0x00);
-    zeros[2] = 1; zeros[3] = 0xBA;
+    zeros[2] = 1;
+    zeros[3] = 0xBA;
     CHECK(outcome(zeros) == -1);
 }
 
@@ -125,15 +136,26 @@ TEST_CASE("errors name what is wrong and where", "[codec][corrupt]") {
     SECTION("DCT coding type") {
         // Intra plane: 1 01 | frame rate 0 | time code 0 | skip 0 | fap_quant 00001 |
         // 10 x (marker 1, type 00) | gender 0 | coding_type 1
-        std::string bits = "101" "0" "0" "0" "00001";
+        std::string bits =
+            "101"
+            "0"
+            "0"
+            "0"
+            "00001";
         for (int g = 0; g < 10; ++g) bits += "100";
-        bits += "0" "1";
+        bits +=
+            "0"
+            "1";
         std::vector<std::uint8_t> s = {0, 0, 1, 0xBA};
         std::uint8_t acc = 0;
         int n = 0;
         for (char c : bits) {
             acc = static_cast<std::uint8_t>((acc << 1) | (c == '1'));
-            if (++n == 8) { s.push_back(acc); acc = 0; n = 0; }
+            if (++n == 8) {
+                s.push_back(acc);
+                acc = 0;
+                n = 0;
+            }
         }
         s.push_back(static_cast<std::uint8_t>(acc << (8 - n)));
         for (int i = 0; i < 8; ++i) s.push_back(0);

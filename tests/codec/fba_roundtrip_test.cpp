@@ -58,7 +58,8 @@ std::vector<int> all_low_level() { return test::fap_range(3, 68); }
 
 }  // namespace
 
-TEST_CASE("intra frames: every FAP decodes to its value quantised by QP x fap_quant", "[codec][roundtrip]") {
+TEST_CASE("intra frames: every FAP decodes to its value quantised by QP x fap_quant",
+          "[codec][roundtrip]") {
     for (int q : {1, 2, 3, 8, 31}) {
         for (std::uint32_t seed : {1u, 2u, 3u}) {
             INFO("fap_quant " << q << " seed " << seed);
@@ -88,7 +89,8 @@ TEST_CASE("intra frames: every FAP decodes to its value quantised by QP x fap_qu
     }
 }
 
-TEST_CASE("predictive frames: the closed loop stays within half a step of every value", "[codec][roundtrip]") {
+TEST_CASE("predictive frames: the closed loop stays within half a step of every value",
+          "[codec][roundtrip]") {
     for (int q : {0, 1, 2, 5, 31}) {
         for (std::uint32_t seed : {11u, 12u}) {
             INFO("fap_quant " << q << " seed " << seed);
@@ -100,9 +102,10 @@ TEST_CASE("predictive frames: the closed loop stays within half a step of every 
                 for (int fap : all_low_level()) {
                     const int lim = test::widest_value(fap, q);
                     const int max_step = lim / 3;
-                    v[static_cast<std::size_t>(fap)] = std::clamp(
-                        v[static_cast<std::size_t>(fap)] + std::uniform_int_distribution<int>(-max_step, max_step)(rng),
-                        -lim / 2, lim / 2);
+                    v[static_cast<std::size_t>(fap)] =
+                        std::clamp(v[static_cast<std::size_t>(fap)] +
+                                       std::uniform_int_distribution<int>(-max_step, max_step)(rng),
+                                   -lim / 2, lim / 2);
                     f.set(fap, v[static_cast<std::size_t>(fap)]);
                 }
             FbaEncoderOptions opt;
@@ -115,7 +118,8 @@ TEST_CASE("predictive frames: the closed loop stays within half a step of every 
                 for (int fap : all_low_level()) {
                     const int step = step_of(fap, q);
                     const int got = c.decoded[k].faps.value(fap);
-                    INFO("frame " << k << " FAP " << fap << " value " << frames[k].value(fap) << " got " << got);
+                    INFO("frame " << k << " FAP " << fap << " value " << frames[k].value(fap)
+                                  << " got " << got);
                     REQUIRE(std::abs(got - frames[k].value(fap)) <= step / 2);
                     if (step > 0) REQUIRE(got % step == 0);
                 }
@@ -130,10 +134,11 @@ TEST_CASE("FAP 1 and FAP 2 round trip in both frame kinds", "[codec][roundtrip]"
     std::mt19937 rng(5);
     std::vector<FapFrame> frames(200);
     for (FapFrame& f : frames) {
-        f.set_viseme({static_cast<int>(rng() % 15), static_cast<int>(rng() % 15), static_cast<int>(rng() % 64),
-                      (rng() & 1) != 0});
-        f.set_expression({static_cast<int>(rng() % 7), static_cast<int>(rng() % 64), static_cast<int>(rng() % 7),
-                          static_cast<int>(rng() % 64), (rng() & 1) != 0, (rng() & 1) != 0});
+        f.set_viseme({static_cast<int>(rng() % 15), static_cast<int>(rng() % 15),
+                      static_cast<int>(rng() % 64), (rng() & 1) != 0});
+        f.set_expression({static_cast<int>(rng() % 7), static_cast<int>(rng() % 64),
+                          static_cast<int>(rng() % 7), static_cast<int>(rng() % 64),
+                          (rng() & 1) != 0, (rng() & 1) != 0});
         f.set(3, static_cast<int>(rng() % 400));
     }
     for (int q : {1, 2, 4, 31}) {
@@ -150,7 +155,8 @@ TEST_CASE("FAP 1 and FAP 2 round trip in both frame kinds", "[codec][roundtrip]"
             CHECK(out.viseme.select1 == in.viseme.select1);
             CHECK(out.viseme.select2 == in.viseme.select2);
             CHECK(out.viseme.define == in.viseme.define);
-            CHECK(std::abs(out.viseme.blend - in.viseme.blend) <= q / 2 + (c.decoded[k].intra ? 0 : q / 2));
+            CHECK(std::abs(out.viseme.blend - in.viseme.blend) <=
+                  q / 2 + (c.decoded[k].intra ? 0 : q / 2));
             CHECK(out.expression.select1 == in.expression.select1);
             CHECK(out.expression.select2 == in.expression.select2);
             CHECK(std::abs(out.expression.intensity1 - in.expression.intensity1) <= q);
@@ -162,7 +168,8 @@ TEST_CASE("FAP 1 and FAP 2 round trip in both frame kinds", "[codec][roundtrip]"
     }
 }
 
-TEST_CASE("range limits: values at the edge fit, values beyond are clipped or sent with new bounds", "[codec][roundtrip]") {
+TEST_CASE("range limits: values at the edge fit, values beyond are clipped or sent with new bounds",
+          "[codec][roundtrip]") {
     const int q = 2;
     std::vector<FapFrame> frames(3);
     for (int fap : all_low_level()) {
@@ -180,13 +187,15 @@ TEST_CASE("range limits: values at the edge fit, values beyond are clipped or se
         CHECK(c.decoded[1].intra);  // forced
         CHECK(c.decoded[1].faps == frames[1]);
         bool forced = false, clipped = false;
-        for (const auto& e : c.encoded[1].events) forced |= e.kind == EncodeEvent::Kind::ForcedIntra;
+        for (const auto& e : c.encoded[1].events)
+            forced |= e.kind == EncodeEvent::Kind::ForcedIntra;
         for (const auto& e : c.encoded[2].events) clipped |= e.kind == EncodeEvent::Kind::Clipped;
         CHECK(forced);
         CHECK(clipped);
         CHECK(c.decoded[2].faps == frames[0]);  // clipped to the edge
         bool said = false;
-        for (const auto& e : c.encoded[2].events) said |= e.to_string().find("clipped to") != std::string::npos;
+        for (const auto& e : c.encoded[2].events)
+            said |= e.to_string().find("clipped to") != std::string::npos;
         CHECK(said);
     }
     SECTION("overflow -> clip keeps predictive frames and catches up") {
@@ -210,7 +219,8 @@ TEST_CASE("range limits: values at the edge fit, values beyond are clipped or se
         CHECK(c.decoded[1].intra);
         CHECK(c.decoded[1].faps == frames[1]);
         bool widened = false;
-        for (const auto& e : c.encoded[1].events) widened |= e.kind == EncodeEvent::Kind::WidenedBounds;
+        for (const auto& e : c.encoded[1].events)
+            widened |= e.kind == EncodeEvent::Kind::WidenedBounds;
         CHECK(widened);
     }
 }
@@ -277,8 +287,11 @@ TEST_CASE("fap_quant 0 codes values unscaled; 31 codes them coarsely", "[codec][
         for (std::size_t k = 0; k < frames.size(); ++k)
             for (int fap : all_low_level()) {
                 const int step = step_of(fap, q);
-                if (q == 0) REQUIRE(c.decoded[k].faps.value(fap) == frames[k].value(fap));
-                else REQUIRE(std::abs(c.decoded[k].faps.value(fap) - frames[k].value(fap)) <= step / 2);
+                if (q == 0)
+                    REQUIRE(c.decoded[k].faps.value(fap) == frames[k].value(fap));
+                else
+                    REQUIRE(std::abs(c.decoded[k].faps.value(fap) - frames[k].value(fap)) <=
+                            step / 2);
             }
     }
 }
@@ -312,7 +325,8 @@ TEST_CASE("100 000 frames round trip, adaptive models halving many times", "[cod
     for (const EncodedFrame& e : c.encoded) REQUIRE(e.events.empty());
 }
 
-TEST_CASE("fitted bounds cost fewer bits than the widest ones at the same error", "[codec][roundtrip]") {
+TEST_CASE("fitted bounds cost fewer bits than the widest ones at the same error",
+          "[codec][roundtrip]") {
     const auto frames = test::random_walk(31, 500, test::jaw_and_lips(), 6, 200);
     FbaEncoderOptions widest;
     widest.fap_quant = 2;

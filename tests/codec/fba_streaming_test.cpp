@@ -10,7 +10,8 @@ using namespace facecast::codec;
 
 namespace {
 
-std::vector<std::uint8_t> encode_all(const std::vector<FapFrame>& frames, const FbaEncoderOptions& opt) {
+std::vector<std::uint8_t> encode_all(const std::vector<FapFrame>& frames,
+                                     const FbaEncoderOptions& opt) {
     FbaEncoder enc(opt);
     for (const FapFrame& f : frames) enc.encode(f);
     std::vector<std::uint8_t> out = enc.take_bytes();
@@ -21,7 +22,8 @@ std::vector<std::uint8_t> encode_all(const std::vector<FapFrame>& frames, const 
 
 std::vector<FapFrame> speechy(int n) {
     auto frames = test::random_walk(4, n, test::jaw_and_lips(), 8, 300);
-    for (std::size_t k = 0; k < frames.size(); k += 3) frames[k].set_viseme({static_cast<int>(k % 15), 0, 63, false});
+    for (std::size_t k = 0; k < frames.size(); k += 3)
+        frames[k].set_viseme({static_cast<int>(k % 15), 0, 63, false});
     // FAP 1 on every third frame only: masks change, so intra frames come and go too.
     return frames;
 }
@@ -78,7 +80,8 @@ TEST_CASE("a frame is not returned before all of its bits have arrived", "[codec
     CHECK(returned == whole.size());
 }
 
-TEST_CASE("one packet per plane: every frame decodes as soon as its packet arrives", "[codec][streaming]") {
+TEST_CASE("one packet per plane: every frame decodes as soon as its packet arrives",
+          "[codec][streaming]") {
     const auto frames = speechy(200);
     FbaEncoderOptions opt;
     opt.fap_quant = 3;

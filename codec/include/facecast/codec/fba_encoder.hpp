@@ -47,6 +47,10 @@ struct FbaEncoderOptions {
     BoundsMode bounds = BoundsMode::Widest;
     FapLimitTable limits{};  // for BoundsMode::Fitted
     OverflowPolicy overflow = OverflowPolicy::Intra;
+    // Per FAP (FAPU): code values on multiples of this step rather than of QP x fap_quant,
+    // for FAPs whose range is large enough to take coarser steps (see steps_for_error()).
+    // 0, or anything below QP x fap_quant, means the plain step.
+    std::array<int, kNumFaps + 1> steps{};
 };
 
 // Something the encoder did to a value it could not code as given.
@@ -108,9 +112,10 @@ class FbaEncoder {
     std::unique_ptr<Impl> impl_;
 };
 
-// Limits that cover a whole track at this fap_quant, with room for the closed loop's
-// quantisation error; Fitted bounds from these never need an overflow.
-FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant);
+// Limits that cover a whole track at this fap_quant (and these coarser steps, if any), with
+// room for the closed loop's quantisation error; Fitted bounds from these never overflow.
+FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant,
+                         const std::array<int, kNumFaps + 1>& steps = {});
 
 // Encodes a whole track into a complete stream (the fba_object start code to the end code).
 std::vector<std::uint8_t> encode_track(const FapTrack& track, const FbaEncoderOptions& options,

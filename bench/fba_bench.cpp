@@ -1,0 +1,290 @@
+// FBA codec benchmark: rate against error, encode/decode speed, and text compressors.
+//
+// Prints markdown tables. Usage: facecast-bench-fba [--seconds S] [--out DIR] [--runs N]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "facecast/codec/fap_track.hpp"
+#include "facecast/codec/fba_decoder.hpp"
+#include "facecast/codec/fba_encoder.hpp"
+#include "facecast/formats/fap_file.hpp"
+#include "speech_track.hpp"
+
+using namespace facecast;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct Config {
+    int fap_quant = 1;
+    int intra_interval = 0;
+    bool symmetric = true;
+    codec::BoundsMode bounds = codec::BoundsMode::Fitted;
+    double error_percent = 0;  // per-FAP coarse steps for this mean error (% of range); 0 = off
+    double thin_percent = 0;   // skip frames interpolable within this % of range; 0 = off
+};
+
+struct Result {
+    double kbps = 0;
+    double mean_abs = 0;            // FAPU, over every FAP and frame
+    double max_abs = 0;             // FAPU
+    double worst_mean_percent = 0;  // the worst FAP's mean error as % of its used range
+    int worst_fap = 0;
+    std::size_t bytes = 0;
+    std::size_t events = 0;
+};
+
+std::vector<codec::FapFrame> frames_of(const codec::FapTrack& t) {
+    std::vector<codec::FapFrame> v;
+    for (const auto& f : t.frames) v.push_back(f.faps);
+    return v;
+}
+
+// The track as the encoder sees it after the levers of this configuration.
+codec::FapTrack prepare(const codec::FapTrack& source, const Config& c) {
+    codec::FapTrack t = source;
+    if (c.symmetric) codec::drop_mirrored(t, 0);
+    if (c.thin_percent > 0) {
+        const codec::UsedRanges r = codec::used_ranges(source);
+        codec::FapValueTable tol{};
+        for (int f = 3; f <= codec::kNumFaps; ++f)
+            tol[static_cast<std::size_t>(f)] = static_cast<int>(c.thin_percent / 100.0 * r.span(f));
+        t = codec::thin_frames(t, tol);
+    }
+    return t;
+}
+
+codec::FbaEncoderOptions options_for(const Config& c, const codec::FapTrack& source,
+                                     const codec::FapTrack& coded) {
+    codec::FbaEncoderOptions o;
+    o.fap_quant = c.fap_quant;
+    o.intra_interval = c.intra_interval;
+    o.frame_rate = codec::FrameRate::nearest(coded.fps);
+    o.bounds = c.bounds;
+    if (c.error_percent > 0)
+        o.steps = codec::steps_for_error(codec::used_ranges(source), c.error_percent, c.fap_quant);
+    if (c.bounds == codec::BoundsMode::Fitted)
+        o.limits = codec::fit_limits(frames_of(coded), c.fap_quant, o.steps);
+    return o;
+}
+
+Result measure(const codec::FapTrack& source, const Config& c) {
+    const codec::FapTrack coded = prepare(source, c);
+    std::vector<codec::EncodeEvent> events;
+    const auto bytes = codec::encode_track(coded, options_for(c, source, coded), &events);
+    const auto planes = codec::decode_stream(bytes);
+    codec::FapTrack decoded;
+    for (const auto& p : planes) {
+        decoded.frames.push_back({p.number, p.faps});
+        codec::fill_symmetric(decoded.frames.back().faps);
+    }
+    decoded = codec::fill_skipped_frames(decoded);
+    Result r;
+    r.bytes = bytes.size();
+    r.events = events.size();
+    r.kbps = bytes.size() * 8.0 / (source.frames.size() / source.fps) / 1000.0;
+    std::array<double, codec::kNumFaps + 1> sum{};
+    const codec::UsedRanges used = codec::used_ranges(source);
+    double total = 0;
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < source.frames.size(); ++k) {
+        const codec::FapFrame& out = decoded.frames[k].faps;
+        const codec::FapFrame& in = source.frames[k].faps;
+        for (int f = 3; f <= codec::kNumFaps; ++f) {
+            if (!in.has(f)) continue;
+            const double e = std::abs(out.value(f) - in.value(f));
+            sum[static_cast<std::size_t>(f)] += e;
+            total += e;
+            ++n;
+            r.max_abs = std::max(r.max_abs, e);
+        }
+    }
+    r.mean_abs = n ? total / n : 0;
+    for (int f = 3; f <= codec::kNumFaps; ++f) {
+        const auto i = static_cast<std::size_t>(f);
+        if (used.span(f) <= 0) continue;  // a FAP that never moves has no range to be 1% of
+        const double pct = 100.0 * sum[i] / source.frames.size() / used.span(f);
+        if (pct > r.worst_mean_percent) {
+            r.worst_mean_percent = pct;
+            r.worst_fap = f;
+        }
+    }
+    return r;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+// Frames per second of encode and decode, median of `runs` runs.
+std::pair<double, double> speed(const codec::FapTrack& source, const Config& c, int runs) {
+    const codec::FapTrack coded = prepare(source, c);
+    const codec::FbaEncoderOptions o = options_for(c, source, coded);
+    const auto bytes = codec::encode_track(coded, o);
+    // Repeat the track so each timing covers at least ~0.2 s of work.
+    const int reps = 40;
+    std::vector<double> enc, dec;
+    for (int r = 0; r < runs; ++r) {
+        auto t0 = Clock::now();
+        std::size_t sink = 0;
+        for (int i = 0; i < reps; ++i) sink += codec::encode_track(coded, o).size();
+        auto t1 = Clock::now();
+        for (int i = 0; i < reps; ++i) sink += codec::decode_stream(bytes).size();
+        auto t2 = Clock::now();
+        if (sink == 0) std::puts("");
+        const double frames = static_cast<double>(reps) * coded.frames.size();  // planes coded
+        enc.push_back(frames / std::chrono::duration<double>(t1 - t0).count());
+        dec.push_back(frames / std::chrono::duration<double>(t2 - t1).count());
+    }
+    return {median(enc), median(dec)};
+}
+
+std::size_t compressed_size(const std::string& cmd, const std::filesystem::path& file) {
+    const std::string full = cmd + " < '" + file.string() + "' | wc -c";
+    FILE* p = popen(full.c_str(), "r");
+    if (!p) return 0;
+    unsigned long n = 0;
+    if (std::fscanf(p, "%lu", &n) != 1) n = 0;
+    pclose(p);
+    return n;
+}
+
+const char* interval_name(int i) {
+    static char buf[32];
+    if (i == 0) return "first only";
+    std::snprintf(buf, sizeof buf, "every %d", i);
+    return buf;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    double seconds = 60;
+    int runs = 5;
+    std::filesystem::path out = "bench/out";
+    std::filesystem::path track_file;
+    std::filesystem::path write_track;  // only write the generated track there, and stop
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--seconds" && i + 1 < argc)
+            seconds = std::atof(argv[++i]);
+        else if (a == "--runs" && i + 1 < argc)
+            runs = std::atoi(argv[++i]);
+        else if (a == "--out" && i + 1 < argc)
+            out = argv[++i];
+        else if (a == "--track" && i + 1 < argc)
+            track_file = argv[++i];
+        else if (a == "--write-track" && i + 1 < argc)
+            write_track = argv[++i];
+        else {
+            std::fprintf(stderr,
+                         "usage: facecast-bench-fba [--seconds S] [--runs N] [--out DIR] [--track "
+                         "FILE.fap] [--write-track FILE.fap]\n");
+            return 2;
+        }
+    }
+    std::filesystem::create_directories(out);
+    bench::SpeechTrackOptions so;
+    so.seconds = seconds;
+    if (!write_track.empty()) {
+        formats::FapWriteOptions wo;
+        wo.comment = "speech-like jaw and lip motion: facecast-bench-fba --seconds " +
+                     std::to_string(seconds) + " --write-track (bench/speech_track.cpp, seed " +
+                     std::to_string(so.seed) + ")";
+        formats::write_fap_file(write_track, bench::speech_like_track(so), wo);
+        return 0;
+    }
+    const codec::FapTrack track = track_file.empty() ? bench::speech_like_track(so)
+                                                     : formats::read_fap_file(track_file).track;
+    if (track_file.empty())
+        std::printf(
+            "Speech-like track: %zu frames at %g fps (%.0f s), FAPs 3-18 and 51-60, seed %u "
+            "(bench/speech_track.cpp).\n\n",
+            track.frames.size(), track.fps, seconds, so.seed);
+    else
+        std::printf("Track %s: %zu frames at %g fps.\n\n", track_file.c_str(), track.frames.size(),
+                    track.fps);
+
+    std::printf(
+        "## Rate against error (fitted bounds; symmetric = right side carried by the left)\n\n");
+    std::printf(
+        "| fap_quant | intra | symmetric | kbit/s | mean abs err (FAPU) | max abs err (FAPU) | "
+        "worst FAP: mean err %% of range |\n");
+    std::printf("|---:|---|---|---:|---:|---:|---|\n");
+    for (int interval : {0, 25, 125}) {
+        for (int q : {1, 2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 31}) {
+            for (bool sym : {true, false}) {
+                if (!sym && interval != 0) continue;
+                const Result r = measure(track, {q, interval, sym});
+                std::printf(
+                    "| %d | %s | %s | %.3f | %.2f | %.0f | %.2f %% (FAP %d %s) |\n", q,
+                    interval_name(interval), sym ? "yes" : "no", r.kbps, r.mean_abs, r.max_abs,
+                    r.worst_mean_percent, r.worst_fap,
+                    r.worst_fap ? std::string(codec::fap_info(r.worst_fap).name).c_str() : "");
+            }
+        }
+    }
+    std::printf(
+        "\n## Per-FAP steps for a target error, and skipped frames (fap_quant 1, fitted, "
+        "symmetric, first frame intra)\n\n");
+    std::printf(
+        "| target err %% | thin %% | intra | kbit/s | mean abs err (FAPU) | max abs err (FAPU) | "
+        "worst FAP: mean err %% of range |\n");
+    std::printf("|---:|---:|---|---:|---:|---:|---|\n");
+    for (int interval : {0, 125})
+        for (double target : {0.5, 0.75, 0.9, 0.95})
+            for (double thin : {0.0, 1.0, 2.0, 3.0, 4.0, 6.0}) {
+                const Result r =
+                    measure(track, {1, interval, true, codec::BoundsMode::Fitted, target, thin});
+                std::printf(
+                    "| %.2f | %.1f | %s | %.3f | %.2f | %.0f | %.2f %% (FAP %d %s) |\n", target,
+                    thin, interval_name(interval), r.kbps, r.mean_abs, r.max_abs,
+                    r.worst_mean_percent, r.worst_fap,
+                    r.worst_fap ? std::string(codec::fap_info(r.worst_fap).name).c_str() : "");
+            }
+    std::printf(
+        "\n## The reference encoder's choices (widest bounds, every FAP coded, first frame "
+        "intra)\n\n");
+    std::printf(
+        "| fap_quant | kbit/s | mean abs err (FAPU) | worst FAP: mean err %% of range "
+        "|\n|---:|---:|---:|---:|\n");
+    for (int q : {1, 2, 4}) {
+        const Result r = measure(track, {q, 0, false, codec::BoundsMode::Widest});
+        std::printf("| %d | %.3f | %.2f | %.2f %% |\n", q, r.kbps, r.mean_abs,
+                    r.worst_mean_percent);
+    }
+
+    std::printf("\n## Speed (one core, planes coded or decoded per second, median of %d runs)\n\n",
+                runs);
+    std::printf("| configuration | encode frames/s | decode frames/s |\n|---|---:|---:|\n");
+    const Config best{1, 0, true, codec::BoundsMode::Fitted, 0.95, 3.0};
+    const Config widest{1, 0, false, codec::BoundsMode::Widest};
+    const auto [e1, d1] = speed(track, best, runs);
+    std::printf(
+        "| fitted, symmetric, 0.95%% error steps, 3%% thinning (the demo's choices) | %.0f | %.0f "
+        "|\n",
+        e1, d1);
+    const auto [e2, d2] = speed(track, widest, runs);
+    std::printf("| widest bounds, fap_quant 1, all 26 FAPs (reference choices) | %.0f | %.0f |\n",
+                e2, d2);
+
+    const std::filesystem::path fap = out / "speech_like.fap";
+    formats::write_fap_file(fap, track);
+    const std::size_t raw = std::filesystem::file_size(fap);
+    const double secs = track.frames.size() / track.fps;
+    std::printf(
+        "\n## The same track as .fap text, compressed losslessly\n\n| form | bytes | kbit/s "
+        "|\n|---|---:|---:|\n");
+    std::printf("| .fap text | %zu | %.3f |\n", raw, raw * 8.0 / secs / 1000);
+    for (const char* cmd : {"gzip -9 -c", "zstd -19 -c -q"}) {
+        const std::size_t n = compressed_size(cmd, fap);
+        std::printf("| %s | %zu | %.3f |\n", cmd, n, n * 8.0 / secs / 1000);
+    }
+    return 0;
+}

@@ -1,0 +1,135 @@
+#include "facecast/codec/fap_track.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+
+namespace facecast::codec {
+namespace {
+
+// Linear interpolation between two frames' values at frame number n.
+int interpolate(int va, int vb, std::int64_t na, std::int64_t nb, std::int64_t n) {
+    const double t = static_cast<double>(n - na) / static_cast<double>(nb - na);
+    return static_cast<int>(std::lround(va + (vb - va) * t));
+}
+
+bool same_high_level(const FapFrame& a, const FapFrame& b) {
+    return a.mask == b.mask && (!a.has(1) || a.viseme == b.viseme) &&
+           (!a.has(2) || a.expression == b.expression);
+}
+
+// Can every frame strictly between a and b be interpolated from them within tolerance?
+bool interpolable(const std::vector<TrackFrame>& f, std::size_t a, std::size_t b,
+                  const FapValueTable& tol) {
+    const FapFrame& fa = f[a].faps;
+    const FapFrame& fb = f[b].faps;
+    if (!same_high_level(fa, fb)) return false;
+    for (std::size_t j = a + 1; j < b; ++j) {
+        const FapFrame& fj = f[j].faps;
+        if (!same_high_level(fa, fj)) return false;
+        for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap) {
+            if (!fa.has(fap)) continue;
+            const int v =
+                interpolate(fa.value(fap), fb.value(fap), f[a].number, f[b].number, f[j].number);
+            if (std::abs(v - fj.value(fap)) > tol[static_cast<std::size_t>(fap)]) return false;
+        }
+    }
+    return true;
+}
+
+}  // namespace
+
+UsedRanges used_ranges(const FapTrack& track) {
+    UsedRanges r;
+    for (const TrackFrame& t : track.frames)
+        for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
+            if (!t.faps.has(f)) continue;
+            const auto i = static_cast<std::size_t>(f);
+            const int v = t.faps.value(f);
+            if (!r.present.test(i)) {
+                r.min[i] = r.max[i] = v;
+                r.present.set(i);
+            }
+            r.min[i] = std::min(r.min[i], v);
+            r.max[i] = std::max(r.max[i], v);
+        }
+    return r;
+}
+
+int drop_mirrored(FapTrack& track, int tolerance) {
+    int dropped = 0;
+    for (int right = kFirstLowLevelFap; right <= kNumFaps; ++right) {
+        const int left = symmetric_counterpart(right);
+        if (left == 0 || left > right) continue;  // the left twin has the smaller number
+        bool present = false, mirrors = true;
+        for (const TrackFrame& t : track.frames) {
+            if (!t.faps.has(right)) continue;
+            present = true;
+            if (!t.faps.has(left) ||
+                std::abs(t.faps.value(left) - t.faps.value(right)) > tolerance) {
+                mirrors = false;
+                break;
+            }
+        }
+        if (!present || !mirrors) continue;
+        for (TrackFrame& t : track.frames) t.faps.clear(right);
+        ++dropped;
+    }
+    return dropped;
+}
+
+FapTrack thin_frames(const FapTrack& track, const FapValueTable& tolerance, int max_gap) {
+    FapTrack out;
+    out.name = track.name;
+    out.fps = track.fps;
+    const auto& f = track.frames;
+    if (f.empty()) return out;
+    std::size_t a = 0;
+    out.frames.push_back(f[0]);
+    while (a + 1 < f.size()) {
+        std::size_t keep = a + 1;
+        for (std::size_t b = a + 2; b < f.size() && b <= a + 1 + static_cast<std::size_t>(max_gap);
+             ++b) {
+            if (!interpolable(f, a, b, tolerance)) break;
+            keep = b;
+        }
+        out.frames.push_back(f[keep]);
+        a = keep;
+    }
+    return out;
+}
+
+FapTrack fill_skipped_frames(const FapTrack& track) {
+    FapTrack out;
+    out.name = track.name;
+    out.fps = track.fps;
+    const auto& f = track.frames;
+    for (std::size_t k = 0; k < f.size(); ++k) {
+        out.frames.push_back(f[k]);
+        if (k + 1 == f.size()) break;
+        const TrackFrame& a = f[k];
+        const TrackFrame& b = f[k + 1];
+        for (std::int64_t n = a.number + 1; n < b.number; ++n) {
+            TrackFrame t{n, a.faps};
+            for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap)
+                if (a.faps.has(fap) && b.faps.has(fap))
+                    t.faps.values[static_cast<std::size_t>(fap)] =
+                        interpolate(a.faps.value(fap), b.faps.value(fap), a.number, b.number, n);
+            out.frames.push_back(t);
+        }
+    }
+    return out;
+}
+
+FapValueTable steps_for_error(const UsedRanges& ranges, double percent, int fap_quant) {
+    FapValueTable steps{};
+    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
+        const auto i = static_cast<std::size_t>(f);
+        const int base = std::max(fap_info(f).quant_step * fap_quant, 1);
+        const double wanted = 4.0 * percent / 100.0 * ranges.span(f);
+        steps[i] = std::max(1, static_cast<int>(wanted / base)) * base;
+    }
+    return steps;
+}
+
+}  // namespace facecast::codec
