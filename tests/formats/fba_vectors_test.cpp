@@ -38,6 +38,20 @@ int case_fap_quant(const std::filesystem::path& dir) {
     return std::stoi(m[1].str());
 }
 
+// Runs body(dir) in a section of its own for every case folder.
+template <class Body>
+void for_each_case(Body&& body) {
+    const std::vector<std::filesystem::path> cases = vector_cases();
+    REQUIRE(cases.size() >= 24);
+    for (const std::filesystem::path& dir : cases) {
+        const std::string name = dir.filename().string();
+        DYNAMIC_SECTION(name) {
+            INFO("case " << name);
+            body(dir);
+        }
+    }
+}
+
 }  // namespace
 
 TEST_CASE("conformance vectors: there are enough of them", "[vector]") {
@@ -46,54 +60,42 @@ TEST_CASE("conformance vectors: there are enough of them", "[vector]") {
 }
 
 TEST_CASE("conformance vectors: stream.fba decodes to exactly reference.fap", "[vector]") {
-    const std::vector<std::filesystem::path> cases = vector_cases();
-    REQUIRE(cases.size() >= 24);
-    for (const std::filesystem::path& dir : cases) {
-        const std::string name = dir.filename().string();
-        DYNAMIC_SECTION(name) {
-            INFO("case " << name);
-            const std::vector<std::uint8_t> stream = formats::read_binary_file(dir / "stream.fba");
-            const formats::FapFile ref = formats::read_fap_file(dir / "reference.fap");
-            const std::vector<codec::FbaFrame> planes = codec::decode_stream(stream);
-            REQUIRE(planes.size() == ref.track.frames.size());
-            for (std::size_t k = 0; k < planes.size(); ++k) {
-                const codec::FapFrame& got = planes[k].faps;
-                const codec::FapFrame& want = ref.track.frames[k].faps;
-                INFO("frame " << k << "\n decoded:   " << codec::describe(got)
-                              << "\n reference: " << codec::describe(want));
-                CHECK(planes[k].number == ref.track.frames[k].number);
-                REQUIRE(got.mask == want.mask);
-                REQUIRE(got == want);
-            }
+    for_each_case([](const std::filesystem::path& dir) {
+        const std::vector<std::uint8_t> stream = formats::read_binary_file(dir / "stream.fba");
+        const formats::FapFile ref = formats::read_fap_file(dir / "reference.fap");
+        const std::vector<codec::FbaFrame> planes = codec::decode_stream(stream);
+        REQUIRE(planes.size() == ref.track.frames.size());
+        for (std::size_t k = 0; k < planes.size(); ++k) {
+            const codec::FapFrame& got = planes[k].faps;
+            const codec::FapFrame& want = ref.track.frames[k].faps;
+            INFO("frame " << k << "\n decoded:   " << codec::describe(got)
+                          << "\n reference: " << codec::describe(want));
+            CHECK(planes[k].number == ref.track.frames[k].number);
+            REQUIRE(got.mask == want.mask);
+            REQUIRE(got == want);
         }
-    }
+    });
 }
 
 TEST_CASE("conformance vectors: source.fap encodes to stream.fba byte for byte", "[vector]") {
-    const std::vector<std::filesystem::path> cases = vector_cases();
-    REQUIRE(cases.size() >= 24);
-    for (const std::filesystem::path& dir : cases) {
-        const std::string name = dir.filename().string();
-        DYNAMIC_SECTION(name) {
-            INFO("case " << name);
-            const int fap_quant = case_fap_quant(dir);
-            REQUIRE(fap_quant >= 0);
-            const formats::FapFile src = formats::read_fap_file(dir / "source.fap");
-            const std::vector<std::uint8_t> want = formats::read_binary_file(dir / "stream.fba");
+    for_each_case([](const std::filesystem::path& dir) {
+        const int fap_quant = case_fap_quant(dir);
+        REQUIRE(fap_quant >= 0);
+        const formats::FapFile src = formats::read_fap_file(dir / "source.fap");
+        const std::vector<std::uint8_t> want = formats::read_binary_file(dir / "stream.fba");
 
-            codec::FbaEncoderOptions opt;
-            opt.fap_quant = fap_quant;
-            opt.frame_rate = codec::FrameRate::nearest(src.track.fps);
-            opt.frame_rate_on_every_intra = false;
-            opt.bounds = codec::BoundsMode::Widest;
-            std::vector<codec::EncodeEvent> events;
-            const std::vector<std::uint8_t> got = codec::encode_track(src.track, opt, &events);
+        codec::FbaEncoderOptions opt;
+        opt.fap_quant = fap_quant;
+        opt.frame_rate = codec::FrameRate::nearest(src.track.fps);
+        opt.frame_rate_on_every_intra = false;
+        opt.bounds = codec::BoundsMode::Widest;
+        std::vector<codec::EncodeEvent> events;
+        const std::vector<std::uint8_t> got = codec::encode_track(src.track, opt, &events);
 
-            const auto diff = std::mismatch(got.begin(), got.end(), want.begin(), want.end());
-            INFO("encoded " << got.size() << " bytes, stream.fba has " << want.size()
-                            << "; first difference at byte " << (diff.first - got.begin()));
-            CHECK(events.empty());
-            CHECK(got == want);
-        }
-    }
+        const auto diff = std::mismatch(got.begin(), got.end(), want.begin(), want.end());
+        INFO("encoded " << got.size() << " bytes, stream.fba has " << want.size()
+                        << "; first difference at byte " << (diff.first - got.begin()));
+        CHECK(events.empty());
+        CHECK(got == want);
+    });
 }
