@@ -28,6 +28,7 @@ endif()
 
 add_subdirectory(codec)
 add_subdirectory(formats)
+add_subdirectory(encoder)
 
 if(FACECAST_BUILD_TESTS)
   enable_testing()

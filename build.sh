@@ -15,6 +15,12 @@ PACKAGES=(
   cmake g++ ninja-build pkg-config
   catch2
   gzip zstd
+  # encoder: recognizer, text-to-speech, audio files, resampling, Opus, Ogg, JSON, PNG
+  libpocketsphinx-dev pocketsphinx-en-us pocketsphinx-testdata
+  libespeak-ng-dev espeak-ng-data
+  libsndfile1-dev libsoxr-dev
+  libopus-dev libopusfile-dev libopusenc-dev libogg-dev
+  nlohmann-json3-dev libstb-dev
 )
 
 log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }

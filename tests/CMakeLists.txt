@@ -31,7 +31,28 @@ facecast_test(facecast_formats_tests
   SOURCES
     formats/fap_file_test.cpp
     formats/fba_vectors_test.cpp
+    formats/ogg_test.cpp
   LIBS facecast::formats)
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TEST_OPUS REQUIRED IMPORTED_TARGET opus)
+pkg_check_modules(TEST_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+# The container test makes real Opus packets.
+target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS)
+
+facecast_test(facecast_encoder_tests
+  SOURCES
+    encoder/audio_test.cpp
+    encoder/espeak_test.cpp
+    encoder/pocketsphinx_test.cpp
+    encoder/opus_test.cpp
+    encoder/mouth_estimator_test.cpp
+    encoder/visemes_test.cpp
+    encoder/dominance_test.cpp
+    encoder/fitting_test.cpp
+    encoder/evaluation_test.cpp
+    encoder/pipeline_test.cpp
+  LIBS facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 # The command-line tools, run as a user would.
 add_test(NAME facecast_fba_cli
