@@ -20,7 +20,7 @@ PACKAGES=(
   libespeak-ng-dev espeak-ng-data
   libsndfile1-dev libsoxr-dev
   libopus-dev libopusfile-dev libopusenc-dev libogg-dev
-  nlohmann-json3-dev libstb-dev
+  nlohmann-json3-dev libstb-dev fonts-dejavu-core
 )
 
 log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }

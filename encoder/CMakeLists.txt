@@ -14,6 +14,7 @@ pkg_check_modules(ESPEAK REQUIRED IMPORTED_TARGET espeak-ng)
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 pkg_check_modules(OPUS REQUIRED IMPORTED_TARGET opus)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 
 add_library(facecast_encoder
@@ -25,6 +26,7 @@ add_library(facecast_encoder
   src/visemes.cpp
   src/dominance.cpp
   src/fitting.cpp
+  src/training.cpp
   src/plot.cpp
   src/evaluation.cpp
   src/pipeline.cpp
@@ -34,7 +36,7 @@ target_include_directories(facecast_encoder PUBLIC include PRIVATE src /usr/incl
 target_include_directories(facecast_encoder SYSTEM PRIVATE ${POCKETSPHINX_EXISTING_INCLUDE_DIRS})
 target_link_libraries(facecast_encoder
   PUBLIC facecast::codec facecast::formats
-  PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS
+  PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS PkgConfig::STB
           nlohmann_json::nlohmann_json)
 # Where the shipped model data lives (dominance parameters, mouth estimator), for tools run from
 # the build tree; installed copies would go beside the binaries.

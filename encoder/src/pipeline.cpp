@@ -1,1 +1,179 @@
-// placeholder: being written
+#include "facecast/encoder/pipeline.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <utility>
+
+#include "facecast/codec/fap_track.hpp"
+
+namespace facecast::encoder {
+
+codec::FbaEncoderOptions face_fba_options(const DominanceParams& params, const FaceEncoderOptions& o) {
+    codec::FbaEncoderOptions f;
+    f.fap_quant = o.fap_quant;
+    f.frame_rate = codec::FrameRate::nearest(o.model.fps);
+    f.intra_interval = std::max(1, static_cast<int>(std::lround(o.intra_seconds * o.model.fps)));
+    f.frame_rate_on_every_intra = true;
+    f.bounds = codec::BoundsMode::Fitted;
+    f.overflow = codec::OverflowPolicy::Intra;
+    codec::UsedRanges targets;
+    for (std::size_t k = 0; k < params.faps.size(); ++k) {
+        const auto i = static_cast<std::size_t>(params.faps[k]);
+        double lo = 0, hi = 0;
+        for (const DominanceFunction& fn : params.functions) {
+            lo = std::min(lo, fn.target[k]);
+            hi = std::max(hi, fn.target[k]);
+        }
+        targets.present.set(i);
+        targets.min[i] = static_cast<int>(std::floor(lo));
+        targets.max[i] = static_cast<int>(std::ceil(hi));
+    }
+    if (o.error_percent > 0) f.steps = codec::steps_for_error(targets, o.error_percent, o.fap_quant);
+    for (int fap : params.faps) {
+        const auto i = static_cast<std::size_t>(fap);
+        const int step = std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
+        // Values stay within the targets' span; a frame-to-frame step rarely takes more than a
+        // third of it, and a larger one widens the bounds at an intra frame (OverflowPolicy::Intra).
+        const int span = targets.max[i] - targets.min[i];
+        f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -span / 3 - step, span / 3 + step};
+    }
+    return f;
+}
+
+struct FaceEncoder::Impl {
+    PhoneSet phone_set;
+    FaceEncoderOptions opt;
+    DominanceParams params;
+    DominanceModel model;
+    codec::FbaEncoderOptions fba_opt;
+    codec::FbaEncoder fba;
+    std::vector<VisemeSegment> visemes;
+    std::vector<FacePlane> ready;
+    bool finished = false;
+
+    Impl(PhoneSet ps, const FaceEncoderOptions& o, DominanceParams p)
+        : phone_set(ps),
+          opt(o),
+          params(std::move(p)),
+          model(params, o.model),
+          fba_opt(face_fba_options(params, o)),
+          fba(fba_opt) {}
+
+    void code_frames() {
+        for (codec::TrackFrame& tf : model.take_frames()) {
+            codec::FapFrame f = tf.faps;
+            if (!opt.low_level)
+                for (int fap : params.faps) f.clear(fap);
+            if (opt.symmetric)
+                for (int fap : params.faps) {
+                    const int left = codec::symmetric_counterpart(fap);
+                    // The model's targets are alike on both sides; leave the right one to the
+                    // decoder's fill where this frame agrees.
+                    if (left != 0 && left < fap && f.has(left) && f.has(fap) && f.value(left) == f.value(fap))
+                        f.clear(fap);
+                }
+            FacePlane plane;
+            plane.frame = tf;
+            plane.coded = fba.encode(f);
+            plane.bits = fba.take_bits();
+            plane.time = codec::frame_time(tf.number, opt.model.fps);
+            ready.push_back(std::move(plane));
+        }
+    }
+};
+
+FaceEncoder::FaceEncoder(PhoneSet phone_set, FaceEncoderOptions options) {
+    DominanceParams p = options.dominance ? *options.dominance : default_dominance_params(options.viseme_set);
+    if (p.set != options.viseme_set)
+        throw std::invalid_argument("FaceEncoder: the dominance parameters are for another viseme set");
+    impl_ = std::make_unique<Impl>(phone_set, options, std::move(p));
+}
+FaceEncoder::~FaceEncoder() = default;
+FaceEncoder::FaceEncoder(FaceEncoder&&) noexcept = default;
+FaceEncoder& FaceEncoder::operator=(FaceEncoder&&) noexcept = default;
+
+void FaceEncoder::push(const PhoneSequence& phones) {
+    Impl& m = *impl_;
+    if (m.finished) throw std::logic_error("FaceEncoder::push after finish()");
+    for (const VisemeSegment& v : map_to_visemes(phones, m.phone_set, m.opt.viseme_set)) {
+        m.visemes.push_back(v);
+        m.model.push(v);
+    }
+    m.code_frames();
+}
+
+void FaceEncoder::finish() {
+    Impl& m = *impl_;
+    if (m.finished) return;
+    m.finished = true;
+    m.model.finish();
+    m.code_frames();
+}
+
+std::vector<FacePlane> FaceEncoder::take() { return std::exchange(impl_->ready, {}); }
+
+std::vector<std::uint8_t> FaceEncoder::take_end() {
+    if (!impl_->finished) throw std::logic_error("FaceEncoder::take_end before finish()");
+    return impl_->fba.finish();
+}
+
+const std::vector<VisemeSegment>& FaceEncoder::visemes() const { return impl_->visemes; }
+const DominanceParams& FaceEncoder::params() const { return impl_->params; }
+const codec::FbaEncoderOptions& FaceEncoder::fba_options() const { return impl_->fba_opt; }
+double FaceEncoder::fps() const { return impl_->opt.model.fps; }
+
+struct SpeechEncoder::Impl {
+    std::unique_ptr<PhoneRecognizer> recognizer;
+    FaceEncoder face;
+    OpusAudioEncoder opus;
+    Output out;
+
+    Impl(std::unique_ptr<PhoneRecognizer> r, const SpeechEncoderOptions& o)
+        : recognizer(std::move(r)), face(recognizer->phone_set(), o.face), opus(o.opus) {}
+
+    void feed(PhoneSequence phones) {
+        if (phones.empty()) return;
+        face.push(phones);
+        out.phones.insert(out.phones.end(), phones.begin(), phones.end());
+    }
+};
+
+SpeechEncoder::SpeechEncoder(std::unique_ptr<PhoneRecognizer> recognizer, SpeechEncoderOptions options) {
+    if (!recognizer) throw std::invalid_argument("SpeechEncoder: no recognizer");
+    if (options.opus.input_rate != recognizer->sample_rate())
+        throw std::invalid_argument("SpeechEncoder: Opus input rate " + std::to_string(options.opus.input_rate) +
+                                    " differs from the recognizer's " + std::to_string(recognizer->sample_rate()));
+    impl_ = std::make_unique<Impl>(std::move(recognizer), options);
+}
+SpeechEncoder::~SpeechEncoder() = default;
+SpeechEncoder::SpeechEncoder(SpeechEncoder&&) noexcept = default;
+SpeechEncoder& SpeechEncoder::operator=(SpeechEncoder&&) noexcept = default;
+
+int SpeechEncoder::sample_rate() const { return impl_->recognizer->sample_rate(); }
+
+void SpeechEncoder::push(std::span<const float> pcm) {
+    Impl& m = *impl_;
+    m.recognizer->push(pcm);
+    for (OpusPacket& p : m.opus.push(pcm)) m.out.audio.push_back(std::move(p));
+    m.feed(m.recognizer->take_final());
+}
+
+void SpeechEncoder::finish() {
+    Impl& m = *impl_;
+    m.feed(m.recognizer->finish());
+    m.face.finish();
+    for (OpusPacket& p : m.opus.finish()) m.out.audio.push_back(std::move(p));
+}
+
+SpeechEncoder::Output SpeechEncoder::take() {
+    Output o = std::exchange(impl_->out, {});
+    o.face = impl_->face.take();
+    return o;
+}
+
+std::vector<std::uint8_t> SpeechEncoder::take_face_end() { return impl_->face.take_end(); }
+FaceEncoder& SpeechEncoder::face() { return impl_->face; }
+int SpeechEncoder::opus_pre_skip() const { return impl_->opus.pre_skip(); }
+
+}  // namespace facecast::encoder

@@ -82,6 +82,8 @@ struct BitChunk {
     std::vector<std::uint8_t> bytes;  // the last byte zero-padded
     std::uint64_t bit_count = 0;
 };
+// Appends `from` to `to` bit by bit (the chunks of a stream joined back into it).
+void append_bits(BitChunk& to, const BitChunk& from);
 
 class FbaEncoder {
   public:

@@ -1,0 +1,100 @@
+// The encoder's stages joined up, in pieces: audio (or timed phones) in; visemes, FAP frames,
+// FBA bits and Opus packets out, each as soon as it is settled. A file and a live microphone go
+// through the same code, so a live stream decodes to what the offline encoder writes.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "facecast/codec/fba_encoder.hpp"
+#include "facecast/encoder/dominance.hpp"
+#include "facecast/encoder/opus_audio_encoder.hpp"
+#include "facecast/encoder/recognizer.hpp"
+
+namespace facecast::encoder {
+
+struct FaceEncoderOptions {
+    VisemeSet viseme_set = VisemeSet::Mpeg4;
+    std::optional<DominanceParams> dominance;  // default: the shipped parameters of the set
+    DominanceOptions model;                    // frame rate, look-ahead, FAP 1
+    int fap_quant = 1;
+    double error_percent = 0.75;  // per-FAP coding steps for this mean error (% of the range the
+                                  // model's targets span); 0 = plain QP x fap_quant
+    bool symmetric = true;        // leave right-side FAPs to the decoder's symmetry fill
+    double intra_seconds = 2.0;   // an intra frame at least this often (late joiners start there)
+    bool low_level = true;        // the jaw and lip FAPs; false = FAP 1 (visemes) alone
+};
+
+// One coded plane: the frame the model made, what it was coded as, and its bits.
+struct FacePlane {
+    codec::TrackFrame frame;        // as the dominance model made it (before coding)
+    codec::EncodedFrame coded;      // coded.reconstructed is what a decoder shows
+    codec::BitChunk bits;           // the plane's bits (the first also carries the start code)
+    std::int64_t time = 0;          // the frame's time, 48 kHz clock
+};
+
+// Phones -> visemes -> dominance model -> FBA planes.
+class FaceEncoder {
+public:
+    FaceEncoder(PhoneSet phone_set, FaceEncoderOptions options = {});
+    ~FaceEncoder();
+    FaceEncoder(FaceEncoder&&) noexcept;
+    FaceEncoder& operator=(FaceEncoder&&) noexcept;
+
+    void push(const PhoneSequence& phones);  // in time order, any number at a time
+    void finish();                           // no more phones
+    std::vector<FacePlane> take();           // planes settled since the last take
+    // After finish(): the end of the FBA stream (stuffing and the end code), as
+    // FbaEncoder::finish() gives it (formats::OggWriter::write_fba_end takes these bytes).
+    std::vector<std::uint8_t> take_end();
+
+    const std::vector<VisemeSegment>& visemes() const;  // every viseme so far
+    const DominanceParams& params() const;
+    const codec::FbaEncoderOptions& fba_options() const;
+    double fps() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// The FBA options FaceEncoder uses: fitted bounds from the range of the model's targets (its
+// output is a weighted mean of them, so it never leaves that range), steps for the error
+// budget, the frame rate.
+codec::FbaEncoderOptions face_fba_options(const DominanceParams& params, const FaceEncoderOptions& options);
+
+struct SpeechEncoderOptions {
+    FaceEncoderOptions face;
+    OpusAudioOptions opus;  // input_rate must equal the recognizer's rate
+};
+
+// Audio -> (recognizer -> FaceEncoder) and (Opus), together.
+class SpeechEncoder {
+public:
+    SpeechEncoder(std::unique_ptr<PhoneRecognizer> recognizer, SpeechEncoderOptions options = {});
+    ~SpeechEncoder();
+    SpeechEncoder(SpeechEncoder&&) noexcept;
+    SpeechEncoder& operator=(SpeechEncoder&&) noexcept;
+
+    int sample_rate() const;  // of push()
+    void push(std::span<const float> pcm);
+    void finish();
+
+    struct Output {
+        std::vector<OpusPacket> audio;
+        std::vector<FacePlane> face;
+        PhoneSequence phones;  // recognised since the last take
+    };
+    Output take();
+    std::vector<std::uint8_t> take_face_end();  // after finish()
+
+    FaceEncoder& face();
+    int opus_pre_skip() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace facecast::encoder
