@@ -29,6 +29,7 @@ endif()
 add_subdirectory(codec)
 add_subdirectory(formats)
 add_subdirectory(encoder)
+add_subdirectory(player)
 
 if(FACECAST_BUILD_TESTS)
   enable_testing()

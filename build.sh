@@ -21,6 +21,9 @@ PACKAGES=(
   libsndfile1-dev libsoxr-dev
   libopus-dev libopusfile-dev libopusenc-dev libogg-dev
   nlohmann-json3-dev libstb-dev fonts-dejavu-core
+  # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
+  libdraco-dev draco libtinygltf-dev libglm-dev
+  libegl-dev libgl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
 )
 
 log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }

@@ -2,14 +2,21 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OGG REQUIRED IMPORTED_TARGET ogg)
 
+find_package(draco CONFIG REQUIRED)
+
 add_library(facecast_formats
   src/fap_file.cpp
   src/fba_file.cpp
   src/ogg_container.cpp
+  src/head.cpp
+  src/tiny_gltf_impl.cpp
 )
 add_library(facecast::formats ALIAS facecast_formats)
 target_include_directories(facecast_formats PUBLIC include PRIVATE src)
-target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig::OGG)
+target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig::OGG draco::draco)
+# Debian's libtinygltf is built without Draco: tiny_gltf.h is compiled here, in one file, with
+# TINYGLTF_ENABLE_DRACO.
+target_include_directories(facecast_formats SYSTEM PRIVATE /usr/include/stb /usr/include/nlohmann)
 
 add_executable(facecast-fba tools/facecast_fba.cpp)
 target_link_libraries(facecast-fba PRIVATE facecast::formats)

@@ -32,6 +32,7 @@ facecast_test(facecast_formats_tests
     formats/fap_file_test.cpp
     formats/fba_vectors_test.cpp
     formats/ogg_test.cpp
+    formats/head_test.cpp
   LIBS facecast::formats)
 
 find_package(PkgConfig REQUIRED)
@@ -58,3 +59,11 @@ facecast_test(facecast_encoder_tests
 add_test(NAME facecast_fba_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_fba_test.sh $<TARGET_FILE:facecast-fba> ${FACECAST_SHARED_DIR})
 set_tests_properties(facecast_fba_cli PROPERTIES LABELS "unit;cli")
+
+facecast_test(facecast_player_tests
+  SOURCES
+    player/head_builder_test.cpp
+    player/face_rig_test.cpp
+    player/render_test.cpp
+    player/av_sync_test.cpp
+  LIBS facecast::player)

@@ -1,0 +1,95 @@
+// The head asset: a face mesh and what the FAPs need to move it.
+//
+// On disk a head is a glTF 2.0 binary (.glb) whose mesh primitives use
+// KHR_draco_mesh_compression, with the face-animation data in the glTF extension
+// FACECAST_face_animation (schema in formats/README.md): FAPU distances, feature points as
+// vertex ids, per FAP a displacement field (face-animation-table style: vertex ids and
+// displacement vectors per unit of the FAP, with a second field for negative values where one
+// direction is not enough) or a rigid rotation (jaw, eyeballs, head), and viseme definitions
+// so that FAP 1 alone can drive the face.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "facecast/codec/fap_frame.hpp"
+#include "facecast/codec/fapu.hpp"
+
+namespace facecast::formats {
+
+using Vec3 = std::array<float, 3>;
+
+// A part of the mesh with its own look (skin, lips, mouth interior, teeth, tongue, eye white,
+// iris, eyelid, brow, ...): a range of the index buffer.
+struct MeshPart {
+    std::string name;
+    std::uint32_t first_index = 0;  // into HeadMesh::indices
+    std::uint32_t index_count = 0;  // a multiple of 3 (triangles)
+    std::array<float, 4> base_color{0.8f, 0.6f, 0.5f, 1.0f};  // linear RGBA
+    float roughness = 0.6f;
+};
+
+struct HeadMesh {
+    std::vector<Vec3> positions;  // metres; +x the face's left, +y up, +z out of the face
+    std::vector<Vec3> normals;    // one per position (may be recomputed after deformation)
+    std::vector<std::uint32_t> indices;
+    std::vector<MeshPart> parts;
+};
+
+// How one FAP moves vertices, as in an MPEG-4 face animation table: for each listed vertex the
+// displacement (model units) that a FAP value of +1 (one FAPU) causes; a value v moves it by
+// v * positive[i] (v > 0) or by -v * negative[i] (v < 0), i.e. piecewise linear.
+struct FapDisplacement {
+    int fap = 0;
+    std::vector<std::uint32_t> vertices;
+    std::vector<Vec3> positive;  // per vertex, per FAP unit (in FAPU) for values > 0
+    std::vector<Vec3> negative;  // moved by -v for values v < 0 (empty: the same field as for v > 0,
+                                 // so that v * positive[i] holds on both sides)
+};
+
+// A rigid rotation of some vertices about a pivot: the jaw (FAP 3, open_jaw, turned into an
+// angle), the eyeballs (23-26) and the head (48-50).
+struct FapRotation {
+    int fap = 0;
+    Vec3 pivot{};
+    Vec3 axis{1, 0, 0};             // unit; positive FAP values turn right-handedly about it
+    float radians_per_unit = 1e-5f; // AU FAPs: 1e-5; open_jaw: the angle one MNS unit opens
+    std::vector<std::uint32_t> vertices;
+    std::vector<float> weights;     // per vertex 0..1 (empty: all 1)
+};
+
+// A viseme as low-level FAP values, for rendering FAP 1.
+struct VisemeDefinition {
+    int viseme = 0;  // MPEG-4 numbering 0..14
+    std::vector<std::pair<int, int>> faps;  // (FAP number, value)
+};
+
+struct HeadAsset {
+    std::string name;
+    std::string source;  // where it came from and under which licence
+    HeadMesh mesh;
+    codec::NeutralFaceDistances distances;  // ES0, ENS0, MNS0, MW0, IRISD0 (model units)
+    std::vector<std::pair<std::string, std::uint32_t>> feature_points;  // "2.1" -> vertex
+    std::vector<FapDisplacement> displacements;
+    std::vector<FapRotation> rotations;
+    std::vector<VisemeDefinition> visemes;
+
+    codec::Fapu fapu() const { return codec::Fapu::from_neutral_face(distances); }
+    // The FAPs this head can show (displacements, rotations).
+    codec::FapMask covered() const;
+};
+
+struct HeadWriteOptions {
+    int position_quantization_bits = 14;  // Draco
+    int normal_quantization_bits = 10;
+    int compression_level = 7;            // Draco speed 10 - level
+};
+
+// Throws std::runtime_error naming the file and what is wrong.
+HeadAsset read_head(const std::filesystem::path& path);
+void write_head(const std::filesystem::path& path, const HeadAsset& head, const HeadWriteOptions& options = {});
+
+}  // namespace facecast::formats

@@ -1,0 +1,31 @@
+# player/: decodes, deforms a Draco-compressed glTF head by the FAPs, renders it (window or
+# headless) and plays the audio in sync. Depends on codec/ and formats/ only: it never links
+# the recognizer or espeak-ng.
+find_package(PkgConfig REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+find_package(glfw3 3 CONFIG REQUIRED)
+pkg_check_modules(OPUSFILE REQUIRED IMPORTED_TARGET opusfile opus)
+pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
+pkg_check_modules(PLAYER_STB REQUIRED IMPORTED_TARGET stb)
+
+add_library(facecast_player
+  src/default_head.cpp
+  src/blendshape_head.cpp
+  src/face_rig.cpp
+  src/renderer.cpp
+  src/gl_context.cpp
+  src/audio_output.cpp
+  src/media_source.cpp
+  src/video_export.cpp
+)
+add_library(facecast::player ALIAS facecast_player)
+target_include_directories(facecast_player PUBLIC include PRIVATE src)
+target_link_libraries(facecast_player
+  PUBLIC facecast::codec facecast::formats
+  PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB)
+target_compile_definitions(facecast_player PRIVATE FACECAST_PLAYER_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+add_executable(facecast-head tools/facecast_head.cpp)
+target_link_libraries(facecast-head PRIVATE facecast::player)
+add_executable(facecast-play tools/facecast_play.cpp)
+target_link_libraries(facecast-play PRIVATE facecast::player)
