@@ -199,8 +199,9 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     };
     auto abs_bit = [&](std::uint64_t rel) { return rel + base_bit; };
 
+    std::vector<FbaField>* trace = opt.trace ? &out.fields : nullptr;
     PlaneHeader ph;
-    problem = read_plane_header(r, ph, opt.strict_markers);
+    problem = read_plane_header(r, ph, opt.strict_markers, trace);
     if (!problem && !ph.intra && !st.have_intra)
         problem = SyntaxProblem{start - base_bit, "predictive plane before the first intra plane"};
     if (problem) {
@@ -215,7 +216,7 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     FapMask mask = st.mask;
     if (ph.intra) {
         ih.emplace();
-        problem = read_intra_header(r, *ih, opt.strict_markers);
+        problem = read_intra_header(r, *ih, opt.strict_markers, trace);
         if (problem) {
             if (r.overran()) return !incomplete();
             fail(abs_bit(problem->bit), problem->message);
@@ -238,26 +239,34 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
             problem =
                 SyntaxProblem{ad.stuffing_error_at(), "a stuffing bit after 22 zero bits is 0"};
     };
+    static constexpr std::array<const char*, kNumVeFields> kVeNames{
+        "viseme_select1",        "viseme_select2",     "viseme_blend",         "expression_select1",
+        "expression_intensity1", "expression_select2", "expression_intensity2"};
+    auto trace_symbol = [&](const char* name, std::uint64_t at, int symbol, IntRange range, int fap) {
+        if (trace) trace->push_back({name, at, 0, symbol + range.min, fap, 0, range});
+    };
     auto decode_ve_block = [&](int first, int last) {
         ArithDecoder ad(r);
+        const std::uint64_t at = r.position();
         ad.start();
         for (int f = first; f <= last; ++f) {
             const auto i = static_cast<std::size_t>(f);
             SymbolSpan span{};
+            const IntRange range = ph.intra ? ranges.ve_intra[i] : ranges.ve_pred[i];
             if (ph.intra) {
-                ve_sym[i] = ad.decode(UniformModel(ranges.ve_intra[i].size()), span);
-                ve_val[i] = reconstruct_intra(ve_sym[i], ve_step(f), ranges.ve_intra[i]);
+                ve_sym[i] = ad.decode(UniformModel(range.size()), span);
+                ve_val[i] = reconstruct_intra(ve_sym[i], ve_step(f), range);
             } else {
                 ve_sym[i] = ad.decode(st.ve_models[i], span);
-                ve_val[i] =
-                    reconstruct_pred(ve_sym[i], st.ve_prev[i], ve_step(f), ranges.ve_pred[i]);
+                ve_val[i] = reconstruct_pred(ve_sym[i], st.ve_prev[i], ve_step(f), range);
             }
+            trace_symbol(kVeNames[i], at, ve_sym[i], range, f <= kVisemeBlend ? 1 : 2);
         }
         end_block(ad);
     };
     if (mask.test(1)) {
         decode_ve_block(kVisemeSelect1, kVisemeBlend);
-        faps.viseme = {ve_val[0], ve_val[1], ve_val[2], r.get_bit() != 0};
+        faps.viseme = {ve_val[0], ve_val[1], ve_val[2], read_field(r, 1, "viseme_def", trace, 1) != 0};
     }
     if (mask.test(2)) {
         decode_ve_block(kExpressionSelect1, kExpressionIntensity2);
@@ -265,14 +274,15 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
         faps.expression.intensity1 = ve_val[4];
         faps.expression.select2 = ve_val[5];
         faps.expression.intensity2 = ve_val[6];
-        faps.expression.init_face = r.get_bit() != 0;
-        faps.expression.define = r.get_bit() != 0;
+        faps.expression.init_face = read_field(r, 1, "init_face", trace, 2) != 0;
+        faps.expression.define = read_field(r, 1, "expression_def", trace, 2) != 0;
     }
     PlaneLayout intra_layout;
     if (ph.intra) intra_layout = PlaneLayout(mask, q);
     const PlaneLayout& layout = ph.intra ? intra_layout : st.layout;
     {
         ArithDecoder ad(r);
+        const std::uint64_t at = r.position();
         ad.start();
         for (const int f : layout.faps) {
             const auto i = static_cast<std::size_t>(f);
@@ -281,11 +291,14 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
             if (ph.intra) {
                 sym[i] = ad.decode(UniformModel(ranges.intra[i].size()), span);
                 faps.values[i] = reconstruct_intra(sym[i], step, ranges.intra[i]);
+                trace_symbol("fap_value", at, sym[i], ranges.intra[i], f);
             } else {
                 sym[i] = ad.decode(st.models[i], span);
                 faps.values[i] = reconstruct_pred(sym[i], st.prev[i], step, ranges.pred[i]);
+                trace_symbol("fap_step", at, sym[i], ranges.pred[i], f);
             }
         }
+        if (ad.lost_sync() && trace) trace->push_back({"arithmetic_sync_lost", at, 0, 0, 0, 0, {}});
         end_block(ad);
     }
 

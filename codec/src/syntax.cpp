@@ -13,9 +13,10 @@ bool marker_before(int fap) {
     return false;
 }
 
-std::optional<SyntaxProblem> read_marker(BitReader& r, bool strict, const char* where) {
+std::optional<SyntaxProblem> read_marker(BitReader& r, bool strict, const char* where,
+                                         std::vector<FbaField>* trace, int fap = 0, int group = 0) {
     const std::uint64_t at = r.position();
-    if (r.get_bit() != 1 && strict)
+    if (read_field(r, 1, "marker_bit", trace, fap, group) != 1 && strict)
         return SyntaxProblem{at, std::string("marker bit is 0 (") + where + ")"};
     return std::nullopt;
 }
@@ -59,41 +60,39 @@ void write_plane_header(BitWriter& w, const PlaneHeader& h) {
     }
 }
 
-std::optional<SyntaxProblem> read_plane_header(BitReader& r, PlaneHeader& h, bool strict) {
+std::optional<SyntaxProblem> read_plane_header(BitReader& r, PlaneHeader& h, bool strict,
+                                               std::vector<FbaField>* trace) {
     const std::uint64_t start = r.position();
     h = PlaneHeader{};
-    h.intra = r.get_bit() != 0;
-    h.object_mask = static_cast<int>(r.get(2));
+    h.intra = read_field(r, 1, "is_intra", trace) != 0;
+    h.object_mask = static_cast<int>(read_field(r, 2, "fba_object_mask", trace));
     if (h.object_mask & kBapObjectMask)
-        return SyntaxProblem{start + 1,
-                             "fba_object_mask " + std::to_string(h.object_mask) +
-                                 " carries body animation (BAPs), which is not supported"};
-    if (h.object_mask == 0)
-        return SyntaxProblem{start + 1, "fba_object_mask 0: the plane carries no FAPs"};
+        return SyntaxProblem{start + 1, "fba_object_mask " + std::to_string(h.object_mask) +
+                                            " carries body animation (BAPs), which is not supported"};
+    if (h.object_mask == 0) return SyntaxProblem{start + 1, "fba_object_mask 0: the plane carries no FAPs"};
     if (h.intra) {
-        if (r.get_bit()) {
+        if (read_field(r, 1, "is_frame_rate", trace)) {
             FrameRate fr;
-            fr.rate = static_cast<int>(r.get(8));
-            fr.sixteenths = static_cast<int>(r.get(4));
-            fr.frequency_offset = r.get_bit() != 0;
+            fr.rate = static_cast<int>(read_field(r, 8, "frame_rate", trace));
+            fr.sixteenths = static_cast<int>(read_field(r, 4, "seconds", trace));
+            fr.frequency_offset = read_field(r, 1, "frequency_offset", trace) != 0;
             h.frame_rate = fr;
         }
-        if (r.get_bit()) {
+        if (read_field(r, 1, "is_time_code", trace)) {
             TimeCode tc;
-            tc.hours = static_cast<int>(r.get(5));
-            tc.minutes = static_cast<int>(r.get(6));
+            tc.hours = static_cast<int>(read_field(r, 5, "time_code_hours", trace));
+            tc.minutes = static_cast<int>(read_field(r, 6, "time_code_minutes", trace));
             const std::uint64_t marker_at = r.position();
-            h.time_code_marker = r.get_bit() != 0;
-            if (!h.time_code_marker && strict)
-                return SyntaxProblem{marker_at, "marker bit is 0 (time code)"};
-            tc.seconds = static_cast<int>(r.get(6));
+            h.time_code_marker = read_field(r, 1, "marker_bit", trace) != 0;
+            if (!h.time_code_marker && strict) return SyntaxProblem{marker_at, "marker bit is 0 (time code)"};
+            tc.seconds = static_cast<int>(read_field(r, 6, "time_code_seconds", trace));
             h.time_code = tc;
         }
     }
-    if (r.get_bit()) {
+    if (read_field(r, 1, "skip_frames", trace)) {
         int chunk = 0;
         do {
-            chunk = static_cast<int>(r.get(4));
+            chunk = static_cast<int>(read_field(r, 4, "number_of_frames_to_skip", trace));
             h.skip_frames += chunk;
         } while (chunk == 15 && !r.overran());
     }
@@ -125,36 +124,43 @@ void write_intra_header(BitWriter& w, const IntraHeader& h) {
     }
 }
 
-std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, bool strict) {
+std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, bool strict,
+                                               std::vector<FbaField>* trace) {
     h = IntraHeader{};
-    h.fap_quant = static_cast<int>(r.get(5));
+    h.fap_quant = static_cast<int>(read_field(r, 5, "fap_quant", trace));
     for (int g = 0; g < kNumFapGroups; ++g) {
-        if (auto p = read_marker(r, strict, "before fap_mask_type")) return p;
-        const int type = static_cast<int>(r.get(2));
+        if (auto p = read_marker(r, strict, "before fap_mask_type", trace, 0, g + 1)) return p;
+        const int type = static_cast<int>(read_field(r, 2, "fap_mask_type", trace, 0, g + 1));
         h.mask_type[static_cast<std::size_t>(g)] = type;
         const FapGroup grp = fap_groups()[static_cast<std::size_t>(g)];
         for (int f = grp.first; f <= grp.last; ++f) {
             // Type 2 is read exactly like type 1, as the reference lineage does.
-            const bool present = (type == 3) || ((type == 1 || type == 2) && r.get_bit());
+            const bool present =
+                (type == 3) || ((type == 1 || type == 2) && read_field(r, 1, "fap_mask", trace, f, g + 1));
             h.mask.set(static_cast<std::size_t>(f), present);
         }
     }
-    h.suggested_gender = r.get_bit() != 0;
+    h.suggested_gender = read_field(r, 1, "suggested_gender", trace) != 0;
     const std::uint64_t coding_type_at = r.position();
-    h.coding_type = static_cast<int>(r.get_bit());
+    h.coding_type = static_cast<int>(read_field(r, 1, "coding_type", trace));
     if (h.coding_type != 0)
         return SyntaxProblem{coding_type_at,
                              "coding_type 1 (DCT segments) is not supported: its tables are not "
                              "publicly documented"};
-    for (bool& b : h.sends_bounds) b = r.get_bit() != 0;
+    static constexpr std::array<const char*, kNumBoundSets> kFlagNames{"is_i_new_max", "is_i_new_min",
+                                                                       "is_p_new_max", "is_p_new_min"};
+    static constexpr std::array<const char*, kNumBoundSets> kBoundNames{"i_new_max", "i_new_min", "p_new_max",
+                                                                        "p_new_min"};
+    for (int set = 0; set < kNumBoundSets; ++set)
+        h.sends_bounds[static_cast<std::size_t>(set)] = read_field(r, 1, kFlagNames[static_cast<std::size_t>(set)], trace) != 0;
     for (int set = 0; set < kNumBoundSets; ++set) {
         if (!h.sends_bounds[static_cast<std::size_t>(set)]) continue;
         for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
             if (marker_before(f))
-                if (auto p = read_marker(r, strict, "in new min/max bounds")) return p;
+                if (auto p = read_marker(r, strict, "in new min/max bounds", trace, f)) return p;
             if (h.mask.test(static_cast<std::size_t>(f)))
                 h.bound[static_cast<std::size_t>(set)][static_cast<std::size_t>(f)] =
-                    static_cast<std::uint8_t>(r.get(5));
+                    static_cast<std::uint8_t>(read_field(r, 5, kBoundNames[static_cast<std::size_t>(set)], trace, f));
         }
     }
     return std::nullopt;

@@ -64,12 +64,23 @@ struct SyntaxProblem {
     std::string message;
 };
 
+// Reads a fixed-length field, and records it when tracing.
+inline std::uint32_t read_field(BitReader& r, int nbits, const char* name, std::vector<FbaField>* trace,
+                                int fap = 0, int group = 0) {
+    const std::uint64_t at = r.position();
+    const std::uint32_t v = r.get(nbits);
+    if (trace) trace->push_back({name, at, nbits, static_cast<std::int64_t>(v), fap, group, {0, (1 << nbits) - 1}});
+    return v;
+}
+
 void write_plane_header(BitWriter& w, const PlaneHeader& h);
 void write_intra_header(BitWriter& w, const IntraHeader& h);
 // Both return a problem instead of throwing so that the caller can tell a corrupt stream from
 // one that only ended early. strict_markers rejects marker bits that are 0.
-std::optional<SyntaxProblem> read_plane_header(BitReader& r, PlaneHeader& h, bool strict_markers);
-std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, bool strict_markers);
+std::optional<SyntaxProblem> read_plane_header(BitReader& r, PlaneHeader& h, bool strict_markers,
+                                               std::vector<FbaField>* trace = nullptr);
+std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, bool strict_markers,
+                                               std::vector<FbaField>* trace = nullptr);
 
 // The mask type the reference encoder picks for a group: 3 when every FAP is present, 0 when
 // none is, 1 otherwise.

@@ -19,6 +19,8 @@ struct FbaDecoderOptions {
     bool strict_markers = true;  // a marker bit that is 0 is an error (the lineage ignores it)
     // The stream starts with the fba_object start code (false: raw planes only).
     bool expect_object_start_code = true;
+    // Record every syntax element in FbaFrame::fields (slower; for checkers).
+    bool trace = false;
 };
 
 class FbaDecoder {
