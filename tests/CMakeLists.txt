@@ -67,3 +67,11 @@ facecast_test(facecast_player_tests
     player/render_test.cpp
     player/av_sync_test.cpp
   LIBS facecast::player)
+
+facecast_test(facecast_conformance_tests
+  SOURCES conformance/conformance_test.cpp
+  LIBS facecast::conformance)
+add_test(NAME facecast_conform_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_conform_test.sh $<TARGET_FILE:facecast-conform>
+          $<TARGET_FILE:facecast-fba> ${FACECAST_SHARED_DIR} ${CMAKE_SOURCE_DIR}/conformance/testcases)
+set_tests_properties(facecast_conform_cli PROPERTIES LABELS "unit;cli")

@@ -111,6 +111,13 @@ struct FbaDecoder::Impl {
     }
 
     Boundary classify_boundary(std::uint64_t& code_end);
+    // Bits [from, to) are next-start-code stuffing: a 0, then 1s.
+    bool is_stuffing(std::uint64_t from, std::uint64_t to) const {
+        const BitReader r = reader_at(from, avail);
+        for (std::uint64_t b = from; b < to; ++b)
+            if (r.peek_at(b - base_bit, 1) != (b == from ? 0u : 1u)) return false;
+        return to > from;
+    }
     std::optional<FbaFrame> next();
     bool decode_plane(FbaFrame& out);
 };
@@ -163,6 +170,10 @@ std::optional<FbaFrame> FbaDecoder::Impl::next() {
     for (;;) {
         if (pos >= avail && finished) fail(pos, "stream ends without the end code 0x000001B1");
         if (pos >= avail) return std::nullopt;
+        if (finished && avail - pos <= 8 && is_stuffing(pos, avail))
+            fail(pos,
+                 "stream ends without the end code 0x000001B1 (only next-start-code stuffing "
+                 "follows)");
         std::uint64_t code_end = 0;
         const Boundary b = classify_boundary(code_end);
         if (b == Boundary::NeedMore) return std::nullopt;
@@ -242,7 +253,8 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     static constexpr std::array<const char*, kNumVeFields> kVeNames{
         "viseme_select1",        "viseme_select2",     "viseme_blend",         "expression_select1",
         "expression_intensity1", "expression_select2", "expression_intensity2"};
-    auto trace_symbol = [&](const char* name, std::uint64_t at, int symbol, IntRange range, int fap) {
+    auto trace_symbol = [&](const char* name, std::uint64_t at, int symbol, IntRange range,
+                            int fap) {
         if (trace) trace->push_back({name, at, 0, symbol + range.min, fap, 0, range});
     };
     auto decode_ve_block = [&](int first, int last) {
@@ -266,7 +278,8 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     };
     if (mask.test(1)) {
         decode_ve_block(kVisemeSelect1, kVisemeBlend);
-        faps.viseme = {ve_val[0], ve_val[1], ve_val[2], read_field(r, 1, "viseme_def", trace, 1) != 0};
+        faps.viseme = {ve_val[0], ve_val[1], ve_val[2],
+                       read_field(r, 1, "viseme_def", trace, 1) != 0};
     }
     if (mask.test(2)) {
         decode_ve_block(kExpressionSelect1, kExpressionIntensity2);

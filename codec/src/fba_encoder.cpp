@@ -340,7 +340,8 @@ void FbaEncoder::Impl::write_intra(const FapFrame& in, const IntraHeader& h, std
         ArithEncoder ac(w);
         for (int f = first; f <= last; ++f) {
             const auto i = static_cast<std::size_t>(f);
-            const CodedValue cv = code_intra(ve_in[i], st.ve_qstep(f), after.ve_intra[i]);
+            CodedValue cv = code_intra(ve_in[i], st.ve_qstep(f), after.ve_intra[i]);
+            if (ve_field_is_scaled(f)) cv = within_0_63(cv, st.ve_qstep(f), after.ve_intra[i]);
             if (cv.clipped)
                 events.push_back({EncodeEvent::Kind::Clipped, number, fap, ve_in[i],
                                   fapu_range(after.ve_intra[i], st.ve_qstep(f))});
@@ -388,7 +389,8 @@ void FbaEncoder::Impl::write_predictive(const FapFrame& in, std::int64_t number,
         for (int f = first; f <= last; ++f) {
             const auto i = static_cast<std::size_t>(f);
             const int step = st.ve_qstep(f);
-            const CodedValue cv = code_pred(ve_in[i], st.ve_prev[i], step, st.ranges.ve_pred[i]);
+            CodedValue cv = code_pred(ve_in[i], st.ve_prev[i], step, st.ranges.ve_pred[i]);
+            if (ve_field_is_scaled(f)) cv = within_0_63(cv, step, st.ranges.ve_pred[i]);
             if (cv.clipped)
                 events.push_back({EncodeEvent::Kind::Clipped, number, fap, ve_in[i],
                                   fapu_range(st.ranges.ve_pred[i], step)});

@@ -52,4 +52,20 @@ constexpr CodedValue code_pred(int value, int prev, int step, IntRange range, in
     return {s, reconstruct_pred(s, prev, step, range), c != q};
 }
 
+// Blend and intensities mean 0..63, but rounding to a multiple of fap_quant can land one step
+// past either end (63 at fap_quant 2 rounds to 64): take the step back, so that what decoders
+// show stays in range.
+constexpr CodedValue within_0_63(CodedValue cv, int step, IntRange range) {
+    const int s = step == 0 ? 1 : step;
+    while (cv.recon > 63 && cv.symbol > 0) {
+        --cv.symbol;
+        cv.recon -= s;
+    }
+    while (cv.recon < 0 && cv.symbol + 1 < range.size()) {
+        ++cv.symbol;
+        cv.recon += s;
+    }
+    return cv;
+}
+
 }  // namespace facecast::codec::detail

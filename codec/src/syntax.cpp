@@ -67,9 +67,11 @@ std::optional<SyntaxProblem> read_plane_header(BitReader& r, PlaneHeader& h, boo
     h.intra = read_field(r, 1, "is_intra", trace) != 0;
     h.object_mask = static_cast<int>(read_field(r, 2, "fba_object_mask", trace));
     if (h.object_mask & kBapObjectMask)
-        return SyntaxProblem{start + 1, "fba_object_mask " + std::to_string(h.object_mask) +
-                                            " carries body animation (BAPs), which is not supported"};
-    if (h.object_mask == 0) return SyntaxProblem{start + 1, "fba_object_mask 0: the plane carries no FAPs"};
+        return SyntaxProblem{start + 1,
+                             "fba_object_mask " + std::to_string(h.object_mask) +
+                                 " carries body animation (BAPs), which is not supported"};
+    if (h.object_mask == 0)
+        return SyntaxProblem{start + 1, "fba_object_mask 0: the plane carries no FAPs"};
     if (h.intra) {
         if (read_field(r, 1, "is_frame_rate", trace)) {
             FrameRate fr;
@@ -84,7 +86,8 @@ std::optional<SyntaxProblem> read_plane_header(BitReader& r, PlaneHeader& h, boo
             tc.minutes = static_cast<int>(read_field(r, 6, "time_code_minutes", trace));
             const std::uint64_t marker_at = r.position();
             h.time_code_marker = read_field(r, 1, "marker_bit", trace) != 0;
-            if (!h.time_code_marker && strict) return SyntaxProblem{marker_at, "marker bit is 0 (time code)"};
+            if (!h.time_code_marker && strict)
+                return SyntaxProblem{marker_at, "marker bit is 0 (time code)"};
             tc.seconds = static_cast<int>(read_field(r, 6, "time_code_seconds", trace));
             h.time_code = tc;
         }
@@ -135,8 +138,8 @@ std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, boo
         const FapGroup grp = fap_groups()[static_cast<std::size_t>(g)];
         for (int f = grp.first; f <= grp.last; ++f) {
             // Type 2 is read exactly like type 1, as the reference lineage does.
-            const bool present =
-                (type == 3) || ((type == 1 || type == 2) && read_field(r, 1, "fap_mask", trace, f, g + 1));
+            const bool present = (type == 3) || ((type == 1 || type == 2) &&
+                                                 read_field(r, 1, "fap_mask", trace, f, g + 1));
             h.mask.set(static_cast<std::size_t>(f), present);
         }
     }
@@ -147,12 +150,13 @@ std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, boo
         return SyntaxProblem{coding_type_at,
                              "coding_type 1 (DCT segments) is not supported: its tables are not "
                              "publicly documented"};
-    static constexpr std::array<const char*, kNumBoundSets> kFlagNames{"is_i_new_max", "is_i_new_min",
-                                                                       "is_p_new_max", "is_p_new_min"};
-    static constexpr std::array<const char*, kNumBoundSets> kBoundNames{"i_new_max", "i_new_min", "p_new_max",
-                                                                        "p_new_min"};
+    static constexpr std::array<const char*, kNumBoundSets> kFlagNames{
+        "is_i_new_max", "is_i_new_min", "is_p_new_max", "is_p_new_min"};
+    static constexpr std::array<const char*, kNumBoundSets> kBoundNames{"i_new_max", "i_new_min",
+                                                                        "p_new_max", "p_new_min"};
     for (int set = 0; set < kNumBoundSets; ++set)
-        h.sends_bounds[static_cast<std::size_t>(set)] = read_field(r, 1, kFlagNames[static_cast<std::size_t>(set)], trace) != 0;
+        h.sends_bounds[static_cast<std::size_t>(set)] =
+            read_field(r, 1, kFlagNames[static_cast<std::size_t>(set)], trace) != 0;
     for (int set = 0; set < kNumBoundSets; ++set) {
         if (!h.sends_bounds[static_cast<std::size_t>(set)]) continue;
         for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
@@ -160,7 +164,8 @@ std::optional<SyntaxProblem> read_intra_header(BitReader& r, IntraHeader& h, boo
                 if (auto p = read_marker(r, strict, "in new min/max bounds", trace, f)) return p;
             if (h.mask.test(static_cast<std::size_t>(f)))
                 h.bound[static_cast<std::size_t>(set)][static_cast<std::size_t>(f)] =
-                    static_cast<std::uint8_t>(read_field(r, 5, kBoundNames[static_cast<std::size_t>(set)], trace, f));
+                    static_cast<std::uint8_t>(
+                        read_field(r, 5, kBoundNames[static_cast<std::size_t>(set)], trace, f));
         }
     }
     return std::nullopt;

@@ -65,11 +65,13 @@ struct SyntaxProblem {
 };
 
 // Reads a fixed-length field, and records it when tracing.
-inline std::uint32_t read_field(BitReader& r, int nbits, const char* name, std::vector<FbaField>* trace,
-                                int fap = 0, int group = 0) {
+inline std::uint32_t read_field(BitReader& r, int nbits, const char* name,
+                                std::vector<FbaField>* trace, int fap = 0, int group = 0) {
     const std::uint64_t at = r.position();
     const std::uint32_t v = r.get(nbits);
-    if (trace) trace->push_back({name, at, nbits, static_cast<std::int64_t>(v), fap, group, {0, (1 << nbits) - 1}});
+    if (trace)
+        trace->push_back(
+            {name, at, nbits, static_cast<std::int64_t>(v), fap, group, {0, (1 << nbits) - 1}});
     return v;
 }
 

@@ -1,5 +1,7 @@
 #include "facecast/formats/fba_file.hpp"
 
+#include "facecast/formats/ogg_container.hpp"
+
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -33,9 +35,11 @@ codec::FapTrack track_from_planes(const std::vector<codec::FbaFrame>& planes, do
     return track;
 }
 
-codec::FapTrack read_fba_file(const std::filesystem::path& path,
-                              std::vector<codec::FbaFrame>* planes) {
-    const std::vector<std::uint8_t> bytes = read_binary_file(path);
+namespace {
+
+codec::FapTrack decode_to_track(const std::vector<std::uint8_t>& bytes,
+                                const std::filesystem::path& path,
+                                std::vector<codec::FbaFrame>* planes) {
     std::vector<codec::FbaFrame> decoded = codec::decode_stream(bytes);
     double fps = 25.0;
     for (const codec::FbaFrame& p : decoded)
@@ -47,6 +51,30 @@ codec::FapTrack read_fba_file(const std::filesystem::path& path,
     track.name = path.stem().string();
     if (planes) *planes = std::move(decoded);
     return track;
+}
+
+}  // namespace
+
+codec::FapTrack read_fba_file(const std::filesystem::path& path,
+                              std::vector<codec::FbaFrame>* planes) {
+    return decode_to_track(read_binary_file(path), path, planes);
+}
+
+std::vector<std::uint8_t> read_face_stream(const std::filesystem::path& path) {
+    std::vector<std::uint8_t> bytes = read_binary_file(path);
+    if (bytes.size() < 4 || std::memcmp(bytes.data(), "OggS", 4) != 0) return bytes;
+    OggReader reader(std::move(bytes), path.string());
+    if (!reader.fba()) throw std::runtime_error(path.string() + ": the Ogg file has no FBA stream");
+    codec::BitChunk stream;
+    while (auto p = reader.next())
+        if (p->kind == OggPacket::Kind::Fba)
+            codec::append_bits(stream, {std::move(p->data), p->bit_count});
+    return stream.bytes;
+}
+
+codec::FapTrack read_face_track(const std::filesystem::path& path,
+                                std::vector<codec::FbaFrame>* planes) {
+    return decode_to_track(read_face_stream(path), path, planes);
 }
 
 void write_fba_file(const std::filesystem::path& path, const codec::FapTrack& track,

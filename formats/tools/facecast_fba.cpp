@@ -24,8 +24,8 @@ constexpr const char* kUsage =
     "               [--bounds fitted|widest|default] [--overflow intra|clip] [--symmetric]\n"
     "               [--error-percent P] [--thin-percent T] [--time-codes] [--start-codes]\n"
     "               [--reference-choices] [--quiet]\n"
-    "  facecast-fba decode IN.fba OUT.fap [--as-coded]\n"
-    "  facecast-fba info FILE.fba|FILE.fap\n";
+    "  facecast-fba decode IN.fba|IN.ogg OUT.fap [--as-coded]\n"
+    "  facecast-fba info FILE.fba|FILE.ogg|FILE.fap\n";
 
 struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
@@ -161,14 +161,14 @@ int cmd_decode(const std::vector<std::string>& args) {
     if (args.size() < 2) throw UsageError("decode needs IN.fba and OUT.fap");
     bool fill = true;
     for (std::size_t i = 2; i < args.size(); ++i) {
-        if (args[i] == "--no-symmetry-fill")
+        if (args[i] == "--as-coded")
             fill = false;
         else
             throw UsageError("unknown option '" + args[i] + "'");
     }
     codec::FapTrack track;
     try {
-        track = formats::read_fba_file(args[0]);
+        track = formats::read_face_track(args[0]);
     } catch (const codec::FbaError& e) {
         throw std::runtime_error(args[0] + ": " + e.what());
     }
@@ -222,7 +222,7 @@ int cmd_info(const std::vector<std::string>& args) {
             std::printf("deviation   line %d: %s\n", d.line, d.what.c_str());
         return 0;
     }
-    const std::vector<std::uint8_t> bytes = formats::read_binary_file(path);
+    const std::vector<std::uint8_t> bytes = formats::read_face_stream(path);
     std::vector<codec::FbaFrame> planes;
     try {
         planes = codec::decode_stream(bytes);

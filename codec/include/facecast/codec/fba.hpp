@@ -47,13 +47,14 @@ struct TimeCode {
 
 // One syntax element as a decoder read it (FbaDecoderOptions::trace), for checkers and tools.
 struct FbaField {
-    const char* name = "";        // as the syntax calls it: "is_intra", "fap_mask_type", "marker_bit", ...
-    std::uint64_t bit_offset = 0; // where it starts (for coded symbols: where their block starts)
-    int bits = 0;                 // width of a fixed-length field; 0 for an arithmetic-coded symbol
-    std::int64_t value = 0;       // the field's value; for symbols the quantised value (not the index)
-    int fap = 0;                  // the FAP it belongs to (1 and 2 for FAP 1/2 sub-fields), or 0
-    int group = 0;                // the FAP group (1..10) for mask fields, or 0
-    IntRange allowed{};           // what the field may take (symbols: the model's range)
+    const char* name =
+        "";  // as the syntax calls it: "is_intra", "fap_mask_type", "marker_bit", ...
+    std::uint64_t bit_offset = 0;  // where it starts (for coded symbols: where their block starts)
+    int bits = 0;            // width of a fixed-length field; 0 for an arithmetic-coded symbol
+    std::int64_t value = 0;  // the field's value; for symbols the quantised value (not the index)
+    int fap = 0;             // the FAP it belongs to (1 and 2 for FAP 1/2 sub-fields), or 0
+    int group = 0;           // the FAP group (1..10) for mask fields, or 0
+    IntRange allowed{};      // what the field may take (symbols: the model's range)
 };
 
 // One decoded fba_object_plane.

@@ -20,6 +20,12 @@ void write_binary_file(const std::filesystem::path& path, const std::vector<std:
 codec::FapTrack read_fba_file(const std::filesystem::path& path,
                               std::vector<codec::FbaFrame>* planes = nullptr);
 
+// The FBA stream of a file: a raw .fba, or the FBA logical stream of an Ogg file (joined back
+// into the bitstream, see ogg_container.hpp). Throws like read_fba_file, and formats::OggError.
+std::vector<std::uint8_t> read_face_stream(const std::filesystem::path& path);
+// Decodes the face stream of a .fba or .ogg file into a track.
+codec::FapTrack read_face_track(const std::filesystem::path& path, std::vector<codec::FbaFrame>* planes = nullptr);
+
 // Encodes a track and writes it.
 void write_fba_file(const std::filesystem::path& path, const codec::FapTrack& track,
                     const codec::FbaEncoderOptions& options,

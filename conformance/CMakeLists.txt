@@ -1,0 +1,20 @@
+# conformance/: a stream checker, a suite any decoder can run, fuzzing. Depends on codec/ and
+# formats/.
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+add_library(facecast_conformance
+  src/checker.cpp
+  src/suite.cpp
+  src/sha256.cpp
+  src/reference_model.cpp
+)
+add_library(facecast::conformance ALIAS facecast_conformance)
+target_include_directories(facecast_conformance PUBLIC include PRIVATE src)
+target_link_libraries(facecast_conformance PUBLIC facecast::codec facecast::formats PRIVATE nlohmann_json::nlohmann_json)
+
+add_executable(facecast-conform tools/facecast_conform.cpp)
+target_link_libraries(facecast-conform PRIVATE facecast::conformance)
+target_compile_definitions(facecast-conform PRIVATE FACECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+# Writes conformance/testcases (a developer tool: it uses the encoder library for Opus).
+add_executable(facecast-make-testcases tools/make_testcases.cpp)
+target_link_libraries(facecast-make-testcases PRIVATE facecast::conformance facecast::encoder nlohmann_json::nlohmann_json)
