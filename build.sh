@@ -24,6 +24,8 @@ PACKAGES=(
   # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
   libdraco-dev draco libtinygltf-dev libglm-dev
   libegl-dev libgl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
+  # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
+  clang libclang-rt-14-dev
 )
 
 log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }
@@ -53,13 +55,14 @@ build_sanitized() {
 }
 
 run_demo() {
-  mkdir -p demo/out
   local bin=build/bin
-  log "encoding demo/speech.fap (a bundled speech-like track) to demo/out/speech.fba"
-  "$bin/facecast-fba" encode demo/speech.fap demo/out/speech.fba --symmetric --error-percent 0.95 --thin-percent 3
-  "$bin/facecast-fba" info demo/out/speech.fba
-  "$bin/facecast-fba" decode demo/out/speech.fba demo/out/speech.fap
-  log "decoded back to demo/out/speech.fap"
+  mkdir -p demo
+  log "speaking demo/sentence.txt (espeak-ng) through the whole encoder into demo/out.ogg"
+  "$bin/facecast-encode" --say "$(cat demo/sentence.txt)" --lang en -o demo/out.ogg \
+    --fap demo/out.fap --fba demo/out.fba --visemes demo/out.tsv --plot demo/out.png
+  "$bin/facecast-fba" info demo/out.ogg
+  "$bin/facecast-conform" check demo/out.ogg | tail -n 1
+  log "demo/out.ogg (Opus + FBA), demo/out.fap, demo/out.png (dominance functions and FAP curves)"
 }
 
 run_tests() {
@@ -69,6 +72,7 @@ run_tests() {
   build_sanitized
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
     ctest --test-dir build-asan --output-on-failure -j "$JOBS" -L unit
+  run_fuzz
 }
 
 case "${1:-}" in

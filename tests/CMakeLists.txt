@@ -75,3 +75,7 @@ add_test(NAME facecast_conform_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_conform_test.sh $<TARGET_FILE:facecast-conform>
           $<TARGET_FILE:facecast-fba> ${FACECAST_SHARED_DIR} ${CMAKE_SOURCE_DIR}/conformance/testcases)
 set_tests_properties(facecast_conform_cli PROPERTIES LABELS "unit;cli")
+add_test(NAME facecast_encode_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_encode_test.sh $<TARGET_FILE:facecast-encode>
+          $<TARGET_FILE:facecast-conform> $<TARGET_FILE:facecast-fba>)
+set_tests_properties(facecast_encode_cli PROPERTIES LABELS "unit;cli")

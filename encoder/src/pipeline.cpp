@@ -9,7 +9,8 @@
 
 namespace facecast::encoder {
 
-codec::FbaEncoderOptions face_fba_options(const DominanceParams& params, const FaceEncoderOptions& o) {
+codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
+                                          const FaceEncoderOptions& o) {
     codec::FbaEncoderOptions f;
     f.fap_quant = o.fap_quant;
     f.frame_rate = codec::FrameRate::nearest(o.model.fps);
@@ -29,14 +30,18 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params, const F
         targets.min[i] = static_cast<int>(std::floor(lo));
         targets.max[i] = static_cast<int>(std::ceil(hi));
     }
-    if (o.error_percent > 0) f.steps = codec::steps_for_error(targets, o.error_percent, o.fap_quant);
+    if (o.error_percent > 0)
+        f.steps = codec::steps_for_error(targets, o.error_percent, o.fap_quant);
     for (int fap : params.faps) {
         const auto i = static_cast<std::size_t>(fap);
-        const int step = std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
+        const int step =
+            std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
         // Values stay within the targets' span; a frame-to-frame step rarely takes more than a
-        // third of it, and a larger one widens the bounds at an intra frame (OverflowPolicy::Intra).
+        // third of it, and a larger one widens the bounds at an intra frame
+        // (OverflowPolicy::Intra).
         const int span = targets.max[i] - targets.min[i];
-        f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -span / 3 - step, span / 3 + step};
+        f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -span / 3 - step,
+                       span / 3 + step};
     }
     return f;
 }
@@ -70,7 +75,8 @@ struct FaceEncoder::Impl {
                     const int left = codec::symmetric_counterpart(fap);
                     // The model's targets are alike on both sides; leave the right one to the
                     // decoder's fill where this frame agrees.
-                    if (left != 0 && left < fap && f.has(left) && f.has(fap) && f.value(left) == f.value(fap))
+                    if (left != 0 && left < fap && f.has(left) && f.has(fap) &&
+                        f.value(left) == f.value(fap))
                         f.clear(fap);
                 }
             FacePlane plane;
@@ -84,9 +90,11 @@ struct FaceEncoder::Impl {
 };
 
 FaceEncoder::FaceEncoder(PhoneSet phone_set, FaceEncoderOptions options) {
-    DominanceParams p = options.dominance ? *options.dominance : default_dominance_params(options.viseme_set);
+    DominanceParams p =
+        options.dominance ? *options.dominance : default_dominance_params(options.viseme_set);
     if (p.set != options.viseme_set)
-        throw std::invalid_argument("FaceEncoder: the dominance parameters are for another viseme set");
+        throw std::invalid_argument(
+            "FaceEncoder: the dominance parameters are for another viseme set");
     impl_ = std::make_unique<Impl>(phone_set, options, std::move(p));
 }
 FaceEncoder::~FaceEncoder() = default;
@@ -139,11 +147,13 @@ struct SpeechEncoder::Impl {
     }
 };
 
-SpeechEncoder::SpeechEncoder(std::unique_ptr<PhoneRecognizer> recognizer, SpeechEncoderOptions options) {
+SpeechEncoder::SpeechEncoder(std::unique_ptr<PhoneRecognizer> recognizer,
+                             SpeechEncoderOptions options) {
     if (!recognizer) throw std::invalid_argument("SpeechEncoder: no recognizer");
     if (options.opus.input_rate != recognizer->sample_rate())
-        throw std::invalid_argument("SpeechEncoder: Opus input rate " + std::to_string(options.opus.input_rate) +
-                                    " differs from the recognizer's " + std::to_string(recognizer->sample_rate()));
+        throw std::invalid_argument(
+            "SpeechEncoder: Opus input rate " + std::to_string(options.opus.input_rate) +
+            " differs from the recognizer's " + std::to_string(recognizer->sample_rate()));
     impl_ = std::make_unique<Impl>(std::move(recognizer), options);
 }
 SpeechEncoder::~SpeechEncoder() = default;

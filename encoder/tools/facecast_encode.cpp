@@ -1,2 +1,330 @@
-// placeholder: being written
-int main() { return 1; }
+// facecast-encode: speech (a WAV file, or text to speak) -> a talking-head stream: Ogg with Opus
+// audio and the MPEG-4 FBA face stream, in sync on the 48 kHz clock.
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "facecast/codec/fap_track.hpp"
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/espeak_synth.hpp"
+#include "facecast/encoder/pipeline.hpp"
+#include "facecast/encoder/plot.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/formats/fap_file.hpp"
+#include "facecast/formats/fba_file.hpp"
+#include "facecast/formats/ogg_container.hpp"
+
+namespace {
+
+using namespace facecast;
+using namespace facecast::encoder;
+
+constexpr const char* kUsage =
+    "usage:\n"
+    "  facecast-encode IN.wav -o OUT.ogg [--text \"...\" | --text-file F] [--lang en|zh]\n"
+    "                  [--fps N] [--fap OUT.fap] [--fba OUT.fba] [--visemes OUT.tsv]\n"
+    "                  [--viseme-set mpeg4|zh] [--plot OUT.png|OUT.svg] [--fap-quant N]\n"
+    "                  [--lookahead SECONDS] [--params DOMINANCE.json] [--visemes-only]\n"
+    "                  [--model DIR] [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n"
+    "  facecast-encode --say \"text\" --lang en|zh -o OUT.ogg [same outputs and options]\n";
+
+constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
+
+struct UsageError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+struct Args {
+    std::string input, out, say, text, fap, fba, visemes, plot, params;
+    std::string model, dict, phone_lm, phone_map;
+    std::string lang = "en";
+    std::optional<VisemeSet> set;
+    double fps = 25, lookahead = 0.3;
+    int fap_quant = 1;
+    bool quiet = false, visemes_only = false;
+};
+
+std::string read_text_file(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw std::runtime_error(path + ": cannot open the text file");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+Args parse(int argc, char** argv) {
+    Args a;
+    for (int i = 1; i < argc; ++i) {
+        const std::string s = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) throw UsageError(s + " needs a value");
+            return argv[++i];
+        };
+        auto number = [&](double lo, double hi) {
+            const std::string v = value();
+            char* end = nullptr;
+            const double d = std::strtod(v.c_str(), &end);
+            if (end == v.c_str() || *end || d < lo || d > hi)
+                throw UsageError(s + " takes a number from " + std::to_string(lo) + " to " +
+                                 std::to_string(hi) + ", got '" + v + "'");
+            return d;
+        };
+        if (s == "-o")
+            a.out = value();
+        else if (s == "--say")
+            a.say = value();
+        else if (s == "--text")
+            a.text = value();
+        else if (s == "--text-file")
+            a.text = read_text_file(value());
+        else if (s == "--lang") {
+            a.lang = value();
+            if (a.lang != "en" && a.lang != "zh")
+                throw UsageError("--lang takes en or zh, got '" + a.lang + "'");
+        } else if (s == "--fps")
+            a.fps = number(1, 120);
+        else if (s == "--fap")
+            a.fap = value();
+        else if (s == "--fba")
+            a.fba = value();
+        else if (s == "--visemes")
+            a.visemes = value();
+        else if (s == "--plot")
+            a.plot = value();
+        else if (s == "--params")
+            a.params = value();
+        else if (s == "--viseme-set") {
+            const std::string v = value();
+            if (v == "mpeg4")
+                a.set = VisemeSet::Mpeg4;
+            else if (v == "zh")
+                a.set = VisemeSet::Mandarin;
+            else
+                throw UsageError("--viseme-set takes mpeg4 or zh, got '" + v + "'");
+        } else if (s == "--fap-quant")
+            a.fap_quant = static_cast<int>(number(0, 31));
+        else if (s == "--lookahead")
+            a.lookahead = number(0, 2);
+        else if (s == "--model")
+            a.model = value();
+        else if (s == "--dict")
+            a.dict = value();
+        else if (s == "--phone-lm")
+            a.phone_lm = value();
+        else if (s == "--phone-map")
+            a.phone_map = value();
+        else if (s == "--visemes-only")
+            a.visemes_only = true;
+        else if (s == "--quiet")
+            a.quiet = true;
+        else if (!s.empty() && s[0] == '-')
+            throw UsageError("unknown option '" + s + "'");
+        else if (a.input.empty())
+            a.input = s;
+        else
+            throw UsageError("more than one input: '" + a.input + "' and '" + s + "'");
+    }
+    if (a.out.empty()) throw UsageError("-o OUT.ogg is required");
+    if (a.say.empty() == a.input.empty()) throw UsageError("give either IN.wav or --say \"text\"");
+    if (!a.say.empty() && !a.text.empty())
+        throw UsageError("--text aligns a recording; --say needs no recording");
+    return a;
+}
+
+// The outputs every path writes to, fed as pieces arrive.
+class Outputs {
+  public:
+    Outputs(const Args& a, const FaceEncoder& face, int pre_skip)
+        : args_(a), ogg_(std::filesystem::path(a.out)) {
+        ogg_.add_opus_stream({1, pre_skip, kRate, 0});
+        ogg_.add_fba_stream({face.fba_options().frame_rate});
+        track_.fps = face.fps();
+        track_.name = std::filesystem::path(a.out).stem().string();
+    }
+
+    void add(const std::vector<OpusPacket>& audio, const std::vector<FacePlane>& face) {
+        for (const OpusPacket& p : audio) ogg_.write_opus_packet(p.data, p.end_time);
+        for (const FacePlane& p : face) {
+            ogg_.write_fba_bits(p.bits, p.time);
+            codec::append_bits(fba_, p.bits);
+            track_.frames.push_back(p.frame);
+            last_time_ = p.time;
+            events_ += p.coded.events.size();
+        }
+    }
+
+    void finish(FaceEncoder& face) {
+        const std::vector<std::uint8_t> end = face.take_end();
+        ogg_.write_fba_end(end, last_time_ + codec::frame_time(1, face.fps()));
+        ogg_.finish();
+        if (!args_.fba.empty()) {
+            // The raw stream: the planes' bits, then the end (which finish() returned from the
+            // bit position the last take left; the end code makes the stream byte-aligned).
+            codec::BitChunk tail;
+            tail.bytes = end;
+            tail.bit_count = end.size() * 8 - fba_.bit_count % 8;
+            codec::append_bits(fba_, tail);
+            formats::write_binary_file(args_.fba, fba_.bytes);
+        }
+        if (!args_.fap.empty()) {
+            formats::FapWriteOptions wo;
+            wo.comment = "facecast-encode: jaw and lip FAPs from the dominance model";
+            formats::write_fap_file(args_.fap, track_, wo);
+        }
+        if (!args_.visemes.empty()) {
+            std::ofstream tsv(args_.visemes);
+            if (!tsv) throw std::runtime_error(args_.visemes + ": cannot write");
+            char line[96];
+            for (const VisemeSegment& v : face.visemes()) {
+                std::snprintf(line, sizeof line, "%.3f\t%.3f\t%d\n", codec::clock_seconds(v.start),
+                              codec::clock_seconds(v.end), v.viseme);
+                tsv << line;
+            }
+        }
+        if (!args_.plot.empty()) {
+            PlotOptions po;
+            po.title = "Dominance functions and FAP curves: " +
+                       std::filesystem::path(args_.out).filename().string();
+            write_dominance_plot(args_.plot, face.visemes(), face.params(), track_, po);
+        }
+    }
+
+    const codec::FapTrack& track() const { return track_; }
+    std::size_t events() const { return events_; }
+
+  private:
+    const Args& args_;
+    formats::OggWriter ogg_;
+    codec::BitChunk fba_;
+    codec::FapTrack track_;
+    std::int64_t last_time_ = 0;
+    std::size_t events_ = 0;
+};
+
+class Progress {
+  public:
+    Progress(double total_seconds, bool quiet)
+        : total_(total_seconds), on_(!quiet && total_seconds > 5 && isatty(2)) {}
+    void update(double done) {
+        if (!on_) return;
+        const int width = 40;
+        const int filled = static_cast<int>(width * std::min(1.0, done / total_));
+        std::fprintf(stderr, "\r[%s%s] %5.1f / %.1f s",
+                     std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                     std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done,
+                     total_);
+    }
+    ~Progress() {
+        if (on_) std::fprintf(stderr, "\n");
+    }
+
+  private:
+    double total_;
+    bool on_;
+};
+
+FaceEncoderOptions face_options(const Args& a) {
+    FaceEncoderOptions f;
+    f.viseme_set = a.set.value_or(a.lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4);
+    if (!a.params.empty()) f.dominance = load_dominance_params(a.params);
+    f.model.fps = a.fps;
+    f.model.lookahead_seconds = a.lookahead;
+    f.fap_quant = a.fap_quant;
+    f.low_level = !a.visemes_only;
+    return f;
+}
+
+void report(const Args& a, const Outputs& out, double seconds) {
+    if (a.quiet) return;
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(a.out, ec);
+    std::fprintf(stderr, "%s: %.2f s, %zu frames, %.1f kbit/s (audio and face)%s\n", a.out.c_str(),
+                 seconds, out.track().frames.size(),
+                 seconds > 0 ? bytes * 8.0 / seconds / 1000 : 0.0, out.events() ? "" : "");
+}
+
+int encode_text(const Args& a) {
+    const std::string voice = a.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
+    SpeechSynthesis syn = synthesize_speech(a.say, voice);
+    Resampler rs(syn.sample_rate, kRate);
+    std::vector<float> pcm = rs.process(syn.samples);
+    const std::vector<float> tail = rs.flush();
+    pcm.insert(pcm.end(), tail.begin(), tail.end());
+
+    FaceEncoder face(PhoneSet::Espeak, face_options(a));
+    OpusAudioEncoder opus;
+    Outputs out(a, face, opus.pre_skip());
+    face.push(syn.phones);
+    face.finish();
+    std::vector<OpusPacket> audio = opus.push(pcm);
+    const std::vector<OpusPacket> last = opus.finish();
+    audio.insert(audio.end(), last.begin(), last.end());
+    out.add(audio, face.take());
+    out.finish(face);
+    report(a, out, static_cast<double>(pcm.size()) / kRate);
+    return 0;
+}
+
+int encode_wav(const Args& a) {
+    AudioFileReader reader(a.input, kRate);
+    PocketSphinxOptions ps;
+    if (!a.model.empty()) ps.model_dir = a.model;
+    if (!a.dict.empty()) ps.dictionary = a.dict;
+    if (!a.phone_lm.empty()) ps.phone_lm = a.phone_lm;
+    if (!a.phone_map.empty()) ps.phone_map = a.phone_map;
+    if (!a.text.empty()) ps.transcript = a.text;
+    SpeechEncoderOptions so;
+    so.face = face_options(a);
+    so.opus.input_rate = kRate;
+    SpeechEncoder enc(make_pocketsphinx_recognizer(ps), so);
+    Outputs out(a, enc.face(), enc.opus_pre_skip());
+    LevelMeter levels;
+    const double total =
+        static_cast<double>(reader.source().frames) / std::max(reader.source().sample_rate, 1);
+    std::int64_t done = 0;
+    {
+        Progress bar(total, a.quiet);
+        for (;;) {
+            const std::vector<float> chunk = reader.read(kRate / 5);  // 200 ms at a time
+            if (chunk.empty()) break;
+            levels.add(chunk);
+            enc.push(chunk);
+            SpeechEncoder::Output o = enc.take();
+            out.add(o.audio, o.face);
+            done += static_cast<std::int64_t>(chunk.size());
+            bar.update(static_cast<double>(done) / kRate);
+        }
+        enc.finish();
+        SpeechEncoder::Output o = enc.take();
+        out.add(o.audio, o.face);
+    }
+    if (!a.quiet)
+        for (const std::string& w : levels.warnings())
+            std::fprintf(stderr, "facecast-encode: warning: %s: %s\n", a.input.c_str(), w.c_str());
+    out.finish(enc.face());
+    report(a, out, static_cast<double>(done) / kRate);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        const Args a = parse(argc, argv);
+        return a.say.empty() ? encode_wav(a) : encode_text(a);
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "facecast-encode: %s\n%s", e.what(), kUsage);
+        return 2;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "facecast-encode: error: %s\n", e.what());
+        return 1;
+    }
+}

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# facecast-encode as a user runs it.
+set -u
+ENC="$1"; CONFORM="$2"; FBA="$3"
+fail=0
+t=$(mktemp -d); trap 'rm -rf "$t"' EXIT
+ok() { echo "ok: $*"; }
+bad() { echo "FAIL: $*"; fail=1; }
+one_line_error() {  # command... : exits 1 with exactly one line on stderr
+  "$@" 2> "$t/err" > /dev/null; local rc=$?
+  [ $rc -eq 1 ] && [ "$(wc -l < "$t/err")" -eq 1 ] && grep -q "^facecast-encode: error: " "$t/err"
+}
+WAV=/usr/share/pocketsphinx/test/data/librivox/sense_and_sensibility_01_austen_64kb-0870.wav
+
+"$ENC" --say "Good morning, how are you today?" --lang en -o "$t/en.ogg" --fap "$t/en.fap" --fba "$t/en.fba" \
+  --visemes "$t/en.tsv" --plot "$t/en.png" 2> "$t/log" && ok "--say en" || { bad "--say en"; cat "$t/log"; }
+for f in en.ogg en.fap en.fba en.tsv en.png; do [ -s "$t/$f" ] || bad "missing $f"; done
+"$CONFORM" check "$t/en.ogg" > /dev/null && ok "the Ogg output conforms" || bad "en.ogg does not conform"
+"$CONFORM" check "$t/en.fba" > /dev/null && ok "the .fba output conforms" || bad "en.fba does not conform"
+"$FBA" decode "$t/en.ogg" "$t/dec.fap" && ok "facecast-fba decodes the Ogg face stream" || bad "decode en.ogg"
+[ "$(grep -c . "$t/log")" -eq 1 ] && ok "quiet when not a terminal: one summary line" || bad "stderr: $(cat "$t/log")"
+awk -F'\t' '$3 < 0 || $3 > 14 || $2 < $1 { exit 1 }' "$t/en.tsv" && ok "MPEG-4 viseme rows" || bad "viseme rows"
+
+"$ENC" --say "ni3 hao3, wo3 shi4 facecast" --lang zh -o "$t/zh.ogg" --visemes "$t/zh.tsv" 2>/dev/null && ok "--say zh" || bad "--say zh"
+awk -F'\t' '$3 > 14 { found = 1 } $3 < 0 || $3 > 19 { exit 1 } END { exit !found }' "$t/zh.tsv" \
+  && ok "Table 1 visemes for zh" || bad "zh viseme rows"
+
+"$ENC" "$WAV" -o "$t/rec.ogg" --fap "$t/rec.fap" --quiet && ok "a WAV recording" || bad "WAV"
+"$CONFORM" check "$t/rec.ogg" > /dev/null && ok "the recording's Ogg conforms" || bad "rec.ogg"
+TEXT=$(grep -i "0870" /usr/share/pocketsphinx/test/data/librivox/transcription | sed 's/ *(.*//')
+"$ENC" "$WAV" --text "$TEXT" -o "$t/aligned.ogg" --quiet && ok "aligned to its transcript" || bad "--text"
+
+one_line_error "$ENC" /no/such.wav -o "$t/x.ogg" && ok "missing WAV: one line, exit 1" || bad "missing WAV: $(cat "$t/err")"
+echo "not audio" > "$t/text.wav"
+one_line_error "$ENC" "$t/text.wav" -o "$t/x.ogg" && ok "a text file: one line" || bad "text file: $(cat "$t/err")"
+: > "$t/empty.wav"
+one_line_error "$ENC" "$t/empty.wav" -o "$t/x.ogg" && ok "an empty file: one line" || bad "empty file: $(cat "$t/err")"
+"$ENC" --say hi --lang fr -o "$t/x.ogg" 2> /dev/null; [ $? -eq 2 ] && ok "bad --lang: usage" || bad "bad --lang"
+"$ENC" --say hi 2> /dev/null; [ $? -eq 2 ] && ok "no -o: usage" || bad "no -o"
+exit $fail
