@@ -16,6 +16,7 @@ pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 pkg_check_modules(OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
+find_package(libwebsockets CONFIG REQUIRED)
 
 add_library(facecast_encoder
   src/audio.cpp
@@ -30,6 +31,7 @@ add_library(facecast_encoder
   src/plot.cpp
   src/evaluation.cpp
   src/pipeline.cpp
+  src/server.cpp
 )
 add_library(facecast::encoder ALIAS facecast_encoder)
 target_include_directories(facecast_encoder PUBLIC include PRIVATE src /usr/include/stb)
@@ -37,7 +39,7 @@ target_include_directories(facecast_encoder SYSTEM PRIVATE ${POCKETSPHINX_EXISTI
 target_link_libraries(facecast_encoder
   PUBLIC facecast::codec facecast::formats
   PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS PkgConfig::STB
-          nlohmann_json::nlohmann_json)
+          nlohmann_json::nlohmann_json websockets_shared)
 # Where the shipped model data lives (dominance parameters, mouth estimator), for tools run from
 # the build tree; installed copies would go beside the binaries.
 target_compile_definitions(facecast_encoder PRIVATE FACECAST_ENCODER_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -46,3 +48,5 @@ add_executable(facecast-encode tools/facecast_encode.cpp)
 target_link_libraries(facecast-encode PRIVATE facecast::encoder)
 add_executable(facecast-fit tools/facecast_fit.cpp)
 target_link_libraries(facecast-fit PRIVATE facecast::encoder)
+add_executable(facecast-serve tools/facecast_serve.cpp)
+target_link_libraries(facecast-serve PRIVATE facecast::encoder)

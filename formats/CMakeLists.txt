@@ -10,6 +10,7 @@ add_library(facecast_formats
   src/ogg_container.cpp
   src/head.cpp
   src/tiny_gltf_impl.cpp
+  src/wire.cpp
 )
 add_library(facecast::formats ALIAS facecast_formats)
 target_include_directories(facecast_formats PUBLIC include PRIVATE src)

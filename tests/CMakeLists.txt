@@ -33,6 +33,7 @@ facecast_test(facecast_formats_tests
     formats/fba_vectors_test.cpp
     formats/ogg_test.cpp
     formats/head_test.cpp
+    formats/wire_test.cpp
   LIBS facecast::formats)
 
 find_package(PkgConfig REQUIRED)
@@ -53,6 +54,7 @@ facecast_test(facecast_encoder_tests
     encoder/fitting_test.cpp
     encoder/evaluation_test.cpp
     encoder/pipeline_test.cpp
+    encoder/server_test.cpp
   LIBS facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 # The command-line tools, run as a user would.
