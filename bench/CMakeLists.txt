@@ -5,3 +5,9 @@ target_link_libraries(facecast_bench_tracks PUBLIC facecast::codec)
 
 add_executable(facecast-bench-fba fba_bench.cpp)
 target_link_libraries(facecast-bench-fba PRIVATE facecast_bench_tracks facecast::formats)
+
+# Phone recognizer benchmark: PocketSphinx on pocketsphinx-testdata (reads the WAVs with libsndfile).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(BENCH_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+add_executable(facecast-bench-recognizer recognizer_bench.cpp)
+target_link_libraries(facecast-bench-recognizer PRIVATE facecast::encoder PkgConfig::BENCH_SNDFILE)

@@ -1,1 +1,1200 @@
-// placeholder: being written
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+
+#include <pocketsphinx.h>
+#include <sphinxbase/ckd_alloc.h>
+#include <sphinxbase/cmd_ln.h>
+#include <sphinxbase/err.h>
+#include <sphinxbase/fsg_model.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <csetjmp>
+#include <cstdarg>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <fstream>
+#include <mutex>
+#include <stdexcept>
+#include <string_view>
+#include <system_error>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "facecast/codec/clock.hpp"
+
+// ---------------------------------------------------------------------------------------------
+// PocketSphinx's log. sphinxbase sends every message through one process-wide callback; ours
+// forwards it to the log file of the recognizer whose call is running on this thread (none: the
+// message is dropped), keeps the recent warnings and errors for exception messages, and turns
+// E_FATAL, after which the library would exit(), into a longjmp back to the call that caused it.
+// ---------------------------------------------------------------------------------------------
+namespace {
+
+struct LogContext {
+    std::FILE* sink = nullptr;
+    std::string errors;             // recent warnings and errors, for exception messages
+    std::jmp_buf* fatal = nullptr;  // where E_FATAL jumps to, while a guarded call runs
+};
+
+thread_local LogContext* t_log = nullptr;
+
+}  // namespace
+
+extern "C" {
+static void facecast_sphinx_log(void* /*user_data*/, err_lvl_t level, const char* fmt, ...) {
+    LogContext* log = t_log;
+    if (log == nullptr) return;
+    char text[2048];
+    va_list args;
+    va_start(args, fmt);
+    std::vsnprintf(text, sizeof(text), fmt, args);
+    va_end(args);
+    if (log->sink != nullptr) std::fputs(text, log->sink);
+    if (level >= ERR_WARN) {
+        try {
+            log->errors += text;
+            constexpr std::size_t kKeep = 4000;
+            if (log->errors.size() > kKeep) log->errors.erase(0, log->errors.size() - kKeep);
+        } catch (...) {
+            // Out of memory while logging: the message is lost, nothing else.
+        }
+    }
+    if (level == ERR_FATAL && log->fatal != nullptr) std::longjmp(*log->fatal, 1);
+}
+}
+
+namespace facecast::encoder {
+
+namespace {
+
+void install_log_callback() {
+    static std::once_flag once;
+    std::call_once(once, [] {
+        // No log file: the library also prints some tables (its configuration) straight to it.
+        err_set_logfp(nullptr);
+        err_set_callback(facecast_sphinx_log, nullptr);
+    });
+}
+
+// Routes the log of the calls made while it lives to `log`.
+class LogScope {
+  public:
+    explicit LogScope(LogContext& log) : previous_(t_log) { t_log = &log; }
+    ~LogScope() { t_log = previous_; }
+    LogScope(const LogScope&) = delete;
+    LogScope& operator=(const LogScope&) = delete;
+
+  private:
+    LogContext* previous_;
+};
+
+// Runs `call` (a lambda that only calls into PocketSphinx: no C++ objects with destructors may
+// live in the frames a longjmp skips) and returns false if the library raised E_FATAL.
+template <class Call>
+bool run_guarded(LogContext& log, Call&& call) {
+    LogScope scope(log);
+    log.errors.clear();  // what goes wrong now is reported, not what went wrong before
+    std::jmp_buf jump;
+    log.fatal = &jump;
+    if (setjmp(jump) != 0) {
+        log.fatal = nullptr;
+        return false;
+    }
+    call();
+    log.fatal = nullptr;
+    return true;
+}
+
+// The last line of the recent PocketSphinx errors, for a message.
+std::string last_error(const LogContext& log) {
+    std::string_view e = log.errors;
+    while (!e.empty() && std::isspace(static_cast<unsigned char>(e.back()))) e.remove_suffix(1);
+    const auto nl = e.rfind('\n');
+    if (nl != std::string_view::npos) e.remove_prefix(nl + 1);
+    if (e.empty()) return {};
+    return ": " + std::string(e);
+}
+
+std::string quoted(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
+
+[[noreturn]] void fail(const std::string& what) {
+    throw std::runtime_error("PocketSphinx: " + what);
+}
+
+// ------------------------------------------------------------------------------------------
+// Configuration.
+// ------------------------------------------------------------------------------------------
+
+struct ConfigDeleter {
+    void operator()(cmd_ln_t* c) const { cmd_ln_free_r(c); }
+};
+using ConfigPtr = std::unique_ptr<cmd_ln_t, ConfigDeleter>;
+
+// Sets one option with the type PocketSphinx declares for it.
+void set_option(cmd_ln_t* config, const std::string& name, const std::string& value) {
+    const arg_t* def = ps_args();
+    while (def->name != nullptr && name != def->name) ++def;
+    if (def->name == nullptr) fail("unknown option '" + name + "'");
+    const int type = def->type & ~ARG_REQUIRED;
+    try {
+        std::size_t used = 0;
+        if (type == ARG_INTEGER) {
+            const long v = std::stol(value, &used);
+            if (used != value.size()) throw std::invalid_argument(value);
+            cmd_ln_set_int_r(config, name.c_str(), v);
+        } else if (type == ARG_FLOATING) {
+            const double v = std::stod(value, &used);
+            if (used != value.size()) throw std::invalid_argument(value);
+            cmd_ln_set_float_r(config, name.c_str(), v);
+        } else if (type == ARG_BOOLEAN) {
+            std::string v = value;
+            for (char& ch : v) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+            if (v == "yes" || v == "true" || v == "1") {
+                cmd_ln_set_boolean_r(config, name.c_str(), true);
+            } else if (v == "no" || v == "false" || v == "0") {
+                cmd_ln_set_boolean_r(config, name.c_str(), false);
+            } else {
+                throw std::invalid_argument(value);
+            }
+        } else if (type == ARG_STRING) {
+            cmd_ln_set_str_r(config, name.c_str(), value.c_str());
+        } else {
+            fail("option '" + name + "' cannot be set here");
+        }
+    } catch (const std::logic_error&) {
+        fail("bad value '" + value + "' for option '" + name + "'");
+    }
+}
+
+std::string number(double v) {
+    char text[64];
+    std::snprintf(text, sizeof(text), "%.9g", v);
+    return text;
+}
+
+// ------------------------------------------------------------------------------------------
+// Files.
+// ------------------------------------------------------------------------------------------
+
+bool file_starts_with(const std::filesystem::path& p, std::string_view magic) {
+    std::ifstream in(p, std::ios::binary);
+    std::string head(magic.size(), '\0');
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
+    return in.gcount() == static_cast<std::streamsize>(magic.size()) && head == magic;
+}
+
+bool nonempty_file(const std::filesystem::path& p) {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(p, ec) && std::filesystem::file_size(p, ec) > 0 && !ec;
+}
+
+std::vector<std::string> split_ws(std::string_view line);
+
+// A Sphinx-3 parameter file ("s3" header, "endhdr", byte-order magic, dimensions, a count of
+// 4-byte values, the values, an optional checksum) must be as long as its header says: a cut or
+// overwritten file is caught here, because PocketSphinx's loaders leak or exit() on one.
+// n_fixed_dims: dimensions before the count; gaussians also list one vector length per feature
+// stream after their three.
+void check_s3_file(const std::filesystem::path& p, int n_fixed_dims, bool has_veclens) {
+    std::ifstream in(p, std::ios::binary);
+    auto bad = [&](const std::string& why) {
+        fail("acoustic model file " + quoted(p) + " is damaged: " + why);
+    };
+    std::string line;
+    bool checksum = false, ended = false;
+    std::getline(in, line);
+    if (line != "s3") bad("no 's3' header");
+    for (int i = 0; i < 1000 && std::getline(in, line); ++i) {
+        const auto fields = split_ws(line);
+        if (fields.size() == 1 && fields[0] == "endhdr") {
+            ended = true;
+            break;
+        }
+        if (fields.size() == 2 && fields[0] == "chksum0" && fields[1] == "yes") checksum = true;
+    }
+    if (!ended) bad("no end of header");
+    auto read_u32 = [&](bool swap) -> std::uint64_t {
+        unsigned char b[4];
+        if (!in.read(reinterpret_cast<char*>(b), 4)) bad("it is shorter than its header says");
+        std::uint32_t v = 0;
+        std::memcpy(&v, b, 4);
+        if (swap) v = (v >> 24) | ((v >> 8) & 0xff00u) | ((v << 8) & 0xff0000u) | (v << 24);
+        return v;
+    };
+    const std::uint64_t magic = read_u32(false);
+    if (magic != 0x11223344u && magic != 0x44332211u) bad("bad byte-order mark");
+    const bool swap = magic != 0x11223344u;
+    std::uint64_t product = 1;
+    std::uint64_t n_feat = 1;
+    for (int i = 0; i < n_fixed_dims; ++i) {
+        const std::uint64_t d = read_u32(swap);
+        if (d == 0 || d > (1u << 24)) bad("implausible dimension " + std::to_string(d));
+        if (i == 1) n_feat = d;
+        product *= d;
+    }
+    if (has_veclens) {
+        if (n_feat > 64) bad("implausible number of feature streams");
+        std::uint64_t sum = 0;
+        for (std::uint64_t f = 0; f < n_feat; ++f) sum += read_u32(swap);
+        product = product / n_feat * sum;
+    }
+    const std::uint64_t count = read_u32(swap);
+    if (count != product) bad("its value count does not match its dimensions");
+    const auto here = static_cast<std::uint64_t>(in.tellg());
+    std::error_code ec;
+    const std::uint64_t size = std::filesystem::file_size(p, ec);
+    if (ec || size != here + 4 * count + (checksum ? 4 : 0)) {
+        bad("it is " + std::to_string(size) + " bytes, its header says " +
+            std::to_string(here + 4 * count + (checksum ? 4 : 0)));
+    }
+}
+
+// Catches the usual ways a model directory is wrong before PocketSphinx sees it.
+void check_model_dir(const std::filesystem::path& dir) {
+    std::error_code ec;
+    if (dir.empty()) fail("no acoustic model directory given");
+    if (!std::filesystem::exists(dir, ec)) {
+        fail("acoustic model directory " + quoted(dir) + " does not exist");
+    }
+    if (!std::filesystem::is_directory(dir, ec)) {
+        fail("acoustic model " + quoted(dir) + " is not a directory");
+    }
+    for (const char* name : {"mdef", "means", "variances", "transition_matrices"}) {
+        if (!nonempty_file(dir / name)) {
+            fail("acoustic model directory " + quoted(dir) + " has no '" + name +
+                 "' file (not a PocketSphinx model?)");
+        }
+    }
+    if (!nonempty_file(dir / "sendump") && !nonempty_file(dir / "mixture_weights")) {
+        fail("acoustic model directory " + quoted(dir) +
+             " has neither 'sendump' nor 'mixture_weights'");
+    }
+    if (!file_starts_with(dir / "mdef", "BMDF") && !file_starts_with(dir / "mdef", "0.3")) {
+        fail("acoustic model definition " + quoted(dir / "mdef") +
+             " is neither a binary nor a text mdef");
+    }
+    check_s3_file(dir / "means", 3, true);
+    check_s3_file(dir / "variances", 3, true);
+    check_s3_file(dir / "transition_matrices", 3, false);
+    if (nonempty_file(dir / "mixture_weights")) check_s3_file(dir / "mixture_weights", 3, false);
+}
+
+void check_file(const std::filesystem::path& p, const char* what) {
+    if (p.empty()) fail(std::string("no ") + what + " given");
+    if (!nonempty_file(p))
+        fail(std::string(what) + " " + quoted(p) + " does not exist or is empty");
+}
+
+std::string lower_ascii(std::string s) {
+    for (char& c : s) {
+        if (c >= 'A' && c <= 'Z') c = static_cast<char>(c - 'A' + 'a');
+    }
+    return s;
+}
+
+std::string upper_ascii(std::string s) {
+    for (char& c : s) {
+        if (c >= 'a' && c <= 'z') c = static_cast<char>(c - 'a' + 'A');
+    }
+    return s;
+}
+
+std::vector<std::string> split_ws(std::string_view line) {
+    std::vector<std::string> out;
+    std::size_t i = 0;
+    while (i < line.size()) {
+        while (i < line.size() && std::isspace(static_cast<unsigned char>(line[i]))) ++i;
+        const std::size_t start = i;
+        while (i < line.size() && !std::isspace(static_cast<unsigned char>(line[i]))) ++i;
+        if (i > start) out.emplace_back(line.substr(start, i - start));
+    }
+    return out;
+}
+
+std::unordered_map<std::string, std::string> read_phone_map(const std::filesystem::path& p) {
+    std::ifstream in(p);
+    if (!in) fail("cannot open phone map " + quoted(p));
+    std::unordered_map<std::string, std::string> map;
+    std::string line;
+    int line_no = 0;
+    while (std::getline(in, line)) {
+        ++line_no;
+        if (const auto hash = line.find('#'); hash != std::string::npos) line.erase(hash);
+        const auto fields = split_ws(line);
+        if (fields.empty()) continue;
+        if (fields.size() != 2) {
+            fail("phone map " + quoted(p) + " line " + std::to_string(line_no) +
+                 ": expected 'MODEL_PHONE OUTPUT_PHONE', got '" + line + "'");
+        }
+        map[fields[0]] = fields[1];
+    }
+    return map;
+}
+
+// ------------------------------------------------------------------------------------------
+// Transcripts.
+// ------------------------------------------------------------------------------------------
+
+// The words of a transcript, lower case, in order (see PocketSphinxOptions::transcript).
+std::vector<std::string> transcript_words(std::string_view text) {
+    static const char* const kDigits[] = {"zero", "one", "two",   "three", "four",
+                                          "five", "six", "seven", "eight", "nine"};
+    std::vector<std::string> words;
+    for (const std::string& token : split_ws(text)) {
+        if (token.size() >= 2 && ((token.front() == '<' && token.back() == '>') ||
+                                  (token.front() == '(' && token.back() == ')'))) {
+            continue;  // <s>, </s>, <sil>, (utterance-id)
+        }
+        std::string word;
+        auto flush = [&] {
+            while (!word.empty() && word.back() == '\'') word.pop_back();
+            std::size_t lead = 0;
+            while (lead < word.size() && word[lead] == '\'') ++lead;
+            if (lead < word.size()) words.push_back(word.substr(lead));
+            word.clear();
+        };
+        for (const char ch : token) {
+            const auto u = static_cast<unsigned char>(ch);
+            if (std::isdigit(u)) {
+                flush();
+                words.emplace_back(kDigits[ch - '0']);
+            } else if (std::isalpha(u) || u >= 0x80 || (ch == '\'' && !word.empty())) {
+                word += static_cast<char>(std::tolower(u));
+            } else {
+                flush();
+            }
+        }
+        flush();
+    }
+    return words;
+}
+
+bool is_vowel_letter(char c) { return c == 'a' || c == 'e' || c == 'i' || c == 'o' || c == 'u'; }
+
+// A rough English spelling-to-sound guess for words missing from the dictionary: common
+// digraphs, soft c and g, a silent final e that lengthens the vowel before it, doubled
+// consonants read once. Good enough to move a mouth; not a pronunciation.
+std::vector<std::string> letter_rules(const std::string& word) {
+    struct Rule {
+        std::string_view letters;
+        std::vector<std::string> phones;
+    };
+    static const std::vector<Rule> kRules = {
+        {"tion", {"SH", "AH", "N"}},
+        {"sion", {"ZH", "AH", "N"}},
+        {"ough", {"AO"}},
+        {"tch", {"CH"}},
+        {"igh", {"AY"}},
+        {"sch", {"S", "K"}},
+        {"ch", {"CH"}},
+        {"sh", {"SH"}},
+        {"th", {"TH"}},
+        {"ph", {"F"}},
+        {"wh", {"W"}},
+        {"ck", {"K"}},
+        {"ng", {"NG"}},
+        {"qu", {"K", "W"}},
+        {"gh", {"G"}},
+        {"ee", {"IY"}},
+        {"ea", {"IY"}},
+        {"oo", {"UW"}},
+        {"ou", {"AW"}},
+        {"ow", {"OW"}},
+        {"oa", {"OW"}},
+        {"ai", {"EY"}},
+        {"ay", {"EY"}},
+        {"ei", {"EY"}},
+        {"ey", {"EY"}},
+        {"oi", {"OY"}},
+        {"oy", {"OY"}},
+        {"au", {"AO"}},
+        {"aw", {"AO"}},
+        {"ie", {"IY"}},
+        {"ue", {"UW"}},
+        {"ew", {"UW"}},
+        {"ar", {"AA", "R"}},
+        {"er", {"ER"}},
+        {"ir", {"ER"}},
+        {"ur", {"ER"}},
+        {"or", {"AO", "R"}},
+    };
+    static const std::unordered_map<char, std::vector<std::string>> kLetters = {
+        {'a', {"AE"}}, {'b', {"B"}}, {'c', {"K"}},  {'d', {"D"}},      {'e', {"EH"}},
+        {'f', {"F"}},  {'g', {"G"}}, {'h', {"HH"}}, {'i', {"IH"}},     {'j', {"JH"}},
+        {'k', {"K"}},  {'l', {"L"}}, {'m', {"M"}},  {'n', {"N"}},      {'o', {"AA"}},
+        {'p', {"P"}},  {'q', {"K"}}, {'r', {"R"}},  {'s', {"S"}},      {'t', {"T"}},
+        {'u', {"AH"}}, {'v', {"V"}}, {'w', {"W"}},  {'x', {"K", "S"}}, {'z', {"Z"}},
+    };
+    static const std::unordered_map<char, std::string> kLong = {
+        {'a', "EY"}, {'e', "IY"}, {'i', "AY"}, {'o', "OW"}, {'u', "UW"}};
+
+    std::string w;
+    for (const char c : word) {
+        if (c >= 'a' && c <= 'z') w += c;
+    }
+    std::vector<std::string> out;
+    std::size_t i = 0;
+    const std::size_t n = w.size();
+    // A silent final e (not in "be", "the").
+    const bool silent_e = n > 2 && w[n - 1] == 'e' && !is_vowel_letter(w[n - 2]);
+    const std::size_t end = silent_e ? n - 1 : n;
+    if (n >= 2 && (w.compare(0, 2, "kn") == 0 || w.compare(0, 2, "wr") == 0)) i = 1;
+    while (i < end) {
+        bool matched = false;
+        for (const Rule& r : kRules) {
+            if (w.compare(i, r.letters.size(), r.letters) == 0 && i + r.letters.size() <= end) {
+                if (r.letters == "gh" && i > 0) {  // "night", "though": silent
+                    i += 2;
+                    matched = true;
+                    break;
+                }
+                out.insert(out.end(), r.phones.begin(), r.phones.end());
+                i += r.letters.size();
+                matched = true;
+                break;
+            }
+        }
+        if (matched) continue;
+        const char c = w[i];
+        if (i > 0 && c == w[i - 1] && !is_vowel_letter(c)) {  // "ll", "ss": once
+            ++i;
+            continue;
+        }
+        const char next = i + 1 < n ? w[i + 1] : '\0';
+        if (c == 'y') {
+            out.emplace_back(i == 0 ? "Y" : (i + 1 == end ? "IY" : "IH"));
+        } else if (c == 'c' && (next == 'e' || next == 'i' || next == 'y')) {
+            out.emplace_back("S");
+        } else if (c == 'g' && (next == 'e' || next == 'i' || next == 'y')) {
+            out.emplace_back("JH");
+        } else if (is_vowel_letter(c) && silent_e && i + 2 == n - 1 && !is_vowel_letter(next)) {
+            out.push_back(kLong.at(c));  // vowel, consonant, silent e: "make", "time"
+        } else if (const auto it = kLetters.find(c); it != kLetters.end()) {
+            out.insert(out.end(), it->second.begin(), it->second.end());
+        }
+        ++i;
+    }
+    if (out.empty() && !w.empty()) out.emplace_back("AH");
+    return out;
+}
+
+// ------------------------------------------------------------------------------------------
+// Energy voice-activity detector on 10 ms frames: speech is a frame whose level is
+// threshold_db above the noise floor (the quietest frame of the last few seconds) and above an
+// absolute minimum.
+// ------------------------------------------------------------------------------------------
+class EnergyVad {
+  public:
+    EnergyVad(double threshold_db, double min_level_dbfs, int floor_window_frames)
+        : threshold_db_(threshold_db),
+          min_level_dbfs_(min_level_dbfs),
+          window_(floor_window_frames) {}
+
+    bool update(const std::int16_t* pcm, std::size_t n) {
+        double sum = 0;
+        for (std::size_t i = 0; i < n; ++i) sum += static_cast<double>(pcm[i]) * pcm[i];
+        const double level =
+            10.0 * std::log10(sum / static_cast<double>(n) / (32768.0 * 32768.0) + 1e-12);
+        while (!floor_.empty() && floor_.back().second >= level) floor_.pop_back();
+        floor_.emplace_back(frame_, level);
+        while (floor_.front().first <= frame_ - window_) floor_.pop_front();
+        ++frame_;
+        return level > min_level_dbfs_ && level > floor_.front().second + threshold_db_;
+    }
+    void reset() {
+        floor_.clear();
+        frame_ = 0;
+    }
+
+  private:
+    double threshold_db_;
+    double min_level_dbfs_;
+    std::int64_t window_;
+    std::int64_t frame_ = 0;
+    std::deque<std::pair<std::int64_t, double>> floor_;  // increasing levels: a sliding minimum
+};
+
+// ------------------------------------------------------------------------------------------
+// The recognizer.
+// ------------------------------------------------------------------------------------------
+
+struct DecoderDeleter {
+    void operator()(ps_decoder_t* ps) const { ps_free(ps); }
+};
+
+// A phone of the transcript: word, pronunciation variant, phone in it. Ordered by word, then
+// phone (variants of one word compare by position).
+struct PhoneKey {
+    int word = 0;
+    int pron = 0;
+    int phone = 0;
+    bool before_or_at(const PhoneKey& o) const {
+        return word < o.word || (word == o.word && phone <= o.phone);
+    }
+};
+
+struct Word {
+    std::string text;
+    std::vector<std::vector<std::string>> prons;
+};
+
+// A segment in the recognizer's own sample clock (model rate, from the stream start).
+struct Seg {
+    std::string phone;
+    std::int64_t start = 0;
+    std::int64_t end = 0;
+    std::optional<PhoneKey> key;  // alignment: which transcript phone
+};
+
+// True when hypothesis a aligns transcript phones beyond the last one b aligns.
+bool further(const std::vector<Seg>& a, const std::vector<Seg>& b) {
+    auto last = [](const std::vector<Seg>& v) -> std::optional<PhoneKey> {
+        for (auto it = v.rbegin(); it != v.rend(); ++it) {
+            if (it->key) return it->key;
+        }
+        return std::nullopt;
+    };
+    const auto ka = last(a), kb = last(b);
+    return ka && (!kb || !ka->before_or_at(*kb));
+}
+
+constexpr int kOnsetFrames = 3;          // speech frames in a row that start an utterance
+constexpr int kPrerollFrames = 25;       // audio kept before the onset
+constexpr int kFloorWindowFrames = 300;  // the noise floor is the minimum of the last 3 s
+constexpr int kCheckEveryFrames = 5;     // how often the partial hypothesis is read
+
+class PocketSphinxRecognizer final : public PhoneRecognizer {
+  public:
+    explicit PocketSphinxRecognizer(const PocketSphinxOptions& options);
+    ~PocketSphinxRecognizer() override {
+        if (ps_ && !broken_) {
+            // 5prealpha's allphone search frees its last backtrace only when it makes the next
+            // one: an empty utterance leaves an empty one behind.
+            run_guarded(log_, [&] {
+                if (in_utt_) ps_end_utt(ps_.get());
+                if (!aligning() && ps_start_utt(ps_.get()) >= 0) ps_end_utt(ps_.get());
+            });
+        }
+        ps_.reset();
+    }
+    PocketSphinxRecognizer(const PocketSphinxRecognizer&) = delete;
+    PocketSphinxRecognizer& operator=(const PocketSphinxRecognizer&) = delete;
+
+    int sample_rate() const override { return rate_; }
+    PhoneSet phone_set() const override { return options_.phone_set; }
+    void push(std::span<const float> pcm) override;
+    PhoneSequence take_final() override;
+    PhoneSequence finish() override;
+
+  private:
+    bool aligning() const { return options_.transcript.has_value(); }
+    void load_words();
+    void add_dictionary_word(const std::string& name, const std::string& phones);
+    std::string output_phone(const std::string& model_phone) const;
+
+    void process_frame(const std::int16_t* frame);
+    void start_utterance(std::int64_t start);
+    void feed(const std::int16_t* pcm, std::size_t n);
+    void end_utterance(bool cut);
+    void commit_partial();
+    void set_grammar();
+    std::vector<Seg> hypothesis();
+    void emit(const std::vector<Seg>& segs, bool final, std::int64_t utt_end);
+    void append(const std::string& phone, std::int64_t start, std::int64_t end);
+    void silence_until(std::int64_t t);
+    void reset_stream();
+    void check(bool ok, const std::string& what);
+
+    struct FileCloser {
+        void operator()(std::FILE* f) const { std::fclose(f); }
+    };
+
+    PocketSphinxOptions options_;
+    std::unique_ptr<std::FILE, FileCloser> log_file_;
+    LogContext log_;
+    std::unique_ptr<ps_decoder_t, DecoderDeleter> ps_;
+    int rate_ = 16000;
+    int shift_ = 160;  // samples per 10 ms frame
+    std::string silence_;
+    std::unordered_map<std::string, std::string> phone_map_;
+    bool broken_ = false;
+
+    // Alignment.
+    std::vector<Word> words_;
+    PhoneKey cursor_{0, -1, 0};    // the next transcript phone to align (pron -1: word start)
+    std::vector<PhoneKey> chain_;  // the grammar's phone words, by slot
+    std::unordered_set<std::string> added_words_;
+    bool has_noise_word_ = false;
+    int grammar_serial_ = 0;
+
+    // The stream, in samples at rate_.
+    EnergyVad vad_;
+    std::vector<std::int16_t> pending_;  // not yet a whole frame
+    std::int64_t stream_pos_ = 0;        // samples through the frame loop
+    std::vector<std::int16_t> preroll_;  // recent undecoded audio, while no utterance runs
+    int speech_run_ = 0;
+    int silence_run_ = 0;
+    std::vector<Seg> out_;
+    std::int64_t committed_end_ = 0;
+    std::optional<PhoneKey> committed_key_;
+
+    // The utterance being decoded.
+    bool in_utt_ = false;
+    std::int64_t utt_start_ = 0;
+    std::int64_t utt_fed_ = 0;
+    int since_check_ = 0;
+    std::int64_t max_utt_samples_ = 0;
+    int end_silence_frames_ = 0;
+    std::int64_t lag_samples_ = 0;
+};
+
+PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& options)
+    : options_(options),
+      vad_(options.vad_threshold_db, options.vad_min_level_dbfs, kFloorWindowFrames) {
+    if (!(options_.max_utterance_seconds >= 0.5)) {
+        throw std::invalid_argument("PocketSphinx: max_utterance_seconds must be at least 0.5");
+    }
+    if (!(options_.utterance_silence_seconds > 0)) {
+        throw std::invalid_argument("PocketSphinx: utterance_silence_seconds must be positive");
+    }
+    if (!std::isfinite(options_.stability_lag_seconds) ||
+        !std::isfinite(options_.vad_threshold_db) || !std::isfinite(options_.vad_min_level_dbfs)) {
+        throw std::invalid_argument("PocketSphinx: non-finite streaming option");
+    }
+    if (options_.align_window_words < 0) {
+        throw std::invalid_argument("PocketSphinx: align_window_words must not be negative");
+    }
+    switch (options_.phone_set) {
+        case PhoneSet::Arpabet:
+            silence_ = "SIL";
+            break;
+        case PhoneSet::Pinyin:
+            silence_ = "sil";
+            break;
+        case PhoneSet::Espeak:
+            silence_ = "_";
+            break;
+    }
+
+    check_model_dir(options_.model_dir);
+    if (aligning()) {
+        check_file(options_.dictionary, "pronunciation dictionary");
+    } else {
+        check_file(options_.phone_lm, "phone language model");
+    }
+    if (!options_.phone_map.empty()) phone_map_ = read_phone_map(options_.phone_map);
+    if (!options_.log_file.empty()) {
+        log_file_.reset(std::fopen(options_.log_file.c_str(), "a"));
+        if (!log_file_) fail("cannot open log file " + quoted(options_.log_file));
+        log_.sink = log_file_.get();
+    }
+    install_log_callback();
+
+    cmd_ln_t* raw_config = nullptr;
+    {
+        LogScope scope(log_);
+        raw_config = cmd_ln_init(nullptr, ps_args(), TRUE, nullptr);
+    }
+    if (raw_config == nullptr) fail("cannot create a configuration" + last_error(log_));
+    ConfigPtr config(raw_config);
+    cmd_ln_t* c = config.get();
+    set_option(c, "-hmm", options_.model_dir.string());
+    set_option(c, "-remove_silence", "no");  // keeps the frame clock; utterances are ours
+    set_option(c, "-bestpath", "no");
+    set_option(c, "-topn", std::to_string(options_.topn));
+    if (aligning()) {
+        set_option(c, "-beam", number(options_.align_beam));
+        set_option(c, "-pbeam", number(options_.align_pbeam));
+        set_option(c, "-wbeam", number(options_.align_wbeam));
+        set_option(c, "-fsgusefiller", "no");   // the grammar has its own optional silences
+        set_option(c, "-fsgusealtpron", "no");  // and its own pronunciation variants
+    } else {
+        set_option(c, "-allphone", options_.phone_lm.string());
+        set_option(c, "-allphone_ci", options_.context_dependent ? "no" : "yes");
+        set_option(c, "-beam", number(options_.beam));
+        set_option(c, "-pbeam", number(options_.pbeam));
+        set_option(c, "-lw", number(options_.lw));
+    }
+    for (const auto& [name, value] : options_.extra_args) set_option(c, name, value);
+
+    ps_decoder_t* ps = nullptr;
+    const bool ok = run_guarded(log_, [&] { ps = ps_init(c); });
+    if (!ok || ps == nullptr) {
+        fail("cannot load the acoustic model " + quoted(options_.model_dir) +
+             (aligning() ? std::string() : " with the phone model " + quoted(options_.phone_lm)) +
+             last_error(log_));
+    }
+    ps_.reset(ps);
+
+    cmd_ln_t* used = ps_get_config(ps);
+    const double samprate = cmd_ln_float32_r(used, "-samprate");
+    const long frate = cmd_ln_int32_r(used, "-frate");
+    if (!(samprate >= 1000) || frate <= 0 || std::fmod(samprate, static_cast<double>(frate)) != 0) {
+        fail("unsupported sample rate " + number(samprate) + " Hz / frame rate " +
+             std::to_string(frate));
+    }
+    rate_ = static_cast<int>(samprate);
+    shift_ = static_cast<int>(samprate / static_cast<double>(frate));
+    max_utt_samples_ =
+        static_cast<std::int64_t>(options_.max_utterance_seconds * rate_ / shift_) * shift_;
+    end_silence_frames_ = std::max(
+        1, static_cast<int>(std::lround(options_.utterance_silence_seconds * rate_ / shift_)));
+    lag_samples_ = options_.stability_lag_seconds > 0
+                       ? static_cast<std::int64_t>(options_.stability_lag_seconds * rate_)
+                       : -1;
+
+    if (aligning()) load_words();
+}
+
+void PocketSphinxRecognizer::check(bool ok, const std::string& what) {
+    if (!ok) {
+        broken_ = true;
+        fail(what + last_error(log_));
+    }
+}
+
+void PocketSphinxRecognizer::add_dictionary_word(const std::string& name,
+                                                 const std::string& phones) {
+    if (added_words_.count(name) != 0) return;
+    int result = -1;
+    const bool ok = run_guarded(
+        log_, [&] { result = ps_add_word(ps_.get(), name.c_str(), phones.c_str(), FALSE); });
+    if (!ok || result < 0) {
+        fail("cannot use the pronunciation '" + phones + "' with the acoustic model " +
+             quoted(options_.model_dir) + " (unknown phone?)" + last_error(log_));
+    }
+    added_words_.insert(name);
+}
+
+void PocketSphinxRecognizer::load_words() {
+    const std::vector<std::string> text = transcript_words(*options_.transcript);
+    std::unordered_map<std::string, std::size_t> wanted;
+    for (const auto& w : text) wanted.emplace(w, wanted.size());
+    std::vector<std::vector<std::vector<std::string>>> prons(wanted.size());
+
+    std::ifstream in(options_.dictionary);
+    if (!in) fail("cannot open pronunciation dictionary " + quoted(options_.dictionary));
+    std::string line;
+    while (std::getline(in, line)) {
+        if (line.empty() || line.compare(0, 3, ";;;") == 0) continue;
+        std::size_t head_end = 0;
+        while (head_end < line.size() &&
+               !std::isspace(static_cast<unsigned char>(line[head_end]))) {
+            ++head_end;
+        }
+        std::string head = lower_ascii(line.substr(0, head_end));
+        if (const auto paren = head.find('(');
+            paren != std::string::npos && paren > 0 && head.back() == ')') {
+            head.erase(paren);
+        }
+        const auto it = wanted.find(head);
+        if (it == wanted.end()) continue;
+        auto phones = split_ws(std::string_view(line).substr(head_end));
+        if (!phones.empty()) prons[it->second].push_back(std::move(phones));
+    }
+
+    std::vector<std::string> missing;
+    for (const auto& w : text) {
+        auto& p = prons[wanted.at(w)];
+        if (p.empty()) {
+            if (options_.oov_policy == OovPolicy::Error ||
+                options_.phone_set != PhoneSet::Arpabet) {
+                if (std::find(missing.begin(), missing.end(), w) == missing.end())
+                    missing.push_back(w);
+                continue;
+            }
+            p.push_back(letter_rules(w));
+        }
+        words_.push_back(Word{w, p});
+    }
+    if (!missing.empty()) {
+        std::string list;
+        for (const auto& w : missing) list += (list.empty() ? "" : ", ") + ("'" + w + "'");
+        fail("words not in the pronunciation dictionary " + quoted(options_.dictionary) + ": " +
+             list);
+    }
+    // Every phone the words use must be one of the model's.
+    for (const Word& w : words_) {
+        for (const auto& pron : w.prons) {
+            for (const auto& ph : pron) {
+                if (added_words_.count(ph + "#p") != 0) continue;
+                try {
+                    add_dictionary_word(ph + "#p", ph);
+                } catch (const std::runtime_error&) {
+                    fail("the pronunciation of '" + w.text + "' uses the phone '" + ph +
+                         "', which the acoustic model " + quoted(options_.model_dir) +
+                         " does not have");
+                }
+            }
+        }
+    }
+    char* noise = nullptr;
+    {
+        LogScope scope(log_);
+        noise = ps_lookup_word(ps_.get(), "[NOISE]");
+    }
+    has_noise_word_ = noise != nullptr;
+    ckd_free(noise);
+}
+
+std::string PocketSphinxRecognizer::output_phone(const std::string& model_phone) const {
+    if (const auto it = phone_map_.find(model_phone); it != phone_map_.end()) {
+        return (it->second == "SIL" || it->second == "sil") ? silence_ : it->second;
+    }
+    if (model_phone.empty() || model_phone.front() == '+' || model_phone.front() == '<' ||
+        model_phone.front() == '[' || model_phone == "SIL" || model_phone == "sil") {
+        return silence_;
+    }
+    if (options_.phone_set != PhoneSet::Arpabet) return model_phone;
+    std::string p = upper_ascii(model_phone);
+    while (p.size() > 1 && std::isdigit(static_cast<unsigned char>(p.back()))) p.pop_back();
+    return p;
+}
+
+// ------------------------------------------------------------------------------------------
+// Streaming.
+// ------------------------------------------------------------------------------------------
+
+void PocketSphinxRecognizer::push(std::span<const float> pcm) {
+    if (broken_) fail("the recognizer failed earlier and cannot continue");
+    pending_.reserve(pending_.size() + pcm.size());
+    for (const float x : pcm) {
+        const float v = std::isfinite(x) ? std::clamp(x, -1.0f, 1.0f) : 0.0f;
+        pending_.push_back(static_cast<std::int16_t>(std::lround(v * 32767.0f)));
+    }
+    std::size_t pos = 0;
+    const auto shift = static_cast<std::size_t>(shift_);
+    while (pending_.size() - pos >= shift) {
+        process_frame(pending_.data() + pos);
+        pos += shift;
+    }
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(pos));
+}
+
+void PocketSphinxRecognizer::process_frame(const std::int16_t* frame) {
+    const bool speech = vad_.update(frame, static_cast<std::size_t>(shift_));
+    speech_run_ = speech ? speech_run_ + 1 : 0;
+    // Silence lasts until speech is sustained: lone loud frames in a pause do not end it.
+    silence_run_ = speech_run_ >= kOnsetFrames ? 0 : silence_run_ + 1;
+    if (!in_utt_) {
+        preroll_.insert(preroll_.end(), frame, frame + shift_);
+        const auto keep = static_cast<std::size_t>(kPrerollFrames * shift_);
+        if (preroll_.size() > keep) {
+            preroll_.erase(preroll_.begin(),
+                           preroll_.begin() + static_cast<std::ptrdiff_t>(preroll_.size() - keep));
+        }
+        stream_pos_ += shift_;
+        const std::int64_t preroll_start = stream_pos_ - static_cast<std::int64_t>(preroll_.size());
+        if (speech_run_ >= kOnsetFrames) {
+            start_utterance(preroll_start);
+            feed(preroll_.data(), preroll_.size());
+            preroll_.clear();
+        } else {
+            silence_until(preroll_start);  // never decoded
+        }
+        return;
+    }
+    feed(frame, static_cast<std::size_t>(shift_));
+    stream_pos_ += shift_;
+    if (silence_run_ >= end_silence_frames_) {
+        end_utterance(false);
+    } else if (utt_fed_ >= max_utt_samples_) {
+        end_utterance(true);
+    } else if (lag_samples_ >= 0 && ++since_check_ >= kCheckEveryFrames) {
+        since_check_ = 0;
+        commit_partial();
+    }
+}
+
+void PocketSphinxRecognizer::start_utterance(std::int64_t start) {
+    silence_until(start);
+    if (aligning()) set_grammar();
+    int result = -1;
+    check(run_guarded(log_, [&] { result = ps_start_utt(ps_.get()); }) && result >= 0,
+          "cannot start an utterance");
+    in_utt_ = true;
+    utt_start_ = start;
+    utt_fed_ = 0;
+    since_check_ = 0;
+}
+
+void PocketSphinxRecognizer::feed(const std::int16_t* pcm, std::size_t n) {
+    if (n == 0) return;
+    int result = -1;
+    check(run_guarded(log_, [&] { result = ps_process_raw(ps_.get(), pcm, n, FALSE, FALSE); }) &&
+              result >= 0,
+          "cannot decode audio");
+    utt_fed_ += static_cast<std::int64_t>(n);
+}
+
+// cut: the utterance is cut short in speech (max_utterance_seconds), maybe inside a word.
+void PocketSphinxRecognizer::end_utterance(bool cut) {
+    // The best path to the newest frame, which need not end where the grammar may end. A cut
+    // uses it (the grammar's ends are between words, the cut may not be); an alignment also
+    // falls back to it when the path to an end of the grammar aligns fewer phones (PocketSphinx
+    // can lose every such path in speech, leaving only the one that stays in silence).
+    std::vector<Seg> partial;
+    if (cut || aligning()) partial = hypothesis();
+    int result = -1;
+    check(run_guarded(log_, [&] { result = ps_end_utt(ps_.get()); }) && result >= 0,
+          "cannot end an utterance");
+    in_utt_ = false;
+    const std::int64_t utt_end = utt_start_ + utt_fed_;
+    std::vector<Seg> segs;
+    if (cut) {
+        segs = std::move(partial);
+    } else {
+        segs = hypothesis();
+        if (aligning() && further(partial, segs)) segs = std::move(partial);
+    }
+    emit(segs, true, utt_end);
+    if (aligning() && committed_key_) {
+        const PhoneKey k = *committed_key_;
+        const auto& pron =
+            words_[static_cast<std::size_t>(k.word)].prons[static_cast<std::size_t>(k.pron)];
+        cursor_ = k.phone + 1 < static_cast<int>(pron.size())
+                      ? PhoneKey{k.word, k.pron, k.phone + 1}
+                      : PhoneKey{k.word + 1, -1, 0};
+    }
+}
+
+// The current best hypothesis, on the stream clock (the last segment ends where the search is).
+std::vector<Seg> PocketSphinxRecognizer::hypothesis() {
+    struct Raw {
+        std::string word;
+        int sf, ef;
+    };
+    std::vector<Raw> raw;
+    {
+        LogScope scope(log_);
+        for (ps_seg_t* s = ps_seg_iter(ps_.get()); s != nullptr; s = ps_seg_next(s)) {
+            int sf = 0, ef = 0;
+            ps_seg_frames(s, &sf, &ef);
+            const char* w = ps_seg_word(s);
+            if (w == nullptr || sf < 0 || ef < sf || std::strcmp(w, "(NULL)") == 0) continue;
+            raw.push_back(Raw{w, sf, ef});
+        }
+    }
+    std::vector<Seg> segs;
+    if (raw.empty()) return segs;
+    // 5prealpha's allphone search numbers the frames of an utterance from where the previous one
+    // ended; every search starts its path at the utterance's first frame.
+    const int offset = raw.front().sf;
+    for (const Raw& r : raw) {
+        Seg s;
+        s.start = utt_start_ + static_cast<std::int64_t>(r.sf - offset) * shift_;
+        s.end = utt_start_ + static_cast<std::int64_t>(r.ef - offset + 1) * shift_;
+        const auto hash = r.word.rfind('#');
+        if (aligning() && hash != std::string::npos && hash + 1 < r.word.size() &&
+            std::isdigit(static_cast<unsigned char>(r.word[hash + 1]))) {
+            const auto slot = static_cast<std::size_t>(std::stoul(r.word.substr(hash + 1)));
+            if (slot >= chain_.size()) continue;
+            s.key = chain_[slot];
+            s.phone = output_phone(r.word.substr(0, hash));
+        } else {
+            s.phone = output_phone(r.word);
+        }
+        segs.push_back(std::move(s));
+    }
+    return segs;
+}
+
+void PocketSphinxRecognizer::commit_partial() {
+    std::vector<Seg> segs = hypothesis();
+    if (segs.size() < 2) return;
+    const std::int64_t limit = segs.back().end - lag_samples_;
+    segs.pop_back();  // still growing
+    while (!segs.empty() && segs.back().end > limit) segs.pop_back();
+    if (!segs.empty()) emit(segs, false, 0);
+}
+
+// Makes `segs` final: what the earlier commits of this utterance already cover is skipped, the
+// rest is laid end to end from the last final time, each segment at least one frame long. A final
+// hypothesis also closes the utterance: its last segment ends at utt_end.
+void PocketSphinxRecognizer::emit(const std::vector<Seg>& segs, bool final, std::int64_t utt_end) {
+    for (std::size_t i = 0; i < segs.size(); ++i) {
+        const Seg& s = segs[i];
+        if (s.key) {
+            if (committed_key_ && s.key->before_or_at(*committed_key_)) continue;
+        } else if (s.end <= committed_end_) {
+            continue;
+        }
+        const std::int64_t start = committed_end_;
+        std::int64_t end = std::max(s.end, start + shift_);
+        if (final && i + 1 == segs.size()) end = std::max(end, utt_end);
+        append(s.phone, start, end);
+        if (s.key) committed_key_ = s.key;
+    }
+    if (final) silence_until(utt_end);
+}
+
+void PocketSphinxRecognizer::append(const std::string& phone, std::int64_t start,
+                                    std::int64_t end) {
+    if (end <= start) return;
+    if (!out_.empty() && out_.back().phone == phone && phone == silence_ &&
+        out_.back().end == start) {
+        out_.back().end = end;
+    } else {
+        out_.push_back(Seg{phone, start, end, std::nullopt});
+    }
+    committed_end_ = end;
+}
+
+void PocketSphinxRecognizer::silence_until(std::int64_t t) {
+    if (t > committed_end_) append(silence_, committed_end_, t);
+}
+
+// The grammar of the next utterance: the transcript from cursor_ on, a window of words, any of
+// which may end the utterance; optional silence (and noise) between words.
+void PocketSphinxRecognizer::set_grammar() {
+    const int n_words = static_cast<int>(words_.size());
+    const int window =
+        options_.align_window_words > 0
+            ? options_.align_window_words
+            : std::max(16, static_cast<int>(std::ceil(options_.max_utterance_seconds * 6)));
+    const int first = std::min(cursor_.word, n_words);
+    const int last = std::min(n_words, first + window);  // words [first, last)
+
+    // Units between boundary states: the rest of a word begun earlier, then whole words.
+    struct Unit {
+        int word;
+        std::vector<std::pair<int, int>> prons;  // (variant, first phone)
+    };
+    std::vector<Unit> units;
+    for (int w = first; w < last; ++w) {
+        Unit u{w, {}};
+        const auto& prons = words_[static_cast<std::size_t>(w)].prons;
+        if (w == cursor_.word && cursor_.pron >= 0) {
+            u.prons.emplace_back(cursor_.pron, cursor_.phone);
+        } else {
+            for (int p = 0; p < static_cast<int>(prons.size()); ++p) u.prons.emplace_back(p, 0);
+        }
+        units.push_back(std::move(u));
+    }
+    int n_state = static_cast<int>(units.size()) + 2;  // boundaries and the final state
+    for (const Unit& u : units) {
+        for (const auto& [p, from] : u.prons) {
+            const auto len = static_cast<int>(
+                words_[static_cast<std::size_t>(u.word)].prons[static_cast<std::size_t>(p)].size());
+            n_state += std::max(0, len - from - 1);
+        }
+    }
+
+    chain_.clear();
+    const std::string name = "align" + std::to_string(grammar_serial_ % 2);
+    const std::string previous = "align" + std::to_string((grammar_serial_ + 1) % 2);
+    cmd_ln_t* config = ps_get_config(ps_.get());
+    const float lw = cmd_ln_float32_r(config, "-lw");
+    fsg_model_t* fsg = nullptr;
+    {
+        LogScope scope(log_);
+        fsg = fsg_model_init(name.c_str(), ps_get_logmath(ps_.get()), lw, n_state);
+    }
+    if (fsg == nullptr) check(false, "cannot create the alignment grammar");
+    struct FsgDeleter {
+        void operator()(fsg_model_t* f) const { fsg_model_free(f); }
+    };
+    std::unique_ptr<fsg_model_t, FsgDeleter> owner(fsg);
+
+    const int final_state = n_state - 1;
+    int next_state = static_cast<int>(units.size()) + 1;  // internal states after the boundaries
+    const float p_sil =
+        static_cast<float>(std::clamp(options_.align_silence_probability, 1e-6, 1.0));
+    auto boundary = [&](int b) {
+        LogScope scope(log_);
+        fsg_model_add_silence(fsg, "<sil>", b, p_sil);
+        if (has_noise_word_) fsg_model_add_silence(fsg, "[NOISE]", b, p_sil * 0.1f);
+        fsg_model_null_trans_add(fsg, b, final_state, 0);
+    };
+    for (std::size_t ui = 0; ui < units.size(); ++ui) {
+        const Unit& u = units[ui];
+        const int from_b = static_cast<int>(ui);
+        const int to_b = static_cast<int>(ui) + 1;
+        boundary(from_b);
+        for (const auto& [p, first_phone] : u.prons) {
+            const auto& pron =
+                words_[static_cast<std::size_t>(u.word)].prons[static_cast<std::size_t>(p)];
+            int state = from_b;
+            for (int k = first_phone; k < static_cast<int>(pron.size()); ++k) {
+                const std::string& ph = pron[static_cast<std::size_t>(k)];
+                const std::string word = ph + "#" + std::to_string(chain_.size());
+                add_dictionary_word(word, ph);
+                chain_.push_back(PhoneKey{u.word, p, k});
+                const int to = k + 1 == static_cast<int>(pron.size()) ? to_b : next_state++;
+                LogScope scope(log_);
+                const int wid = fsg_model_word_add(fsg, word.c_str());
+                fsg_model_trans_add(fsg, state, to, 0, wid);
+                state = to;
+            }
+        }
+    }
+    boundary(static_cast<int>(units.size()));
+    fsg->start_state = 0;
+    fsg->final_state = final_state;
+
+    int set = -1, selected = -1;
+    check(run_guarded(log_,
+                      [&] {
+                          set = ps_set_fsg(ps_.get(), name.c_str(), fsg);
+                          if (set >= 0) selected = ps_set_search(ps_.get(), name.c_str());
+                      }) &&
+              set >= 0 && selected >= 0,
+          "cannot set the alignment grammar");
+    if (grammar_serial_ > 0) {
+        LogScope scope(log_);
+        ps_unset_search(ps_.get(), previous.c_str());
+    }
+    ++grammar_serial_;
+}
+
+PhoneSequence PocketSphinxRecognizer::take_final() {
+    PhoneSequence result;
+    result.reserve(out_.size());
+    auto clock = [this](std::int64_t t) { return (t * codec::kClockRate + rate_ / 2) / rate_; };
+    for (const Seg& s : out_) {
+        const std::int64_t a = clock(s.start), b = clock(s.end);
+        if (b > a) result.push_back(PhoneSegment{s.phone, a, b, 1.0f});
+    }
+    out_.clear();
+    return result;
+}
+
+PhoneSequence PocketSphinxRecognizer::finish() {
+    if (broken_) fail("the recognizer failed earlier and cannot continue");
+    const std::int64_t end = stream_pos_ + static_cast<std::int64_t>(pending_.size());
+    if (in_utt_) {
+        feed(pending_.data(), pending_.size());
+        end_utterance(false);
+    }
+    silence_until(end);
+    PhoneSequence result = take_final();
+    reset_stream();
+    return result;
+}
+
+void PocketSphinxRecognizer::reset_stream() {
+    vad_.reset();
+    pending_.clear();
+    preroll_.clear();
+    stream_pos_ = 0;
+    speech_run_ = 0;
+    silence_run_ = 0;
+    out_.clear();
+    committed_end_ = 0;
+    committed_key_.reset();
+    cursor_ = PhoneKey{0, -1, 0};
+    in_utt_ = false;
+    utt_start_ = 0;
+    utt_fed_ = 0;
+}
+
+}  // namespace
+
+std::unique_ptr<PhoneRecognizer> make_pocketsphinx_recognizer(const PocketSphinxOptions& options) {
+    return std::make_unique<PocketSphinxRecognizer>(options);
+}
+
+}  // namespace facecast::encoder

@@ -14,7 +14,7 @@
 namespace facecast::encoder {
 
 class PhoneRecognizer {
-public:
+  public:
     virtual ~PhoneRecognizer() = default;
     virtual int sample_rate() const = 0;  // the PCM rate push() expects
     virtual PhoneSet phone_set() const = 0;
