@@ -11,3 +11,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(BENCH_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 add_executable(facecast-bench-recognizer recognizer_bench.cpp)
 target_link_libraries(facecast-bench-recognizer PRIVATE facecast::encoder PkgConfig::BENCH_SNDFILE)
+
+# Player benchmark: decode + deform + render at 512x512 on llvmpipe.
+add_executable(facecast-bench-player player_bench.cpp)
+target_link_libraries(facecast-bench-player PRIVATE facecast_bench_tracks facecast::player)

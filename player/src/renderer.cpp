@@ -1,1 +1,719 @@
-// placeholder: being written
+#include "facecast/player/renderer.hpp"
+
+#include <GL/glcorearb.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+#define STB_IMAGE_WRITE_STATIC
+#define STB_IMAGE_WRITE_IMPLEMENTATION
+#define STB_IMAGE_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#define STBI_ONLY_PNG
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#pragma GCC diagnostic ignored "-Wunused-function"
+#pragma GCC diagnostic ignored "-Wsign-compare"
+#pragma GCC diagnostic ignored "-Wunused-but-set-variable"
+#include "stb_image.h"
+#include "stb_image_write.h"
+#pragma GCC diagnostic pop
+
+#if defined(__SANITIZE_ADDRESS__)
+#define FACECAST_LSAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define FACECAST_LSAN 1
+#endif
+#endif
+#ifdef FACECAST_LSAN
+#include <sanitizer/lsan_interface.h>
+#endif
+
+namespace facecast::player {
+
+using formats::Vec3;
+
+namespace {
+// llvmpipe keeps a few bytes per compiled shader variant where LeakSanitizer cannot see them
+// (pointed to only from JIT-compiled code): what the driver allocates while drawing is not
+// leak-checked. Nothing of facecast's is allocated inside these scopes.
+struct DriverAllocations {
+#ifdef FACECAST_LSAN
+    DriverAllocations() { __lsan_disable(); }
+    ~DriverAllocations() { __lsan_enable(); }
+#endif
+};
+}  // namespace
+
+// --- PNG
+
+void write_png(const std::filesystem::path& path, const Image& image) {
+    if (image.width <= 0 || image.height <= 0 ||
+        image.rgb.size() !=
+            static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height) * 3)
+        throw std::runtime_error(path.string() + ": cannot write an empty or malformed image");
+    if (!stbi_write_png(path.c_str(), image.width, image.height, 3, image.rgb.data(),
+                        image.width * 3))
+        throw std::runtime_error(path.string() + ": cannot write the PNG file");
+}
+
+Image read_png(const std::filesystem::path& path) {
+    int w = 0, h = 0, n = 0;
+    unsigned char* data = stbi_load(path.c_str(), &w, &h, &n, 3);
+    if (!data)
+        throw std::runtime_error(path.string() + ": cannot read the PNG file (" +
+                                 (stbi_failure_reason() ? stbi_failure_reason() : "?") + ")");
+    Image img(w, h);
+    std::memcpy(img.rgb.data(), data, img.rgb.size());
+    stbi_image_free(data);
+    return img;
+}
+
+// --- Camera
+
+namespace {
+
+Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+Vec3 cross(const Vec3& a, const Vec3& b) {
+    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+float dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Vec3 normalized(const Vec3& a) {
+    const float l = std::sqrt(dot(a, a));
+    return l > 0 ? Vec3{a[0] / l, a[1] / l, a[2] / l} : Vec3{0, 0, 1};
+}
+
+using Mat4 = std::array<float, 16>;  // column major
+Mat4 mul(const Mat4& a, const Mat4& b) {
+    Mat4 r{};
+    for (int c = 0; c < 4; ++c)
+        for (int rr = 0; rr < 4; ++rr) {
+            float s = 0;
+            for (int k = 0; k < 4; ++k)
+                s += a[static_cast<std::size_t>(k * 4 + rr)] *
+                     b[static_cast<std::size_t>(c * 4 + k)];
+            r[static_cast<std::size_t>(c * 4 + rr)] = s;
+        }
+    return r;
+}
+Mat4 look_at(const Vec3& eye, const Vec3& target, const Vec3& up) {
+    const Vec3 f = normalized(sub(target, eye));
+    const Vec3 s = normalized(cross(f, up));
+    const Vec3 u = cross(s, f);
+    return {s[0], u[0], -f[0], 0, s[1],         u[1],         -f[1],       0,
+            s[2], u[2], -f[2], 0, -dot(s, eye), -dot(u, eye), dot(f, eye), 1};
+}
+Mat4 perspective(float fov_y, float aspect, float n, float f) {
+    const float t = 1.0f / std::tan(fov_y / 2);
+    return {t / aspect,          0, 0, 0, 0, t, 0, 0, 0, 0, (f + n) / (n - f), -1, 0, 0,
+            2 * f * n / (n - f), 0};
+}
+
+constexpr float kDegrees = 3.14159265358979f / 180.0f;
+
+}  // namespace
+
+Camera Camera::framing(const Vec3& min, const Vec3& max, float aspect, float fill) {
+    Camera c;
+    const Vec3 center{(min[0] + max[0]) / 2, (min[1] + max[1]) / 2, (min[2] + max[2]) / 2};
+    const float half_h = std::max((max[1] - min[1]) / 2, 1e-4f);
+    const float half_w = std::max((max[0] - min[0]) / 2, 1e-4f);
+    const float tan_half = std::tan(c.fov_y_degrees * kDegrees / 2);
+    // Distance from the box's front face at which its height (or width) fills `fill`.
+    const float need = std::max(half_h, half_w / std::max(aspect, 1e-3f)) / (fill * tan_half);
+    // The silhouette of a head is about its middle depth: that plane fills the frame.
+    const float depth = max[2] - min[2];
+    c.target = center;
+    c.eye = {center[0], center[1], center[2] + need};
+    c.near_plane = std::max((need - depth / 2) * 0.5f, 1e-3f);
+    c.far_plane = need + depth * 2 + 1;
+    return c;
+}
+
+Camera Camera::framing(const formats::HeadAsset& head, float aspect, float fill) {
+    const auto& P = head.mesh.positions;
+    if (P.empty()) return Camera{};
+    Vec3 lo = P[0], hi = P[0];
+    for (const Vec3& p : P)
+        for (std::size_t k = 0; k < 3; ++k)
+            lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+    auto fp = [&](const char* name) -> const Vec3* {
+        for (const auto& [n, v] : head.feature_points)
+            if (n == name && v < P.size()) return &P[v];
+        return nullptr;
+    };
+    const Vec3 *chin = fp("2.1"), *le = fp("3.5"), *re = fp("3.6");
+    if (chin && le && re) {
+        // From just below the chin to the forehead (eyes to chin again above the eyes); as wide
+        // as the eyes' separation allows for the cheeks.
+        const float eye_y = ((*le)[1] + (*re)[1]) / 2;
+        const float span = eye_y - (*chin)[1];
+        const float es = std::abs((*le)[0] - (*re)[0]);
+        if (span > 0 && es > 0) {
+            const float cx = ((*le)[0] + (*re)[0]) / 2;
+            const Vec3 bmin{cx - es * 1.2f, (*chin)[1] - span * 0.1f, lo[2]};
+            const Vec3 bmax{cx + es * 1.2f, eye_y + span * 0.6f, hi[2]};
+            return framing(bmin, bmax, aspect, fill);
+        }
+    }
+    return framing(lo, hi, aspect, fill);
+}
+
+// --- GL entry points
+
+#define FACECAST_GL_FUNCTIONS(X)                                               \
+    X(PFNGLGETERRORPROC, GetError)                                             \
+    X(PFNGLGETSTRINGPROC, GetString)                                           \
+    X(PFNGLVIEWPORTPROC, Viewport)                                             \
+    X(PFNGLCLEARCOLORPROC, ClearColor)                                         \
+    X(PFNGLCLEARPROC, Clear)                                                   \
+    X(PFNGLENABLEPROC, Enable)                                                 \
+    X(PFNGLDISABLEPROC, Disable)                                               \
+    X(PFNGLDEPTHFUNCPROC, DepthFunc)                                           \
+    X(PFNGLDEPTHMASKPROC, DepthMask)                                           \
+    X(PFNGLCULLFACEPROC, CullFace)                                             \
+    X(PFNGLBLENDFUNCPROC, BlendFunc)                                           \
+    X(PFNGLDRAWELEMENTSPROC, DrawElements)                                     \
+    X(PFNGLDRAWARRAYSPROC, DrawArrays)                                         \
+    X(PFNGLREADPIXELSPROC, ReadPixels)                                         \
+    X(PFNGLPIXELSTOREIPROC, PixelStorei)                                       \
+    X(PFNGLREADBUFFERPROC, ReadBuffer)                                         \
+    X(PFNGLFINISHPROC, Finish)                                                 \
+    X(PFNGLGENBUFFERSPROC, GenBuffers)                                         \
+    X(PFNGLDELETEBUFFERSPROC, DeleteBuffers)                                   \
+    X(PFNGLBINDBUFFERPROC, BindBuffer)                                         \
+    X(PFNGLBUFFERDATAPROC, BufferData)                                         \
+    X(PFNGLBUFFERSUBDATAPROC, BufferSubData)                                   \
+    X(PFNGLGENVERTEXARRAYSPROC, GenVertexArrays)                               \
+    X(PFNGLDELETEVERTEXARRAYSPROC, DeleteVertexArrays)                         \
+    X(PFNGLBINDVERTEXARRAYPROC, BindVertexArray)                               \
+    X(PFNGLENABLEVERTEXATTRIBARRAYPROC, EnableVertexAttribArray)               \
+    X(PFNGLVERTEXATTRIBPOINTERPROC, VertexAttribPointer)                       \
+    X(PFNGLCREATESHADERPROC, CreateShader)                                     \
+    X(PFNGLDELETESHADERPROC, DeleteShader)                                     \
+    X(PFNGLSHADERSOURCEPROC, ShaderSource)                                     \
+    X(PFNGLCOMPILESHADERPROC, CompileShader)                                   \
+    X(PFNGLGETSHADERIVPROC, GetShaderiv)                                       \
+    X(PFNGLGETSHADERINFOLOGPROC, GetShaderInfoLog)                             \
+    X(PFNGLCREATEPROGRAMPROC, CreateProgram)                                   \
+    X(PFNGLDELETEPROGRAMPROC, DeleteProgram)                                   \
+    X(PFNGLATTACHSHADERPROC, AttachShader)                                     \
+    X(PFNGLBINDATTRIBLOCATIONPROC, BindAttribLocation)                         \
+    X(PFNGLLINKPROGRAMPROC, LinkProgram)                                       \
+    X(PFNGLGETPROGRAMIVPROC, GetProgramiv)                                     \
+    X(PFNGLGETPROGRAMINFOLOGPROC, GetProgramInfoLog)                           \
+    X(PFNGLUSEPROGRAMPROC, UseProgram)                                         \
+    X(PFNGLGETUNIFORMLOCATIONPROC, GetUniformLocation)                         \
+    X(PFNGLUNIFORM1IPROC, Uniform1i)                                           \
+    X(PFNGLUNIFORM1FPROC, Uniform1f)                                           \
+    X(PFNGLUNIFORM3FVPROC, Uniform3fv)                                         \
+    X(PFNGLUNIFORM4FVPROC, Uniform4fv)                                         \
+    X(PFNGLUNIFORMMATRIX4FVPROC, UniformMatrix4fv)                             \
+    X(PFNGLGENFRAMEBUFFERSPROC, GenFramebuffers)                               \
+    X(PFNGLDELETEFRAMEBUFFERSPROC, DeleteFramebuffers)                         \
+    X(PFNGLBINDFRAMEBUFFERPROC, BindFramebuffer)                               \
+    X(PFNGLFRAMEBUFFERRENDERBUFFERPROC, FramebufferRenderbuffer)               \
+    X(PFNGLCHECKFRAMEBUFFERSTATUSPROC, CheckFramebufferStatus)                 \
+    X(PFNGLGENRENDERBUFFERSPROC, GenRenderbuffers)                             \
+    X(PFNGLDELETERENDERBUFFERSPROC, DeleteRenderbuffers)                       \
+    X(PFNGLBINDRENDERBUFFERPROC, BindRenderbuffer)                             \
+    X(PFNGLRENDERBUFFERSTORAGEPROC, RenderbufferStorage)                       \
+    X(PFNGLRENDERBUFFERSTORAGEMULTISAMPLEPROC, RenderbufferStorageMultisample) \
+    X(PFNGLBLITFRAMEBUFFERPROC, BlitFramebuffer)                               \
+    X(PFNGLGETINTEGERVPROC, GetIntegerv)
+
+namespace {
+
+struct Gl {
+#define FACECAST_GL_MEMBER(type, name) type name = nullptr;
+    FACECAST_GL_FUNCTIONS(FACECAST_GL_MEMBER)
+#undef FACECAST_GL_MEMBER
+
+    explicit Gl(const GlContext& ctx) {
+#define FACECAST_GL_LOAD(type, name)                             \
+    name = reinterpret_cast<type>(ctx.proc_address("gl" #name)); \
+    if (!name) throw GlError("OpenGL entry point gl" #name " is missing");
+        FACECAST_GL_FUNCTIONS(FACECAST_GL_LOAD)
+#undef FACECAST_GL_LOAD
+    }
+};
+
+const char* kVertexShader = R"(#version 330 core
+layout(location = 0) in vec3 a_position;
+layout(location = 1) in vec3 a_normal;
+uniform mat4 u_view_projection;
+out vec3 v_position;
+out vec3 v_normal;
+void main() {
+    v_position = a_position;
+    v_normal = a_normal;
+    gl_Position = u_view_projection * vec4(a_position, 1.0);
+}
+)";
+
+const char* kFragmentShader = R"(#version 330 core
+in vec3 v_position;
+in vec3 v_normal;
+uniform vec3 u_eye;
+uniform vec4 u_color;        // linear RGBA
+uniform vec3 u_material;     // wrap, specular strength, shininess
+uniform int u_kind;          // 0 skin, 1 lips, 2 mouth interior, 3 teeth, 4 eye, 5 hair
+uniform float u_cavity_z;    // the lips' front
+uniform float u_cavity_scale;
+out vec4 o_color;
+
+// Key (warm, from the face's upper right as seen by the camera), fill (cool, opposite), back.
+const vec3 kKeyDir = vec3(-0.4193, 0.4992, 0.7587);
+const vec3 kKeyCol = vec3(1.35, 1.22, 1.08);
+const vec3 kFillDir = vec3(0.7593, 0.05, 0.6494);
+const vec3 kFillCol = vec3(0.2, 0.25, 0.34);
+const vec3 kBackDir = vec3(0.1208, 0.6039, -0.7951);
+const vec3 kBackCol = vec3(0.5, 0.5, 0.55);
+const vec3 kSky = vec3(0.2, 0.22, 0.26);
+const vec3 kGround = vec3(0.09, 0.075, 0.065);
+
+vec3 diffuse(vec3 n, vec3 l) {
+    return vec3(max((dot(n, l) + u_material.x) / (1.0 + u_material.x), 0.0));
+}
+
+void main() {
+    vec3 n = normalize(v_normal);
+    bool inside = !gl_FrontFacing;
+    if (inside) n = -n;
+    vec3 v = normalize(u_eye - v_position);
+    vec3 albedo = u_color.rgb;
+    // Key light: wrapped Lambert and normalised Blinn-Phong with Schlick's Fresnel.
+    float ndl = dot(n, kKeyDir);
+    vec3 h = normalize(kKeyDir + v);
+    float f = 1.0 - max(dot(h, v), 0.0);
+    float f2 = f * f;
+    float fresnel = 0.04 + 0.96 * f2 * f2 * f;
+    float spec = ndl > 0.0 ? pow(max(dot(n, h), 0.0), u_material.z) * (u_material.z + 8.0) * 0.0398 *
+                                 fresnel * u_material.y * min(ndl * 4.0, 1.0)
+                           : 0.0;
+    vec3 c = kKeyCol * (albedo * diffuse(n, kKeyDir) + spec);
+    // Fill and back light (diffuse), hemispheric ambient, a rim at grazing angles.
+    c += albedo * (kFillCol * diffuse(n, kFillDir) + kBackCol * max(dot(n, kBackDir), 0.0) +
+                   mix(kGround, kSky, 0.5 + 0.5 * n.y));
+    float nv = 1.0 - max(dot(n, v), 0.0);
+    c += (u_kind == 2 ? 0.0 : 0.22) * nv * nv * nv * kSky;
+    // The mouth: darker the deeper behind the lips; the inside of other surfaces: a dark cavity.
+    float depth = max(u_cavity_z - v_position.z, 0.0);
+    if (u_kind == 2) c *= mix(0.06, 0.85, exp(-depth / u_cavity_scale));
+    else if (u_kind == 3) c *= mix(0.25, 1.0, exp(-depth / (2.5 * u_cavity_scale)));
+    else if (inside) c = albedo * vec3(0.05, 0.018, 0.015);
+    // Linear light to sRGB: 1.138 sqrt(c) - 0.138 c is within 0.5% of the sRGB curve above 0.05
+    // (3/255 at worst near black), and much cheaper on llvmpipe than an sRGB framebuffer.
+    c = clamp(c, 0.0, 1.0);
+    o_color = vec4(1.138 * sqrt(c) - 0.138 * c, u_color.a);
+}
+)";
+
+const char* kBackgroundVertex = R"(#version 330 core
+out float v_y;
+void main() {
+    vec2 p = vec2(float((gl_VertexID & 1) * 4 - 1), float((gl_VertexID & 2) * 2 - 1));
+    v_y = p.y * 0.5 + 0.5;
+    gl_Position = vec4(p, 0.999, 1.0);
+}
+)";
+const char* kBackgroundFragment = R"(#version 330 core
+in float v_y;
+uniform vec3 u_top;
+uniform vec3 u_bottom;
+out vec4 o_color;
+void main() { o_color = vec4(mix(u_bottom, u_top, clamp(v_y, 0.0, 1.0)), 1.0); }  // sRGB
+)";
+
+int part_kind(const formats::MeshPart& p) {
+    std::string n = p.name;
+    for (char& c : n) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    auto has = [&](const char* s) { return n.find(s) != std::string::npos; };
+    if (has("teeth") || has("tooth")) return 3;
+    if (has("mouth") || has("interior") || has("cavity") || has("gum") || has("tongue") ||
+        has("throat"))
+        return 2;
+    if (has("lip")) return 1;
+    if (has("eye") && (has("white") || has("sclera") || has("ball"))) return 4;
+    if (has("iris") || has("pupil") || has("cornea") || has("sclera")) return 4;
+    if (has("lash") || has("brow") || has("hair") || has("beard")) return 5;
+    return 0;
+}
+bool part_hidden(const formats::MeshPart& p) {
+    std::string n = p.name;
+    for (char& c : n) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return p.base_color[3] < 0.02f || n.find("occlusion") != std::string::npos ||
+           n.find("lacrimal") != std::string::npos || n.find("eyeblend") != std::string::npos;
+}
+
+}  // namespace
+
+struct Renderer::Impl {
+    GlContext* context;
+    Gl gl;
+    RenderOptions options;
+    Camera camera;
+    std::vector<formats::MeshPart> parts;
+    std::vector<int> kinds;
+    std::size_t vertex_count = 0;
+    float cavity_z = 0;
+    float cavity_scale = 0.01f;
+    GLuint program = 0, background = 0;
+    GLint u_view_projection = -1, u_eye = -1, u_color = -1, u_material = -1, u_kind = -1,
+          u_cavity_z = -1, u_cavity_scale = -1, u_top = -1, u_bottom = -1;
+    GLuint vao = 0, empty_vao = 0, positions = 0, normals = 0, indices = 0;
+    GLuint fbo_ms = 0, color_ms = 0, depth_ms = 0;  // multisampled (or the only one)
+    GLuint fbo = 0, color = 0;                      // resolved
+    int samples = 1;
+    std::vector<std::uint8_t> rgba;
+
+    explicit Impl(GlContext& ctx) : context(&ctx), gl(ctx) {}
+
+    GLuint compile(GLenum type, const char* src) {
+        const GLuint s = gl.CreateShader(type);
+        gl.ShaderSource(s, 1, &src, nullptr);
+        gl.CompileShader(s);
+        GLint ok = 0;
+        gl.GetShaderiv(s, GL_COMPILE_STATUS, &ok);
+        if (!ok) {
+            char log[2048] = {};
+            gl.GetShaderInfoLog(s, sizeof log, nullptr, log);
+            gl.DeleteShader(s);
+            throw GlError(std::string("shader does not compile: ") + log);
+        }
+        return s;
+    }
+    GLuint link(const char* vs, const char* fs) {
+        const GLuint v = compile(GL_VERTEX_SHADER, vs), f = compile(GL_FRAGMENT_SHADER, fs);
+        const GLuint p = gl.CreateProgram();
+        gl.AttachShader(p, v);
+        gl.AttachShader(p, f);
+        gl.LinkProgram(p);
+        gl.DeleteShader(v);
+        gl.DeleteShader(f);
+        GLint ok = 0;
+        gl.GetProgramiv(p, GL_LINK_STATUS, &ok);
+        if (!ok) {
+            char log[2048] = {};
+            gl.GetProgramInfoLog(p, sizeof log, nullptr, log);
+            gl.DeleteProgram(p);
+            throw GlError(std::string("shader program does not link: ") + log);
+        }
+        return p;
+    }
+
+    void destroy_framebuffers() {
+        if (fbo_ms && fbo_ms != fbo) gl.DeleteFramebuffers(1, &fbo_ms);
+        if (fbo) gl.DeleteFramebuffers(1, &fbo);
+        GLuint rbs[] = {color_ms, depth_ms, color};
+        for (GLuint rb : rbs)
+            if (rb) gl.DeleteRenderbuffers(1, &rb);
+        fbo_ms = color_ms = depth_ms = fbo = color = 0;
+    }
+
+    void create_framebuffers() {
+        destroy_framebuffers();
+        const int w = options.width, h = options.height;
+        GLint max_samples = 1;
+        gl.GetIntegerv(GL_MAX_SAMPLES, &max_samples);
+        samples = std::clamp(options.samples, 1, std::max(1, static_cast<int>(max_samples)));
+        gl.GenFramebuffers(1, &fbo);
+        gl.GenRenderbuffers(1, &color);
+        gl.BindRenderbuffer(GL_RENDERBUFFER, color);
+        gl.RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
+        gl.BindFramebuffer(GL_FRAMEBUFFER, fbo);
+        gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color);
+        if (samples > 1) {
+            gl.GenFramebuffers(1, &fbo_ms);
+            gl.GenRenderbuffers(1, &color_ms);
+            gl.BindRenderbuffer(GL_RENDERBUFFER, color_ms);
+            gl.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_RGBA8, w, h);
+            gl.BindFramebuffer(GL_FRAMEBUFFER, fbo_ms);
+            gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER,
+                                       color_ms);
+        } else {
+            fbo_ms = fbo;
+        }
+        gl.GenRenderbuffers(1, &depth_ms);
+        gl.BindRenderbuffer(GL_RENDERBUFFER, depth_ms);
+        if (samples > 1)
+            gl.RenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_DEPTH_COMPONENT24, w, h);
+        else
+            gl.RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
+        gl.FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_ms);
+        const GLuint check[] = {fbo, fbo_ms};
+        for (GLuint f : check) {
+            gl.BindFramebuffer(GL_FRAMEBUFFER, f);
+            if (gl.CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+                throw GlError("the off-screen framebuffer (" + std::to_string(w) + "x" +
+                              std::to_string(h) + ") is incomplete");
+        }
+    }
+};
+
+Renderer::Renderer(GlContext& context, const formats::HeadAsset& head, const RenderOptions& options)
+    : impl_(std::make_unique<Impl>(context)) {
+    Impl& r = *impl_;
+    auto& gl = r.gl;
+    if (options.width <= 0 || options.height <= 0 || options.width > 16384 ||
+        options.height > 16384)
+        throw GlError("bad image size " + std::to_string(options.width) + "x" +
+                      std::to_string(options.height));
+    r.options = options;
+    const auto& mesh = head.mesh;
+    r.vertex_count = mesh.positions.size();
+    r.parts = mesh.parts;
+    if (r.parts.empty()) {
+        formats::MeshPart all;
+        all.name = "skin";
+        all.index_count = static_cast<std::uint32_t>(mesh.indices.size());
+        r.parts.push_back(all);
+    }
+    for (const auto& p : r.parts) r.kinds.push_back(part_kind(p));
+    // The lips' front: feature points 2.2/2.3/8.1/8.2 if there are any, else the front of the
+    // mouth parts; the depth scale from the mouth width.
+    r.cavity_z = -1e9f;
+    for (const auto& [name, v] : head.feature_points)
+        if ((name == "2.2" || name == "2.3" || name == "8.1" || name == "8.2") &&
+            v < mesh.positions.size())
+            r.cavity_z = std::max(r.cavity_z, mesh.positions[v][2]);
+    if (r.cavity_z < -1e8f) {
+        for (std::size_t k = 0; k < r.parts.size(); ++k)
+            if (r.kinds[k] == 2 || r.kinds[k] == 3)
+                for (std::uint32_t i = 0; i < r.parts[k].index_count; ++i) {
+                    const std::uint32_t v = mesh.indices[r.parts[k].first_index + i];
+                    r.cavity_z = std::max(r.cavity_z, mesh.positions[v][2]);
+                }
+    }
+    if (r.cavity_z < -1e8f) r.cavity_z = 0;
+    if (head.distances.mouth_width > 0)
+        r.cavity_scale = static_cast<float>(head.distances.mouth_width) * 0.22f;
+
+    r.program = r.link(kVertexShader, kFragmentShader);
+    r.background = r.link(kBackgroundVertex, kBackgroundFragment);
+    r.u_view_projection = gl.GetUniformLocation(r.program, "u_view_projection");
+    r.u_eye = gl.GetUniformLocation(r.program, "u_eye");
+    r.u_color = gl.GetUniformLocation(r.program, "u_color");
+    r.u_material = gl.GetUniformLocation(r.program, "u_material");
+    r.u_kind = gl.GetUniformLocation(r.program, "u_kind");
+    r.u_cavity_z = gl.GetUniformLocation(r.program, "u_cavity_z");
+    r.u_cavity_scale = gl.GetUniformLocation(r.program, "u_cavity_scale");
+    r.u_top = gl.GetUniformLocation(r.background, "u_top");
+    r.u_bottom = gl.GetUniformLocation(r.background, "u_bottom");
+
+    gl.GenVertexArrays(1, &r.vao);
+    gl.GenVertexArrays(1, &r.empty_vao);
+    gl.BindVertexArray(r.vao);
+    gl.GenBuffers(1, &r.positions);
+    gl.BindBuffer(GL_ARRAY_BUFFER, r.positions);
+    gl.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(mesh.positions.size() * sizeof(Vec3)),
+                  mesh.positions.data(), GL_DYNAMIC_DRAW);
+    gl.EnableVertexAttribArray(0);
+    gl.VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(Vec3), nullptr);
+    gl.GenBuffers(1, &r.normals);
+    gl.BindBuffer(GL_ARRAY_BUFFER, r.normals);
+    std::vector<Vec3> normals = mesh.normals;
+    if (normals.size() != mesh.positions.size())
+        normals.assign(mesh.positions.size(), Vec3{0, 0, 1});
+    gl.BufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(normals.size() * sizeof(Vec3)),
+                  normals.data(), GL_DYNAMIC_DRAW);
+    gl.EnableVertexAttribArray(1);
+    gl.VertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Vec3), nullptr);
+    gl.GenBuffers(1, &r.indices);
+    gl.BindBuffer(GL_ELEMENT_ARRAY_BUFFER, r.indices);
+    gl.BufferData(GL_ELEMENT_ARRAY_BUFFER,
+                  static_cast<GLsizeiptr>(mesh.indices.size() * sizeof(std::uint32_t)),
+                  mesh.indices.data(), GL_STATIC_DRAW);
+    gl.BindVertexArray(0);
+
+    r.create_framebuffers();
+    r.camera = Camera::framing(
+        head, static_cast<float>(options.width) / static_cast<float>(options.height));
+    if (const GLenum e = gl.GetError(); e != GL_NO_ERROR)
+        throw GlError("OpenGL error " + std::to_string(e) + " while setting up the renderer");
+}
+
+Renderer::Renderer(GlContext& context, const FaceRig& rig, const RenderOptions& options)
+    : Renderer(context, rig.head(), options) {
+    update(rig, {0, static_cast<std::uint32_t>(rig.positions().size())});
+}
+
+Renderer::~Renderer() {
+    Impl& r = *impl_;
+    auto& gl = r.gl;
+    r.destroy_framebuffers();
+    const GLuint buffers[] = {r.positions, r.normals, r.indices};
+    gl.DeleteBuffers(3, buffers);
+    gl.DeleteVertexArrays(1, &r.vao);
+    gl.DeleteVertexArrays(1, &r.empty_vao);
+    gl.DeleteProgram(r.program);
+    gl.DeleteProgram(r.background);
+}
+
+const RenderOptions& Renderer::options() const { return impl_->options; }
+const Camera& Renderer::camera() const { return impl_->camera; }
+void Renderer::set_camera(const Camera& camera) { impl_->camera = camera; }
+
+void Renderer::resize(int width, int height) {
+    if (width <= 0 || height <= 0) return;
+    if (width == impl_->options.width && height == impl_->options.height) return;
+    impl_->options.width = width;
+    impl_->options.height = height;
+    impl_->create_framebuffers();
+}
+
+void Renderer::update(std::span<const Vec3> positions, std::span<const Vec3> normals,
+                      DirtyRange range) {
+    Impl& r = *impl_;
+    if (range.empty()) return;
+    if (positions.size() != r.vertex_count || normals.size() != r.vertex_count ||
+        static_cast<std::size_t>(range.first) + range.count > r.vertex_count)
+        throw std::invalid_argument("Renderer::update: vertex data does not match the mesh");
+    const auto offset = static_cast<GLintptr>(range.first * sizeof(Vec3));
+    const auto size = static_cast<GLsizeiptr>(range.count * sizeof(Vec3));
+    r.gl.BindBuffer(GL_ARRAY_BUFFER, r.positions);
+    r.gl.BufferSubData(GL_ARRAY_BUFFER, offset, size, positions.data() + range.first);
+    r.gl.BindBuffer(GL_ARRAY_BUFFER, r.normals);
+    r.gl.BufferSubData(GL_ARRAY_BUFFER, offset, size, normals.data() + range.first);
+}
+
+void Renderer::render() {
+    [[maybe_unused]] DriverAllocations driver;
+    Impl& r = *impl_;
+    auto& gl = r.gl;
+    gl.BindFramebuffer(GL_FRAMEBUFFER, r.fbo_ms);
+    gl.Viewport(0, 0, r.options.width, r.options.height);
+    gl.ClearColor(0, 0, 0, 1);
+    gl.DepthMask(GL_TRUE);
+    gl.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+
+    // Background gradient (sRGB values, written as they are).
+    gl.Disable(GL_DEPTH_TEST);
+    gl.Disable(GL_BLEND);
+    gl.UseProgram(r.background);
+    gl.Uniform3fv(r.u_top, 1, r.options.background_top.data());
+    gl.Uniform3fv(r.u_bottom, 1, r.options.background_bottom.data());
+    gl.BindVertexArray(r.empty_vao);
+    gl.DrawArrays(GL_TRIANGLES, 0, 3);
+
+    gl.Enable(GL_DEPTH_TEST);
+    gl.DepthFunc(GL_LESS);
+    gl.CullFace(GL_BACK);
+    gl.UseProgram(r.program);
+    const float aspect = static_cast<float>(r.options.width) / static_cast<float>(r.options.height);
+    const Mat4 vp = mul(perspective(r.camera.fov_y_degrees * kDegrees, aspect, r.camera.near_plane,
+                                    r.camera.far_plane),
+                        look_at(r.camera.eye, r.camera.target, r.camera.up));
+    gl.UniformMatrix4fv(r.u_view_projection, 1, GL_FALSE, vp.data());
+    gl.Uniform3fv(r.u_eye, 1, r.camera.eye.data());
+    gl.Uniform1f(r.u_cavity_z, r.cavity_z);
+    gl.Uniform1f(r.u_cavity_scale, r.cavity_scale);
+    gl.BindVertexArray(r.vao);
+    for (int pass = 0; pass < 2; ++pass) {  // opaque parts, then translucent ones
+        if (pass == 1) {
+            gl.Enable(GL_BLEND);
+            gl.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+            gl.DepthMask(GL_FALSE);
+        }
+        for (std::size_t k = 0; k < r.parts.size(); ++k) {
+            const auto& p = r.parts[k];
+            if (p.index_count == 0 || part_hidden(p)) continue;
+            if ((p.base_color[3] < 0.999f) != (pass == 1)) continue;
+            gl.Uniform4fv(r.u_color, 1, p.base_color.data());
+            const int kind = r.kinds[k];
+            // Wrapped diffuse on skin and lips (light bleeding through), specular by kind, the
+            // Blinn-Phong exponent from the roughness.
+            const float rough = std::clamp(p.roughness, 0.08f, 1.0f);
+            const std::array<float, 3> material{
+                kind <= 1 ? 0.3f : 0.05f,
+                kind == 4   ? 1.0f
+                : kind == 1 ? 0.5f
+                : kind == 5 ? 0.05f
+                : kind == 2 ? 0.15f
+                            : 0.28f,
+                std::clamp(2 / (rough * rough * rough * rough) - 2, 4.0f, 1024.0f)};
+            gl.Uniform3fv(r.u_material, 1, material.data());
+            gl.Uniform1i(r.u_kind, kind);
+            // Back faces are culled but for the mouth interior, which is seen from inside.
+            if (kind == 2)
+                gl.Disable(GL_CULL_FACE);
+            else
+                gl.Enable(GL_CULL_FACE);
+            gl.DrawElements(
+                GL_TRIANGLES, static_cast<GLsizei>(p.index_count), GL_UNSIGNED_INT,
+                reinterpret_cast<const void*>(static_cast<std::uintptr_t>(p.first_index) *
+                                              sizeof(std::uint32_t)));
+        }
+    }
+    gl.DepthMask(GL_TRUE);
+    gl.Disable(GL_BLEND);
+    gl.Disable(GL_CULL_FACE);
+    gl.BindVertexArray(0);
+    if (r.fbo_ms != r.fbo) {
+        gl.BindFramebuffer(GL_READ_FRAMEBUFFER, r.fbo_ms);
+        gl.BindFramebuffer(GL_DRAW_FRAMEBUFFER, r.fbo);
+        gl.BlitFramebuffer(0, 0, r.options.width, r.options.height, 0, 0, r.options.width,
+                           r.options.height, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+    }
+}
+
+void Renderer::read_image(Image& img) {
+    Impl& r = *impl_;
+    auto& gl = r.gl;
+    if (img.width != r.options.width || img.height != r.options.height)
+        img = Image(r.options.width, r.options.height);
+    r.rgba.resize(static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height) * 4);
+    {
+        [[maybe_unused]] DriverAllocations driver;
+        gl.BindFramebuffer(GL_READ_FRAMEBUFFER, r.fbo);
+        gl.ReadBuffer(GL_COLOR_ATTACHMENT0);
+        gl.PixelStorei(GL_PACK_ALIGNMENT, 4);
+        // RGBA is the framebuffer's own layout (the fast path of Mesa's glReadPixels).
+        gl.ReadPixels(0, 0, img.width, img.height, GL_RGBA, GL_UNSIGNED_BYTE, r.rgba.data());
+    }
+    // GL's rows go bottom up.
+    for (int y = 0; y < img.height; ++y) {
+        const std::uint8_t* src = &r.rgba[static_cast<std::size_t>(img.height - 1 - y) *
+                                          static_cast<std::size_t>(img.width) * 4];
+        std::uint8_t* dst = img.pixel(0, y);
+        for (int x = 0; x < img.width; ++x, src += 4, dst += 3) {
+            dst[0] = src[0];
+            dst[1] = src[1];
+            dst[2] = src[2];
+        }
+    }
+    if (const GLenum e = gl.GetError(); e != GL_NO_ERROR)
+        throw GlError("OpenGL error " + std::to_string(e) + " while reading the image");
+}
+
+Image Renderer::read_image() {
+    Image img;
+    read_image(img);
+    return img;
+}
+
+void Renderer::present(int fw, int fh) {
+    [[maybe_unused]] DriverAllocations driver;
+    Impl& r = *impl_;
+    auto& gl = r.gl;
+    gl.BindFramebuffer(GL_READ_FRAMEBUFFER, r.fbo);
+    gl.BindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+    gl.Viewport(0, 0, fw, fh);
+    gl.ClearColor(0, 0, 0, 1);
+    gl.Clear(GL_COLOR_BUFFER_BIT);
+    // Keep the aspect ratio: letterbox.
+    const double sx = static_cast<double>(fw) / r.options.width,
+                 sy = static_cast<double>(fh) / r.options.height;
+    const double s = std::min(sx, sy);
+    const int w = static_cast<int>(r.options.width * s), h = static_cast<int>(r.options.height * s);
+    const int x0 = (fw - w) / 2, y0 = (fh - h) / 2;
+    gl.BlitFramebuffer(0, 0, r.options.width, r.options.height, x0, y0, x0 + w, y0 + h,
+                       GL_COLOR_BUFFER_BIT, GL_LINEAR);
+}
+
+}  // namespace facecast::player
