@@ -35,6 +35,9 @@ install_missing() {
   for p in "${PACKAGES[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
+  # npm: Debian's package conflicts with a NodeSource nodejs (which brings its own npm), so it
+  # is installed only when no npm command exists at all.
+  command -v npm >/dev/null 2>&1 || missing+=(npm)
   [ ${#missing[@]} -eq 0 ] && return 0
   log "installing: ${missing[*]}"
   local sudo=()
@@ -63,6 +66,16 @@ run_demo() {
   "$bin/facecast-fba" info demo/out.ogg
   "$bin/facecast-conform" check demo/out.ogg | tail -n 1
   log "demo/out.ogg (Opus + FBA), demo/out.fap, demo/out.png (dominance functions and FAP curves)"
+}
+
+# The libFuzzer targets (conformance/fuzz/README.md): a clang build of their own in build-fuzz/,
+# then each target for a bounded time (FUZZ_SECONDS, 22 s by default); any crash fails.
+run_fuzz() {
+  log "fuzz targets (libFuzzer, ASan+UBSan), ${FUZZ_SECONDS:-22} s each"
+  CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+        -DFACECAST_FUZZ=ON -DFACECAST_BUILD_TESTS=OFF -DFACECAST_BUILD_BENCH=OFF >/dev/null
+  cmake --build build-fuzz -j "$JOBS" --target fuzz
+  conformance/fuzz/run.sh --build build-fuzz --seconds "${FUZZ_SECONDS:-22}"
 }
 
 run_tests() {

@@ -34,6 +34,7 @@ facecast_test(facecast_formats_tests
     formats/ogg_test.cpp
     formats/head_test.cpp
     formats/wire_test.cpp
+    formats/fuzz_regression_test.cpp
   LIBS facecast::formats)
 
 find_package(PkgConfig REQUIRED)
@@ -81,3 +82,4 @@ add_test(NAME facecast_encode_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_encode_test.sh $<TARGET_FILE:facecast-encode>
           $<TARGET_FILE:facecast-conform> $<TARGET_FILE:facecast-fba>)
 set_tests_properties(facecast_encode_cli PROPERTIES LABELS "unit;cli")
+

@@ -16,6 +16,19 @@ namespace {
 
 constexpr std::uint32_t kLegacyObjectStartCode = 0x00000101;
 
+// Predictive planes add a step to the previous value at every frame, so a corrupt or hostile
+// stream can drive a value without bound (an int overflow after ~2250 frames of FAP 47's largest
+// step). A value beyond this is an error: no encoder input goes further (the .fap reader's limit
+// too, so that every decoded track can be written as .fap and read back).
+constexpr std::int64_t kMaxDecodedValue = INT32_MAX / 2;
+
+// prev + the dequantised step, or nothing when that leaves +-kMaxDecodedValue.
+std::optional<int> checked_pred(int symbol, int prev, int step, IntRange range) {
+    const std::int64_t v = std::int64_t{prev} + std::int64_t{dequantise(symbol + range.min, step)};
+    if (v > kMaxDecodedValue || v < -kMaxDecodedValue) return std::nullopt;
+    return static_cast<int>(v);
+}
+
 // What lies at a plane boundary.
 enum class Boundary { Plane, PlaneStartCode, EndCode, NeedMore };
 
@@ -270,7 +283,12 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
                 ve_val[i] = reconstruct_intra(ve_sym[i], ve_step(f), range);
             } else {
                 ve_sym[i] = ad.decode(st.ve_models[i], span);
-                ve_val[i] = reconstruct_pred(ve_sym[i], st.ve_prev[i], ve_step(f), range);
+                const std::optional<int> v =
+                    checked_pred(ve_sym[i], st.ve_prev[i], ve_step(f), range);
+                if (!v && !problem)
+                    problem = SyntaxProblem{at, std::string(kVeNames[i]) +
+                                                    ": the predictive steps take it out of range"};
+                ve_val[i] = v.value_or(0);
             }
             trace_symbol(kVeNames[i], at, ve_sym[i], range, f <= kVisemeBlend ? 1 : 2);
         }
@@ -307,7 +325,13 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
                 trace_symbol("fap_value", at, sym[i], ranges.intra[i], f);
             } else {
                 sym[i] = ad.decode(st.models[i], span);
-                faps.values[i] = reconstruct_pred(sym[i], st.prev[i], step, ranges.pred[i]);
+                const std::optional<int> v = checked_pred(sym[i], st.prev[i], step, ranges.pred[i]);
+                if (!v && !problem)
+                    problem = SyntaxProblem{at, "FAP " + std::to_string(f) +
+                                                    ": the predictive steps take its value beyond "
+                                                    "+-" +
+                                                    std::to_string(kMaxDecodedValue)};
+                faps.values[i] = v.value_or(0);
                 trace_symbol("fap_step", at, sym[i], ranges.pred[i], f);
             }
         }

@@ -1,5 +1,5 @@
-// libFuzzer target. The .fap reader: formats::parse_fap (strict or lenient), then the format_fap round trip.
-// See fuzz_entries.hpp.
+// libFuzzer target. The .fap reader: formats::parse_fap (strict or lenient), then the format_fap
+// round trip. See fuzz_entries.hpp.
 #include <cstddef>
 #include <cstdint>
 

@@ -1,5 +1,6 @@
-// libFuzzer target. The MPEG-4 FBA decoder: codec::decode_stream on the whole input, then an FbaDecoder fed in
-// pieces (push, push_bits, push_plane) with options chosen from the input. See fuzz_entries.hpp.
+// libFuzzer target. The MPEG-4 FBA decoder: codec::decode_stream on the whole input, then an
+// FbaDecoder fed in pieces (push, push_bits, push_plane) with options chosen from the input. See
+// fuzz_entries.hpp.
 #include <cstddef>
 #include <cstdint>
 

@@ -56,7 +56,8 @@ inline std::vector<std::uint8_t> bit_slice(Input data, std::uint64_t first, std:
     for (std::uint64_t i = 0; i < count; ++i) {
         const std::uint64_t at = first + i;
         const unsigned bit = (data[static_cast<std::size_t>(at / 8)] >> (7 - at % 8)) & 1u;
-        if (bit) out[static_cast<std::size_t>(i / 8)] |= static_cast<std::uint8_t>(0x80u >> (i % 8));
+        if (bit)
+            out[static_cast<std::size_t>(i / 8)] |= static_cast<std::uint8_t>(0x80u >> (i % 8));
     }
     return out;
 }
@@ -90,7 +91,8 @@ inline void fba_decoder_entry(Input data) {
                 d.push(data.subspan(static_cast<std::size_t>(at / 8), n));
                 at += n * 8ull;
             } else {
-                const std::uint64_t n = std::min<std::uint64_t>(total_bits - at, 1 + xorshift(h) % 300);
+                const std::uint64_t n =
+                    std::min<std::uint64_t>(total_bits - at, 1 + xorshift(h) % 300);
                 const std::vector<std::uint8_t> piece = bit_slice(data, at, n);
                 if (mode == 1)
                     d.push_bits(piece, n);
@@ -134,7 +136,8 @@ inline void fap_reader_entry(Input data) {
     try {
         again = formats::parse_fap(plain, again_opt);
     } catch (const formats::FapParseError& e) {
-        throw PropertyViolation(std::string("format_fap wrote a file parse_fap rejects: ") + e.what());
+        throw PropertyViolation(std::string("format_fap wrote a file parse_fap rejects: ") +
+                                e.what());
     }
     if (again.track.frames != file->track.frames || again.track.fps != file->track.fps)
         throw PropertyViolation("format_fap then parse_fap changed the track");

@@ -6,7 +6,8 @@
 // encoded here with every option the encoder has; for fap_reader, the sample .fap files, small
 // vector sources and one file per dialect the reader accepts; for ogg_demux, Ogg files written by
 // OggWriter (Opus + FBA, each alone, small pages, a late start, stereo, long frame steps); for
-// head_loader, the shared glTF head and a minimal .glb. Files of TESTCASES_DIR (the conformance
+// head_loader, a small head written by encode_head (Draco, both vertex orders) and by
+// encode_head_uncompressed, and two minimal .glb files. Files of TESTCASES_DIR (the conformance
 // suite's test cases, conformance/testcases, when they exist) go to the target their extension
 // names (.fba, .fap, .ogg, .glb). Deterministic: the same files every run.
 #include <algorithm>
@@ -25,6 +26,12 @@
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/formats/fap_file.hpp"
+#ifdef FACECAST_FUZZ_HEAD
+#include "facecast/formats/head.hpp"
+#endif
+#ifdef FACECAST_FUZZ_WIRE
+#include "facecast/formats/wire.hpp"
+#endif
 #include "facecast/formats/ogg_container.hpp"
 
 namespace fs = std::filesystem;
@@ -187,6 +194,17 @@ void fba_seeds(const fs::path& dir, const fs::path& shared) {
         c.opt.limits = codec::fit_limits(c.frames, c.opt.fap_quant);
         cases.push_back(c);
     }
+    {
+        // FAP 47 (tongue_roll, quantiser step 512) falling by its largest step every frame, to
+        // just inside the decoder's value limit: mutations can take it across.
+        Case c{"pred_steps_near_limit", base(), std::vector<codec::FapFrame>(1126), {}};
+        for (std::size_t k = 0; k < c.frames.size(); ++k)
+            c.frames[k].set(47, -952320 * static_cast<int>(k + 1));
+        c.opt.fap_quant = 1;
+        c.opt.intra_interval = 0;
+        c.opt.overflow = codec::OverflowPolicy::Clip;
+        cases.push_back(c);
+    }
     for (const Case& c : cases) {
         const codec::FapTrack t = track_of(c.frames, c.opt.frame_rate.hz(), c.skips);
         write_file(dir / (std::string(c.name) + ".fba"), codec::encode_track(t, c.opt));
@@ -238,17 +256,16 @@ void fap_seeds(const fs::path& dir, const fs::path& shared) {
     // One line per dialect the reader accepts: names with spaces, 69 flags, floats, tabs, FAP 1
     // and 2 as single tokens, a frame-count mismatch, version 2.2.
     std::string mask(68 * 2, ' ');
-    for (int k = 0; k < 68; ++k) mask[static_cast<std::size_t>(2 * k)] = k == 2 || k == 3 ? '1' : '0';
+    for (int k = 0; k < 68; ++k)
+        mask[static_cast<std::size_t>(2 * k)] = k == 2 || k == 3 ? '1' : '0';
     mask.back() = '\n';
     std::string hl(68 * 2, ' ');
     for (int k = 0; k < 68; ++k) hl[static_cast<std::size_t>(2 * k)] = k <= 2 ? '1' : '0';
     hl.back() = '\n';
-    write_file(dir / "dialects.fap",
-               "# dialects\n\n2.2 a name with spaces 25.0 3\n" + mask + "0 10 -20\n" +
-                   mask.substr(0, mask.size() - 1) + " 0\n1\t+11.6\t-21.4\n" + hl +
-                   "2 3 1 55\n");
-    write_file(dir / "high_level_full.fap",
-               "2.1 hl 25 1\n" + hl + "0 3 7 20 0 2 40 4 10 0 1 -5\n");
+    write_file(dir / "dialects.fap", "# dialects\n\n2.2 a name with spaces 25.0 3\n" + mask +
+                                         "0 10 -20\n" + mask.substr(0, mask.size() - 1) +
+                                         " 0\n1\t+11.6\t-21.4\n" + hl + "2 3 1 55\n");
+    write_file(dir / "high_level_full.fap", "2.1 hl 25 1\n" + hl + "0 3 7 20 0 2 40 4 10 0 1 -5\n");
     write_file(dir / "no_name.fap", "2.1 25 1\n" + mask + "0 1 2\n");
 }
 
@@ -282,6 +299,7 @@ Bytes opus_packet(Lcg& rng, std::uint8_t toc) {
     Bytes p(static_cast<std::size_t>(1 + rng.in(0, 24)));
     p[0] = toc;
     for (std::size_t i = 1; i < p.size(); ++i) p[i] = static_cast<std::uint8_t>(rng.next() >> 24);
+    if ((toc & 3) == 1 && p.size() % 2 == 0) p.push_back(0);  // code 1: two equal frames
     if ((toc & 3) == 3) {  // code 3: the frame count follows (4 frames, no padding)
         if (p.size() < 2) p.push_back(0);
         p[1] = 4;
@@ -332,7 +350,8 @@ Bytes write_ogg(const OggCase& c) {
     while (a < packets.size() || v < fba.planes.size()) {
         const std::int64_t ta =
             a < packets.size() ? (a == 0 ? c.late_start : ends[a - 1]) - c.pre_skip : kNone;
-        const std::int64_t tv = v < fba.planes.size() ? codec::frame_time(fba.numbers[v], hz) : kNone;
+        const std::int64_t tv =
+            v < fba.planes.size() ? codec::frame_time(fba.numbers[v], hz) : kNone;
         if (ta <= tv) {
             w.write_opus_packet(packets[a], ends[a] + c.pre_skip);
             ++a;
@@ -417,9 +436,56 @@ Bytes glb(std::string json) {
     return b;
 }
 
-void head_seeds(const fs::path& dir, const fs::path& shared) {
-    copy_if_exists(shared / "assets" / "ict-facekit" / "ict_neutral_draco.glb",
-                   dir / "ict_neutral_draco.glb");
+#ifdef FACECAST_FUZZ_HEAD
+// A small head with one of everything: a 5 x 5 grid of vertices in two parts, feature points,
+// displacement fields (one with a negative side), rotations (one weighted), visemes.
+formats::HeadAsset small_head() {
+    formats::HeadAsset h;
+    h.name = "seed head";
+    h.source = "facecast-fuzz-seeds (synthetic)";
+    constexpr int kSide = 5;
+    for (int y = 0; y < kSide; ++y)
+        for (int x = 0; x < kSide; ++x)
+            h.mesh.positions.push_back({0.02f * static_cast<float>(x) - 0.04f,
+                                        0.02f * static_cast<float>(y) - 0.04f,
+                                        0.001f * static_cast<float>(x * y)});
+    for (int y = 0; y + 1 < kSide; ++y)
+        for (int x = 0; x + 1 < kSide; ++x) {
+            const auto v = static_cast<std::uint32_t>(y * kSide + x);
+            const auto s = static_cast<std::uint32_t>(kSide);
+            h.mesh.indices.insert(h.mesh.indices.end(), {v, v + 1, v + s, v + 1, v + s + 1, v + s});
+        }
+    const auto half = static_cast<std::uint32_t>(h.mesh.indices.size() / 6 * 3);
+    h.mesh.parts.push_back({"skin", 0, half, {0.8f, 0.6f, 0.5f, 1.0f}, 0.6f});
+    h.mesh.parts.push_back({"lips",
+                            half,
+                            static_cast<std::uint32_t>(h.mesh.indices.size()) - half,
+                            {0.7f, 0.3f, 0.3f, 1.0f},
+                            0.4f});
+    h.distances = {0.06, 0.04, 0.03, 0.05, 0.01};
+    h.feature_points = {{"2.1", 2}, {"8.3", 10}, {"8.4", 14}, {"9.15", 12}};
+    h.displacements.push_back(
+        {3, {2, 7, 12}, {{0, -1e-5f, 0}, {0, -2e-5f, 0}, {0, -1e-5f, 0}}, {}});
+    h.displacements.push_back(
+        {5, {20, 21}, {{0, 1e-5f, 0}, {0, 1e-5f, 0}}, {{0, -2e-5f, 0}, {0, -2e-5f, 0}}});
+    h.rotations.push_back({48, {0, 0, -0.05f}, {1, 0, 0}, 1e-5f, {0, 1, 2, 3, 4}, {}});
+    h.rotations.push_back({23, {0.01f, 0.02f, 0}, {0, 1, 0}, 1e-5f, {18, 19}, {1.0f, 0.5f}});
+    h.visemes.push_back({1, {{3, 200}, {5, -50}}});
+    h.visemes.push_back({9, {{3, 80}}});
+    return h;
+}
+#endif
+
+void head_seeds(const fs::path& dir) {
+#ifdef FACECAST_FUZZ_HEAD
+    const formats::HeadAsset head = small_head();
+    write_file(dir / "small_head.glb", formats::encode_head(head));
+    formats::HeadWriteOptions sequential;
+    sequential.preserve_vertex_order = true;
+    sequential.compression_level = 0;
+    write_file(dir / "small_head_sequential.glb", formats::encode_head(head, sequential));
+    write_file(dir / "small_head_uncompressed.glb", formats::encode_head_uncompressed(head));
+#endif
     write_file(dir / "minimal.glb", glb(R"({"asset":{"version":"2.0"}})"));
     write_file(dir / "extension.glb",
                glb(R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_draco_mesh_compression",)"
@@ -428,11 +494,64 @@ void head_seeds(const fs::path& dir, const fs::path& shared) {
                    R"("accessors":[{"componentType":5126,"count":3,"type":"VEC3"}]})"));
 }
 
+// ---- wire messages --------------------------------------------------------------------------
+
+#ifdef FACECAST_FUZZ_WIRE
+void wire_seeds(const fs::path& dir) {
+    namespace wire = formats::wire;
+    // Media: a face plane from a real stream, Opus audio of each code, publisher audio.
+    codec::FbaEncoderOptions eopt;
+    eopt.frame_rate = {25, 0, false};
+    const FbaPlanes fba = encode_planes(walk(15, 3, jaw_and_lips(), 8, 300), eopt);
+    write_file(dir / "face_intra.bin", wire::encode_face(960, true, 0, fba.planes[0]));
+    write_file(dir / "face_pred.bin", wire::encode_face(2880, false, 1, fba.planes[1]));
+    Lcg rng{21};
+    write_file(dir / "audio_code0.bin", wire::encode_audio(1920, opus_packet(rng, 9 << 3)));
+    write_file(dir / "audio_code1.bin", wire::encode_audio(0, opus_packet(rng, (31 << 3) | 1)));
+    write_file(dir / "audio_code3.bin", wire::encode_audio(480, opus_packet(rng, (16 << 3) | 3)));
+    Bytes pcm(640);
+    for (std::size_t i = 0; i < pcm.size(); ++i)
+        pcm[i] = static_cast<std::uint8_t>(rng.next() >> 24);
+    write_file(dir / "publish_pcm.bin", wire::encode_publish_audio(0, pcm));
+    write_file(dir / "ignorable_type.bin", wire::encode_media({40, 3, 7}, pcm));
+    // Control: one of every message.
+    wire::Hello hello;
+    hello.room = "demo";
+    hello.publisher = wire::PublisherState::Live;
+    hello.session = 3;
+    hello.server = "facecast-fuzz-seeds";
+    wire::Start start;
+    start.text = "hello world";
+    wire::Start opus_start;
+    opus_start.audio = wire::PublishAudio::Opus;
+    opus_start.sample_rate = 48000;
+    opus_start.channels = 2;
+    opus_start.lang = "zh";
+    const std::vector<std::pair<std::string, wire::Control>> controls = {
+        {"hello", hello},
+        {"publisher", wire::PublisherMessage{wire::PublisherState::Idle, 2}},
+        {"skipped", wire::Skipped{960, 48000, "slow"}},
+        {"error", wire::ErrorMessage{"room is busy"}},
+        {"request_intra", wire::RequestIntra{}},
+        {"start", start},
+        {"start_opus", opus_start},
+        {"say", wire::Say{"Ni hao \u4f60\u597d", "zh"}},
+        {"stop", wire::Stop{}},
+        {"unknown", wire::UnknownMessage{"future_type"}},
+    };
+    for (const auto& [name, c] : controls)
+        write_file(dir / (name + ".json"), wire::encode_control(c));
+    write_file(dir / "room_path.txt", std::string("/room/demo-room_1/"));
+}
+#endif
+
 // The conformance suite's test cases, by extension; files over 1 MiB are left out.
 void testcase_seeds(const fs::path& out, const fs::path& cases) {
     if (!fs::is_directory(cases)) return;
-    const std::vector<std::pair<std::string, std::string>> kinds = {
-        {".fba", "fba_decoder"}, {".fap", "fap_reader"}, {".ogg", "ogg_demux"}, {".glb", "head_loader"}};
+    const std::vector<std::pair<std::string, std::string>> kinds = {{".fba", "fba_decoder"},
+                                                                    {".fap", "fap_reader"},
+                                                                    {".ogg", "ogg_demux"},
+                                                                    {".glb", "head_loader"}};
     for (const auto& e : fs::recursive_directory_iterator(cases)) {
         if (!e.is_regular_file() || e.file_size() > (1u << 20)) continue;
         for (const auto& [ext, target] : kinds) {
@@ -476,22 +595,50 @@ int main(int argc, char** argv) {
     try {
         const fs::path out = argv[1];
         const fs::path shared = argv[2];
-        for (const char* t : {"fba_decoder", "fap_reader", "ogg_demux", "head_loader"})
+        for (const char* t :
+             {"fba_decoder", "fap_reader", "ogg_demux", "head_loader", "wire_message"})
             fs::create_directories(out / t);
         fba_seeds(out / "fba_decoder", shared);
         fap_seeds(out / "fap_reader", shared);
         ogg_seeds(out / "ogg_demux");
-        head_seeds(out / "head_loader", shared);
+        head_seeds(out / "head_loader");
+#ifdef FACECAST_FUZZ_WIRE
+        wire_seeds(out / "wire_message");
+#endif
         if (argc == 4) testcase_seeds(out, argv[3]);
         report(out / "fba_decoder", [](const Bytes& b) { (void)codec::decode_stream(b); });
         report(out / "fap_reader", [](const Bytes& b) {
-            (void)formats::parse_fap(std::string_view(reinterpret_cast<const char*>(b.data()), b.size()));
+            (void)formats::parse_fap(
+                std::string_view(reinterpret_cast<const char*>(b.data()), b.size()));
         });
         report(out / "ogg_demux", [](const Bytes& b) {
             formats::OggReader r(b);
             while (r.next()) {
             }
         });
+#ifdef FACECAST_FUZZ_HEAD
+        report(out / "head_loader", [](const Bytes& b) { (void)formats::decode_head(b); });
+#endif
+#ifdef FACECAST_FUZZ_WIRE
+        report(out / "wire_message", [](const Bytes& b) {
+            const std::string_view text(reinterpret_cast<const char*>(b.data()), b.size());
+            try {
+                (void)formats::wire::parse_media(b, formats::wire::Sender::Server);
+            } catch (const formats::wire::WireError&) {
+                try {
+                    (void)formats::wire::parse_media(b, formats::wire::Sender::Publisher);
+                } catch (const formats::wire::WireError&) {
+                    try {
+                        (void)formats::wire::parse_control(text, formats::wire::Sender::Server);
+                    } catch (const formats::wire::WireError&) {
+                        if (!formats::wire::room_from_path(text))
+                            (void)formats::wire::parse_control(text,
+                                                               formats::wire::Sender::Publisher);
+                    }
+                }
+            }
+        });
+#endif
     } catch (const std::exception& e) {
         std::cerr << "facecast-fuzz-seeds: " << e.what() << "\n";
         return 1;

@@ -1,5 +1,5 @@
-// libFuzzer target. The Ogg demuxer: formats::OggReader over the bytes as they are and with every page's checksum
-// set right, FBA packets decoded plane by plane. See fuzz_entries.hpp.
+// libFuzzer target. The Ogg demuxer: formats::OggReader over the bytes as they are and with every
+// page's checksum set right, FBA packets decoded plane by plane. See fuzz_entries.hpp.
 #include <cstddef>
 #include <cstdint>
 

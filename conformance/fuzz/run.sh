@@ -8,7 +8,8 @@
 #   --parallel P  run P targets at once (default 1; the machines have 2 cores)
 #   --build DIR   the fuzz build (default build-fuzz, configured by ./build.sh test)
 #   --shared DIR  the shared/ folder for the seeds (default ../shared)
-#   TARGET        fba_decoder, fap_reader, ogg_demux, head_loader (default: every one built)
+#   TARGET        fba_decoder, fap_reader, ogg_demux, head_loader, wire_message (default:
+#                 $FUZZ_TARGETS if set, else every target built)
 #
 # Seeds are rewritten into DIR/fuzz/seeds; what a run learns stays in DIR/fuzz/corpus/TARGET (a
 # later run goes on from there); logs are in DIR/fuzz/logs, crash inputs in DIR/fuzz/artifacts.
@@ -25,7 +26,7 @@ SHARED="${FACECAST_SHARED_DIR:-$ROOT/../shared}"
 TARGETS=()
 EXTRA=()
 
-usage() { sed -n '2,18p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | grep '^#' | sed 's/^# \{0,1\}//' >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --seconds) SECONDS_PER="$2"; shift 2 ;;
@@ -41,6 +42,9 @@ done
 
 log() { printf '\033[1m[fuzz]\033[0m %s\n' "$*" >&2; }
 
+if [ ${#TARGETS[@]} -eq 0 ] && [ -n "${FUZZ_TARGETS:-}" ]; then
+  read -r -a TARGETS <<<"$FUZZ_TARGETS"
+fi
 if [ ${#TARGETS[@]} -eq 0 ]; then
   [ -f "$BUILD/fuzz-targets.txt" ] || { log "no fuzz build in $BUILD (see README.md)"; exit 2; }
   while read -r t; do [ -n "$t" ] && TARGETS+=("${t%_fuzz}"); done <"$BUILD/fuzz-targets.txt"
@@ -54,7 +58,8 @@ max_len() {
     fba_decoder) echo 16384 ;;
     fap_reader) echo 16384 ;;
     ogg_demux) echo 16384 ;;
-    head_loader) echo 131072 ;;  # the shared Draco head is 94948 bytes
+    head_loader) echo 16384 ;;   # the generated heads are 4 to 5 KB
+    wire_message) echo 8192 ;;   # above wire::kMinMaxMessage (4096), the smaller limit tried
     *) echo 4096 ;;
   esac
 }
@@ -63,6 +68,7 @@ dict() {
     fba_decoder) echo "$HERE/fba.dict" ;;
     fap_reader) echo "$HERE/fap.dict" ;;
     ogg_demux) echo "$HERE/ogg.dict" ;;
+    wire_message) echo "$HERE/wire.dict" ;;
     *) echo "" ;;
   esac
 }
@@ -79,7 +85,7 @@ for s in llvm-symbolizer llvm-symbolizer-14 /usr/lib/llvm-14/bin/llvm-symbolizer
     break
   fi
 done
-export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1}"
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 
 # Runs one target; its summary line goes to WORK/logs/TARGET.summary.
@@ -97,8 +103,11 @@ run_one() {
               -rss_limit_mb=1024 -artifact_prefix="$artifacts" -print_final_stats=1)
   local d; d="$(dict "$t")"
   [ -n "$d" ] && args+=(-dict="$d")
-  local rc=0
-  "$bin" "${args[@]}" ${EXTRA[@]+"${EXTRA[@]}"} "${dirs[@]}" >"$logf" 2>&1 || rc=$?
+  local rc=0 TIMEFORMAT="%U %S"
+  # The CPU time it had (user + system), for exec rates on a machine that is busy with more.
+  { time "$bin" "${args[@]}" ${EXTRA[@]+"${EXTRA[@]}"} "${dirs[@]}" >"$logf" 2>&1 || rc=$?; } \
+    2>"$WORK/logs/$t.cpu"
+  local cpu; cpu="$(awk '{printf "%.0f", $1 + $2}' "$WORK/logs/$t.cpu")"
   local execs cov ft corp status
   execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$logf" | tail -1)"
   local last; last="$(grep -E '^#[0-9]+.* cov: ' "$logf" | tail -1 || true)"
@@ -106,8 +115,9 @@ run_one() {
   ft="$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$last")"
   corp="$(sed -n 's/.* corp: \([^ ]*\).*/\1/p' <<<"$last")"
   if [ "$rc" -eq 0 ]; then status=ok; else status="FAILED (exit $rc)"; fi
-  printf '%-12s %4ss  execs %-10s cov %-6s ft %-7s corpus %-14s %s\n' "$t" "$SECONDS_PER" \
-    "${execs:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$status" >"$WORK/logs/$t.summary"
+  printf '%-12s %4ss (cpu %4ss)  execs %-10s cov %-6s ft %-7s corpus %-14s %s\n' "$t" \
+    "$SECONDS_PER" "$cpu" "${execs:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$status" \
+    >"$WORK/logs/$t.summary"
   return "$rc"
 }
 

@@ -33,6 +33,10 @@ constexpr int kFbaSerial = 0x46424121;
 constexpr int kStepEscape = 31;  // frame step field value: the step follows as a varint
 constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::max();
 constexpr long kMaxPendingPacketBytes = 1L << 20;  // reader: a larger packet is corruption
+// Reader: a granule position (or an FBA frame time) beyond this is corruption: 2^62 samples at
+// 48 kHz are three million years, and the bound leaves room to add packet durations and the
+// granule offset without overflowing.
+constexpr std::int64_t kMaxGranule = std::int64_t{1} << 62;
 constexpr std::size_t kReadChunk = 4096;
 constexpr int kMaxOpusSamples = 5760;  // 120 ms
 
@@ -834,6 +838,8 @@ struct OggReader::Impl {
             sum += d.back();
         }
         if (g < 0) fail(page_start, "an Opus page that completes packets has no granule position");
+        if (g > kMaxGranule)
+            fail(page_start, "Opus granule position " + str(g) + " is out of range");
         std::int64_t start = 0;
         if (!s.have_audio) {
             if (g >= sum) {
@@ -890,7 +896,15 @@ struct OggReader::Impl {
             if (at >= p.size()) fail(page_start, "an FBA packet without bits");
             if ((p.back() & ((1u << pad) - 1u)) != 0)
                 fail(page_start, "an FBA packet's padding bits are not zero");
-            s.prev_frame += static_cast<std::int64_t>(step);
+            // prev_frame is bounded by this check on the packet before and step by the varint's
+            // 42 bits, so the sum cannot overflow; its time must fit a granule position.
+            const std::int64_t frame = s.prev_frame + static_cast<std::int64_t>(step);
+            if (static_cast<double>(frame) * static_cast<double>(codec::kClockRate) / hz >
+                static_cast<double>(kMaxGranule))
+                fail(page_start,
+                     "an FBA frame step takes the stream beyond any time a granule "
+                     "position can hold");
+            s.prev_frame = frame;
             OggPacket out;
             out.kind = OggPacket::Kind::Fba;
             out.data.assign(p.begin() + static_cast<std::ptrdiff_t>(at), p.end());
