@@ -15,6 +15,7 @@
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
+#include "facecast/encoder/mouth_estimator.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/plot.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
@@ -33,7 +34,8 @@ constexpr const char* kUsage =
     "                  [--fps N] [--fap OUT.fap] [--fba OUT.fba] [--visemes OUT.tsv]\n"
     "                  [--viseme-set mpeg4|zh] [--plot OUT.png|OUT.svg] [--fap-quant N]\n"
     "                  [--lookahead SECONDS] [--params DOMINANCE.json] [--visemes-only]\n"
-    "                  [--model DIR] [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n"
+    "                  [--model DIR] [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
+    "                  [--mouth-estimator auto|on|off] [--quiet]\n"
     "  facecast-encode --say \"text\" --lang en|zh -o OUT.ogg [same outputs and options]\n";
 
 constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
@@ -46,6 +48,7 @@ struct Args {
     std::string input, out, say, text, fap, fba, visemes, plot, params;
     std::string model, dict, phone_lm, phone_map;
     std::string lang = "en";
+    std::string mouth = "auto";  // fuse the acoustic mouth estimator with the phones
     std::optional<VisemeSet> set;
     double fps = 25, lookahead = 0.3;
     int fap_quant = 1;
@@ -284,7 +287,12 @@ int encode_wav(const Args& a) {
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus.input_rate = kRate;
-    SpeechEncoder enc(make_pocketsphinx_recognizer(ps), so);
+    // The English recognizer alone does not carry over to Mandarin: there the acoustic mouth
+    // estimator is fused with its phones (auto). Aligned phones need no help.
+    const bool fuse = a.mouth == "on" || (a.mouth == "auto" && a.lang == "zh" && a.text.empty());
+    std::unique_ptr<PhoneRecognizer> recognizer = make_pocketsphinx_recognizer(ps);
+    if (fuse) recognizer = make_mouth_fused_recognizer(std::move(recognizer));
+    SpeechEncoder enc(std::move(recognizer), so);
     Outputs out(a, enc.face(), enc.opus_pre_skip());
     LevelMeter levels;
     const double total =
