@@ -24,6 +24,10 @@ target_link_libraries(facecast_player
   PUBLIC facecast::codec facecast::formats
   PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB)
 target_compile_definitions(facecast_player PRIVATE FACECAST_PLAYER_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+# The ICT-FaceKit builder reads .gz files.
+find_package(ZLIB REQUIRED)
+target_link_libraries(facecast_player PRIVATE ZLIB::ZLIB)
+target_compile_definitions(facecast_player PRIVATE FACECAST_HAVE_ZLIB)
 
 add_executable(facecast-head tools/facecast_head.cpp)
 target_link_libraries(facecast-head PRIVATE facecast::player)

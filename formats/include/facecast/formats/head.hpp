@@ -7,12 +7,18 @@
 // displacement vectors per unit of the FAP, with a second field for negative values where one
 // direction is not enough) or a rigid rotation (jaw, eyeballs, head), and viseme definitions
 // so that FAP 1 alone can drive the face.
+//
+// How a player uses it (player/face_rig.hpp): for low-level values v (FAPU),
+//   p = p0 + sum over fields of (v > 0 ? v * positive[i] : -v * negative[i]),
+// then the rotations in FAP order, each vertex turned by weight * v * radians_per_unit.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "facecast/codec/fap_frame.hpp"
@@ -23,19 +29,21 @@ namespace facecast::formats {
 using Vec3 = std::array<float, 3>;
 
 // A part of the mesh with its own look (skin, lips, mouth interior, teeth, tongue, eye white,
-// iris, eyelid, brow, ...): a range of the index buffer.
+// iris, eyelid, brow, ...): a range of the index buffer. Parts do not overlap and together
+// cover the index buffer; on disk each is a glTF primitive with its own material.
 struct MeshPart {
     std::string name;
-    std::uint32_t first_index = 0;  // into HeadMesh::indices
+    std::uint32_t first_index = 0;  // into HeadMesh::indices, a multiple of 3
     std::uint32_t index_count = 0;  // a multiple of 3 (triangles)
     std::array<float, 4> base_color{0.8f, 0.6f, 0.5f, 1.0f};  // linear RGBA
     float roughness = 0.6f;
 };
 
 struct HeadMesh {
-    std::vector<Vec3> positions;  // metres; +x the face's left, +y up, +z out of the face
-    std::vector<Vec3> normals;    // one per position (may be recomputed after deformation)
-    std::vector<std::uint32_t> indices;
+    std::vector<Vec3> positions;         // metres; +x the face's left, +y up, +z out of the face
+    std::vector<Vec3> normals;           // one per position (may be recomputed after deformation;
+                                         // empty: write_head computes them)
+    std::vector<std::uint32_t> indices;  // triangles, counter-clockwise seen from outside
     std::vector<MeshPart> parts;
 };
 
@@ -46,25 +54,27 @@ struct FapDisplacement {
     int fap = 0;
     std::vector<std::uint32_t> vertices;
     std::vector<Vec3> positive;  // per vertex, per FAP unit (in FAPU) for values > 0
-    std::vector<Vec3> negative;  // moved by -v for values v < 0 (empty: the same field as for v > 0,
-                                 // so that v * positive[i] holds on both sides)
+    // Moved by -v for values v < 0; empty: the same field as for v > 0, so that v * positive[i]
+    // holds on both sides.
+    std::vector<Vec3> negative;
 };
 
 // A rigid rotation of some vertices about a pivot: the jaw (FAP 3, open_jaw, turned into an
-// angle), the eyeballs (23-26) and the head (48-50).
+// angle), the eyeballs (23-26) and the head (48-50). A vertex turns by weight * v *
+// radians_per_unit.
 struct FapRotation {
     int fap = 0;
     Vec3 pivot{};
-    Vec3 axis{1, 0, 0};             // unit; positive FAP values turn right-handedly about it
-    float radians_per_unit = 1e-5f; // AU FAPs: 1e-5; open_jaw: the angle one MNS unit opens
+    Vec3 axis{1, 0, 0};              // unit; positive FAP values turn right-handedly about it
+    float radians_per_unit = 1e-5f;  // AU FAPs: 1e-5; open_jaw: the angle one MNS unit opens
     std::vector<std::uint32_t> vertices;
-    std::vector<float> weights;     // per vertex 0..1 (empty: all 1)
+    std::vector<float> weights;  // per vertex 0..1 (empty: all 1)
 };
 
 // A viseme as low-level FAP values, for rendering FAP 1.
 struct VisemeDefinition {
-    int viseme = 0;  // MPEG-4 numbering 0..14
-    std::vector<std::pair<int, int>> faps;  // (FAP number, value)
+    int viseme = 0;                         // MPEG-4 numbering 0..14
+    std::vector<std::pair<int, int>> faps;  // (FAP number 3..68, value in FAPU)
 };
 
 struct HeadAsset {
@@ -83,13 +93,47 @@ struct HeadAsset {
 };
 
 struct HeadWriteOptions {
-    int position_quantization_bits = 14;  // Draco
+    int position_quantization_bits = 14;  // Draco, over the whole head's bounding box
     int normal_quantization_bits = 10;
-    int compression_level = 7;            // Draco speed 10 - level
+    int compression_level = 7;  // Draco speed 10 - level (0..10)
+    // Displacement vectors are integers of a step per field: the largest component of a field
+    // is 2^(bits - 1) - 1 steps (12 bits: 1/2047 of it).
+    int displacement_quantization_bits = 12;
+    // Draco's edgebreaker reorders vertices; write_head then renumbers every vertex reference
+    // (feature points, fields, rotations) to the file's order. true keeps the asset's order
+    // (Draco's sequential coder: larger files).
+    bool preserve_vertex_order = false;
 };
 
-// Throws std::runtime_error naming the file and what is wrong.
+// Throws std::invalid_argument naming what is inconsistent: indices, parts, fields or
+// rotations that point at vertices the mesh does not have, sizes that disagree, values that
+// are not finite, FAP numbers out of range, duplicate feature points or visemes.
+void validate_head(const HeadAsset& head);
+
+// Throws std::runtime_error naming the file and what is wrong. Reading checks everything (the
+// container, every index and size, a CRC-32 of every buffer view) before using it.
 HeadAsset read_head(const std::filesystem::path& path);
-void write_head(const std::filesystem::path& path, const HeadAsset& head, const HeadWriteOptions& options = {});
+void write_head(const std::filesystem::path& path, const HeadAsset& head,
+                const HeadWriteOptions& options = {});
+
+// The same in memory; `name` stands for the file in messages.
+HeadAsset decode_head(std::span<const std::uint8_t> glb, const std::string& name = "<memory>");
+std::vector<std::uint8_t> encode_head(const HeadAsset& head, const HeadWriteOptions& options = {});
+
+// The reference the compression is measured against: the same mesh and FAP data as a plain
+// glTF binary, nothing compressed (float positions and normals, 16- or 32-bit indices, every
+// displacement field as a float morph target over all vertices, rotation vertex ids and float
+// weights as accessors). A valid .glb, but not one read_head reads.
+std::vector<std::uint8_t> encode_head_uncompressed(const HeadAsset& head);
+
+// A mesh with named morph targets from any glTF 2.0 file (.glb or .gltf, Draco-compressed
+// primitives included), as avatar tools export faces: every triangle primitive of the default
+// scene in world space, one part per primitive. The input of player's blendshape builders.
+struct MorphTargetMesh {
+    HeadMesh mesh;
+    std::vector<std::string> target_names;
+    std::vector<std::vector<Vec3>> targets;  // per target, a position delta for every vertex
+};
+MorphTargetMesh read_morph_target_mesh(const std::filesystem::path& path);
 
 }  // namespace facecast::formats
