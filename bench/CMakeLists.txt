@@ -22,3 +22,9 @@ add_executable(facecast-bench-agreement agreement_bench.cpp)
 target_link_libraries(facecast-bench-agreement PRIVATE facecast::encoder Threads::Threads)
 target_compile_definitions(facecast-bench-agreement PRIVATE
   FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")
+
+# Live streaming: end-to-end latency and sync, and 200 viewers on one room.
+add_executable(facecast-bench-live-latency live_latency_bench.cpp)
+target_link_libraries(facecast-bench-live-latency PRIVATE facecast::encoder facecast::player)
+add_executable(facecast-bench-live-load live_load_bench.cpp)
+target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::player)

@@ -4,6 +4,7 @@
 find_package(PkgConfig REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(glfw3 3 CONFIG REQUIRED)
+find_package(libwebsockets CONFIG REQUIRED)
 pkg_check_modules(OPUSFILE REQUIRED IMPORTED_TARGET opusfile opus)
 pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
 pkg_check_modules(PLAYER_STB REQUIRED IMPORTED_TARGET stb)
@@ -17,12 +18,13 @@ add_library(facecast_player
   src/audio_output.cpp
   src/media_source.cpp
   src/video_export.cpp
+  src/live_source.cpp
 )
 add_library(facecast::player ALIAS facecast_player)
 target_include_directories(facecast_player PUBLIC include PRIVATE src)
 target_link_libraries(facecast_player
   PUBLIC facecast::codec facecast::formats
-  PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB)
+  PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB websockets_shared)
 target_compile_definitions(facecast_player PRIVATE FACECAST_PLAYER_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 # The ICT-FaceKit builder reads .gz files.
 find_package(ZLIB REQUIRED)

@@ -1,1 +1,1912 @@
-// placeholder: being written
+#include "facecast/encoder/server.hpp"
+
+#include <libwebsockets.h>
+#include <opus.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <list>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+#include <unordered_map>
+#include <utility>
+
+#include "facecast/codec/clock.hpp"
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/espeak_synth.hpp"
+
+namespace facecast::encoder {
+
+namespace wire = formats::wire;
+using SteadyClock = std::chrono::steady_clock;
+
+// ---------------------------------------------------------------------------------------------
+// Settings
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+constexpr int kRecognizerRate = 16000;  // PocketSphinx's rate, and Opus wideband input
+
+VisemeSet viseme_set_for(const std::string& lang) {
+    return lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4;
+}
+
+}  // namespace
+
+FaceEncoderOptions live_face_options(const ServerOptions& o, const std::string& lang) {
+    FaceEncoderOptions f;
+    f.viseme_set = viseme_set_for(lang);
+    f.model.fps = o.fps;
+    f.model.lookahead_seconds = o.lookahead_seconds;
+    f.intra_seconds = o.intra_seconds;
+    return f;
+}
+
+SpeechEncoderOptions live_speech_options(const ServerOptions& o, const std::string& lang) {
+    SpeechEncoderOptions s;
+    s.face = live_face_options(o, lang);
+    s.opus.input_rate = kRecognizerRate;
+    return s;
+}
+
+PocketSphinxOptions live_recognizer_options(const ServerOptions& o,
+                                            const std::optional<std::string>& transcript) {
+    PocketSphinxOptions p = o.recognizer;
+    p.stability_lag_seconds = o.stability_lag_seconds;
+    p.transcript = transcript;
+    return p;
+}
+
+int live_latency_ms(const ServerOptions& o) {
+    return static_cast<int>(
+        std::lround((o.lookahead_seconds + o.stability_lag_seconds + 0.05 + 1.0 / o.fps) * 1000));
+}
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Messages on their way out: one buffer, shared by every queue that holds it.
+// ---------------------------------------------------------------------------------------------
+
+struct OutMsg {
+    std::vector<std::uint8_t> buf;  // LWS_PRE free bytes, then the message
+    bool binary = false;
+    bool media = false;  // audio or face
+    bool face = false;
+    bool intra = false;
+    std::int64_t ts = 0;    // the wire timestamp (media)
+    std::int64_t mono = 0;  // media time on a clock that never restarts (queue spans)
+    std::optional<wire::PublisherMessage> state;  // a publisher state change
+    std::size_t size() const { return buf.size() - LWS_PRE; }
+};
+using OutPtr = std::shared_ptr<const OutMsg>;
+
+OutPtr text_message(const wire::Control& c) {
+    auto m = std::make_shared<OutMsg>();
+    const std::string s = wire::encode_control(c);
+    m->buf.resize(LWS_PRE + s.size());
+    std::memcpy(m->buf.data() + LWS_PRE, s.data(), s.size());
+    if (const auto* p = std::get_if<wire::PublisherMessage>(&c)) m->state = *p;
+    return m;
+}
+
+// What a room's encoder thread hands the service thread.
+struct Outgoing {
+    enum class Kind { Message, ClosePublisher, Done } kind = Kind::Message;
+    OutPtr msg;
+    int code = 0;
+    std::string reason;
+    static Outgoing message(OutPtr m) {
+        Outgoing o;
+        o.msg = std::move(m);
+        return o;
+    }
+    static Outgoing close(int code, std::string reason) {
+        Outgoing o;
+        o.kind = Kind::ClosePublisher;
+        o.code = code;
+        o.reason = std::move(reason);
+        return o;
+    }
+    static Outgoing done() {
+        Outgoing o;
+        o.kind = Kind::Done;
+        return o;
+    }
+};
+
+// What the service thread hands a room's encoder thread.
+struct Incoming {
+    enum class Kind { Start, Audio, Say, Stop, Intra, End };
+    Incoming() = default;
+    explicit Incoming(Kind k) : kind(k) {}
+    Kind kind = Kind::Audio;
+    wire::Start start;
+    wire::Say say;
+    std::vector<std::uint8_t> audio;
+    std::size_t samples = 0;  // per channel, at the session's rate (for the backlog)
+};
+
+// The offline encoder (facecast-encode) pushes 200 ms of audio at a time, and what its face
+// encoder makes depends on how the phones come in batches, not only on the phones: PocketSphinx's
+// take_final() cuts a run of silence wherever it is called, and map_to_visemes() joins equal
+// neighbours (and lets an unknown phone take its neighbour's viseme) only within one batch. A
+// live stream, whose audio arrives in other pieces, would get another face. This recognizer
+// hands on the phones in the offline encoder's batches: it takes the inner recognizer's phones
+// as often as it likes, joins the silences the offline encoder would have had in one piece, and
+// passes on a part of a batch early only where cutting the batch there changes no viseme
+// segment; the rest goes at the batch's end (every `period` samples, and at an empty push(),
+// which marks the end of the audio). So speech goes on as soon as the next phone is known.
+// Each push() must not cross a batch end.
+class OfflineAlignedRecognizer final : public PhoneRecognizer {
+  public:
+    OfflineAlignedRecognizer(std::unique_ptr<PhoneRecognizer> inner, std::int64_t period,
+                             VisemeSet visemes)
+        : inner_(std::move(inner)), period_(period), visemes_(visemes) {}
+    int sample_rate() const override { return inner_->sample_rate(); }
+    PhoneSet phone_set() const override { return inner_->phone_set(); }
+    std::int64_t to_batch_end() const { return period_ - pushed_ % period_; }
+
+    void push(std::span<const float> pcm) override {
+        if (pcm.empty()) {  // the end of the audio: the offline encoder's last take
+            absorb(inner_->take_final());
+            end_batch();
+            return;
+        }
+        if (static_cast<std::int64_t>(pcm.size()) > to_batch_end())
+            throw std::logic_error("OfflineAlignedRecognizer: a push crosses a batch end");
+        inner_->push(pcm);
+        pushed_ += static_cast<std::int64_t>(pcm.size());
+        absorb(inner_->take_final());
+        if (pushed_ % period_ == 0)
+            end_batch();
+        else if (!batch_ended_)
+            pass_safe_part();
+    }
+    PhoneSequence take_final() override {
+        batch_ended_ = false;
+        return std::exchange(ready_, {});
+    }
+    PhoneSequence finish() override {
+        // Whatever is held was handed on at the empty push() that ends the audio; finish()
+        // itself is one batch, as offline.
+        absorb(inner_->take_final());
+        end_batch();
+        PhoneSequence out = std::exchange(ready_, {});
+        for (PhoneSegment& s : inner_->finish()) out.push_back(std::move(s));
+        pushed_ = 0;
+        batch_ended_ = false;
+        return out;
+    }
+
+  private:
+    static bool silence(const PhoneSegment& s) { return s.phone == "SIL" || s.phone == "sil"; }
+    void absorb(PhoneSequence segments) {
+        for (PhoneSegment& s : segments) {
+            if (!held_.empty() && silence(s) && silence(held_.back()) &&
+                held_.back().phone == s.phone && held_.back().end == s.start)
+                held_.back().end = s.end;  // offline, one take would have had one silence
+            else
+                held_.push_back(std::move(s));
+        }
+    }
+    void end_batch() {
+        for (PhoneSegment& s : held_) ready_.push_back(std::move(s));
+        held_.clear();
+        batch_ended_ = true;
+    }
+    // Hands on the longest part of the held phones after which the batch can be cut.
+    void pass_safe_part() {
+        if (held_.size() < 2) return;
+        const PhoneSet ps = inner_->phone_set();
+        const std::vector<VisemeSegment> whole = map_to_visemes(held_, ps, visemes_);
+        for (std::size_t k = held_.size() - 1; k >= 1; --k) {
+            // The phone after the cut must have visemes of its own (an unknown one takes its
+            // predecessor's), and they must not join the one before the cut.
+            if (visemes_of(held_[k].phone, ps, visemes_).empty()) continue;
+            const PhoneSequence head(held_.begin(), held_.begin() + static_cast<std::ptrdiff_t>(k));
+            const PhoneSequence tail(held_.begin() + static_cast<std::ptrdiff_t>(k), held_.end());
+            std::vector<VisemeSegment> cut = map_to_visemes(head, ps, visemes_);
+            const std::vector<VisemeSegment> rest = map_to_visemes(tail, ps, visemes_);
+            cut.insert(cut.end(), rest.begin(), rest.end());
+            if (cut == whole) {
+                for (std::size_t i = 0; i < k; ++i) ready_.push_back(std::move(held_[i]));
+                held_.erase(held_.begin(), held_.begin() + static_cast<std::ptrdiff_t>(k));
+                return;
+            }
+        }
+    }
+
+    std::unique_ptr<PhoneRecognizer> inner_;
+    std::int64_t period_;
+    VisemeSet visemes_;
+    std::int64_t pushed_ = 0;
+    PhoneSequence held_;        // this batch's phones, not handed on yet
+    PhoneSequence ready_;       // for the next take_final()
+    bool batch_ended_ = false;  // ready_ ends a batch: nothing more may join it
+};
+
+template <class F>
+bool ask_intra(F& face) {
+    if constexpr (requires(F & f) { f.request_intra(); }) {
+        face.request_intra();
+        return true;
+    } else {
+        return false;
+    }
+}
+
+// Publisher audio in any announced format -> mono float at 16 kHz, as the offline encoder reads
+// files (libsndfile's scaling, channels averaged, libsoxr).
+class InputConverter {
+  public:
+    explicit InputConverter(const wire::Start& f)
+        : format_(f),
+          resampler_(f.audio == wire::PublishAudio::Opus ? 48000 : f.sample_rate, kRecognizerRate) {
+        if (f.audio == wire::PublishAudio::Opus) {
+            int err = 0;
+            opus_ = opus_decoder_create(48000, f.channels, &err);
+            if (err != OPUS_OK || !opus_)
+                throw std::runtime_error(std::string("Opus decoder: ") + opus_strerror(err));
+        }
+    }
+    ~InputConverter() {
+        if (opus_) opus_decoder_destroy(opus_);
+    }
+    InputConverter(const InputConverter&) = delete;
+    InputConverter& operator=(const InputConverter&) = delete;
+
+    std::vector<float> convert(std::span<const std::uint8_t> bytes) {
+        const int ch = format_.channels;
+        std::vector<float> inter;
+        if (format_.audio == wire::PublishAudio::Opus) {
+            inter.resize(static_cast<std::size_t>(5760 * ch));
+            const int n = opus_decode_float(
+                opus_, bytes.data(), static_cast<opus_int32>(bytes.size()), inter.data(), 5760, 0);
+            if (n < 0)
+                throw wire::WireError(
+                    wire::kClosePolicy,
+                    std::string("cannot decode an Opus packet: ") + opus_strerror(n));
+            inter.resize(static_cast<std::size_t>(n * ch));
+        } else if (format_.audio == wire::PublishAudio::PcmS16le) {
+            inter.resize(bytes.size() / 2);
+            for (std::size_t i = 0; i < inter.size(); ++i) {
+                const auto v = static_cast<std::int16_t>(bytes[2 * i] | (bytes[2 * i + 1] << 8));
+                inter[i] = static_cast<float>(v) * (1.0f / 32768.0f);
+            }
+        } else {
+            inter.resize(bytes.size() / 4);
+            for (std::size_t i = 0; i < inter.size(); ++i) {
+                std::uint32_t u = 0;
+                for (int k = 0; k < 4; ++k)
+                    u |= static_cast<std::uint32_t>(bytes[4 * i + static_cast<std::size_t>(k)])
+                         << (8 * k);
+                std::memcpy(&inter[i], &u, 4);
+            }
+        }
+        std::vector<float> mono;
+        if (ch == 1) {
+            mono = std::move(inter);
+        } else {
+            const std::size_t frames = inter.size() / static_cast<std::size_t>(ch);
+            mono.resize(frames);
+            const float scale = 1.0f / static_cast<float>(ch);
+            for (std::size_t i = 0; i < frames; ++i) {
+                float sum = 0.0f;
+                for (int c = 0; c < ch; ++c)
+                    sum += inter[i * static_cast<std::size_t>(ch) + static_cast<std::size_t>(c)];
+                mono[i] = sum * scale;
+            }
+        }
+        for (float& x : mono)
+            if (!std::isfinite(x)) x = 0.0f;
+        return resampler_.process(mono);
+    }
+    std::vector<float> flush() { return resampler_.flush(); }
+
+  private:
+    wire::Start format_;
+    Resampler resampler_;
+    OpusDecoder* opus_ = nullptr;
+};
+
+// ---------------------------------------------------------------------------------------------
+// A room's encoder thread: one per publisher connection.
+// ---------------------------------------------------------------------------------------------
+
+// What the encoder threads of one room share (one finishes while the next starts).
+struct RoomClock {
+    std::atomic<std::uint64_t> session{0};  // the last session number given out
+    std::atomic<std::int64_t> mono_end{0};  // the end of the media so far, monotonic clock
+};
+
+class RoomWorker {
+  public:
+    RoomWorker(const ServerOptions& options, std::string room, int pre_skip,
+               std::shared_ptr<RoomClock> clock, std::function<void()> notify)
+        : opt_(options),
+          room_(std::move(room)),
+          pre_skip_(pre_skip),
+          clock_(std::move(clock)),
+          notify_(std::move(notify)) {
+        thread_ = std::thread([this] { loop(); });
+    }
+    ~RoomWorker() {
+        post(Incoming(Incoming::Kind::End));
+        if (thread_.joinable()) thread_.join();
+    }
+
+    void post(Incoming in) {
+        {
+            std::lock_guard lock(m_);
+            if (ended_) return;
+            if (in.kind == Incoming::Kind::End) ended_ = true;
+            backlog_ += static_cast<std::int64_t>(in.samples);
+            in_.push_back(std::move(in));
+        }
+        cv_.notify_one();
+    }
+    std::vector<Outgoing> take() {
+        std::lock_guard lock(m_);
+        return std::exchange(out_, {});
+    }
+    std::int64_t backlog() const {
+        std::lock_guard lock(m_);
+        return backlog_;
+    }
+
+  private:
+    struct Paced {
+        SteadyClock::time_point due;
+        OutPtr msg;
+    };
+
+    void emit(OutPtr m) {
+        {
+            std::lock_guard lock(m_);
+            out_.push_back(Outgoing::message(std::move(m)));
+        }
+    }
+    void close_publisher(int code, const std::string& reason) {
+        std::lock_guard lock(m_);
+        out_.push_back(Outgoing::close(code, reason));
+    }
+    void flush_notify() { notify_(); }
+
+    OutPtr media(std::vector<std::uint8_t> buf, bool face, bool intra, std::int64_t ts) {
+        auto m = std::make_shared<OutMsg>();
+        m->buf = std::move(buf);
+        m->binary = true;
+        m->media = true;
+        m->face = face;
+        m->intra = intra;
+        m->ts = ts;
+        m->mono = mono_base_ + ts;
+        std::int64_t end = clock_->mono_end.load();
+        while (m->mono > end && !clock_->mono_end.compare_exchange_weak(end, m->mono)) {
+        }
+        return m;
+    }
+
+    OutPtr face_message(const FacePlane& p) {
+        codec::BitChunk bits = p.bits;
+        if (first_plane_) {
+            // The first plane carries the fba_object start code: planes travel without it.
+            first_plane_ = false;
+            if (bits.bit_count >= 32 && bits.bytes.size() >= 4 && bits.bytes[0] == 0 &&
+                bits.bytes[1] == 0 && bits.bytes[2] == 1 && bits.bytes[3] == 0xBA) {
+                bits.bytes.erase(bits.bytes.begin(), bits.bytes.begin() + 4);
+                bits.bit_count -= 32;
+            }
+        }
+        return media(wire::encode_face(p.time, p.coded.intra,
+                                       static_cast<std::uint32_t>(p.frame.number), bits, LWS_PRE),
+                     true, p.coded.intra, p.time);
+    }
+    OutPtr audio_message(const OpusPacket& p) {
+        const std::int64_t ts = p.end_time - pre_skip_;
+        return media(wire::encode_audio(ts, p.data, LWS_PRE), false, false, ts);
+    }
+
+    // Timestamp order: audio ending at or before a frame's time goes before it; after frame n,
+    // the audio ending before frame n + 1's time follows at once.
+    void merge_face(const std::vector<FacePlane>& planes, std::vector<OutPtr>& out) {
+        for (const FacePlane& p : planes) {
+            while (!held_audio_.empty() && held_audio_.front()->ts <= p.time) {
+                out.push_back(held_audio_.front());
+                held_audio_.pop_front();
+            }
+            out.push_back(face_message(p));
+            release_before_ = codec::frame_time(p.frame.number + 1, opt_.fps);
+            release_audio(out);
+        }
+    }
+    void merge_audio(const std::vector<OpusPacket>& packets, std::vector<OutPtr>& out) {
+        for (const OpusPacket& p : packets) held_audio_.push_back(audio_message(p));
+        release_audio(out);
+    }
+    void release_audio(std::vector<OutPtr>& out) {
+        while (!held_audio_.empty() && held_audio_.front()->ts < release_before_) {
+            out.push_back(held_audio_.front());
+            held_audio_.pop_front();
+        }
+    }
+    void release_all(std::vector<OutPtr>& out) {
+        for (OutPtr& m : held_audio_) out.push_back(std::move(m));
+        held_audio_.clear();
+    }
+
+    void begin_session() {
+        session_ = ++clock_->session;
+        // This session's media follow everything before on the monotonic clock.
+        mono_base_ = clock_->mono_end.load() + codec::kClockRate;
+        first_plane_ = true;
+        held_audio_.clear();
+        release_before_ = 0;
+        emit(text_message(wire::PublisherMessage{wire::PublisherState::Live, session_}));
+    }
+    void end_session(wire::PublisherState state) {
+        emit(text_message(wire::PublisherMessage{state, session_}));
+    }
+
+    void start_audio(const wire::Start& s) {
+        begin_session();
+        converter_ = std::make_unique<InputConverter>(s);
+        std::unique_ptr<PhoneRecognizer> recognizer =
+            make_pocketsphinx_recognizer(live_recognizer_options(opt_, s.text));
+        aligned_ = nullptr;
+        if (opt_.offline_take_samples > 0) {
+            auto a = std::make_unique<OfflineAlignedRecognizer>(
+                std::move(recognizer), opt_.offline_take_samples, viseme_set_for(s.lang));
+            aligned_ = a.get();
+            recognizer = std::move(a);
+        }
+        speech_ = std::make_unique<SpeechEncoder>(std::move(recognizer),
+                                                  live_speech_options(opt_, s.lang));
+        if (speech_->opus_pre_skip() != pre_skip_)
+            throw std::logic_error("the Opus pre-skip differs from the one announced");
+    }
+    void push_audio(std::span<const float> pcm) {
+        do {
+            // Pieces that end where the offline encoder's 200 ms pieces end.
+            std::size_t n = pcm.size();
+            if (aligned_)
+                n = static_cast<std::size_t>(
+                    std::min<std::int64_t>(aligned_->to_batch_end(), static_cast<std::int64_t>(n)));
+            speech_->push(pcm.first(n));
+            pcm = pcm.subspan(n);
+            SpeechEncoder::Output o = speech_->take();
+            std::vector<OutPtr> out;
+            merge_audio(o.audio, out);
+            merge_face(o.face, out);
+            for (OutPtr& m : out) emit(std::move(m));
+        } while (!pcm.empty());
+    }
+    void finish_audio(wire::PublisherState state) {
+        if (speech_) {
+            const std::vector<float> tail = converter_->flush();
+            if (!tail.empty()) push_audio(tail);
+            if (aligned_) speech_->push({});  // the end of the audio (the offline last take)
+            speech_->finish();
+            SpeechEncoder::Output o = speech_->take();
+            std::vector<OutPtr> out;
+            merge_audio(o.audio, out);
+            merge_face(o.face, out);
+            release_all(out);
+            for (OutPtr& m : out) emit(std::move(m));
+        }
+        speech_.reset();
+        converter_.reset();
+        end_session(state);
+    }
+
+    void say(const wire::Say& s) {
+        begin_session();
+        const std::string voice = s.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
+        SpeechSynthesis syn = synthesize_speech(s.text, voice);
+        std::vector<float> pcm;
+        if (!syn.samples.empty()) {
+            Resampler rs(syn.sample_rate, kRecognizerRate);
+            pcm = rs.process(syn.samples);
+            const std::vector<float> tail = rs.flush();
+            pcm.insert(pcm.end(), tail.begin(), tail.end());
+        }
+        FaceEncoder face(PhoneSet::Espeak, live_face_options(opt_, s.lang));
+        OpusAudioEncoder opus;
+        face.push(syn.phones);
+        face.finish();
+        std::vector<OpusPacket> audio = opus.push(pcm);
+        const std::vector<OpusPacket> last = opus.finish();
+        audio.insert(audio.end(), last.begin(), last.end());
+        std::vector<OutPtr> out;
+        merge_audio(audio, out);
+        merge_face(face.take(), out);
+        release_all(out);
+        const SteadyClock::time_point t0 = SteadyClock::now();
+        for (OutPtr& m : out) {
+            const auto due =
+                opt_.pace_text ? t0 + std::chrono::microseconds(m->ts * 1000000 / codec::kClockRate)
+                               : t0;
+            paced_.push_back({due, std::move(m)});
+        }
+        text_session_ = true;
+    }
+
+    void handle(Incoming& in) {
+        using K = Incoming::Kind;
+        switch (in.kind) {
+            case K::Start:
+                start_audio(in.start);
+                break;
+            case K::Audio:
+                if (speech_) {
+                    const std::vector<float> pcm = converter_->convert(in.audio);
+                    push_audio(pcm);
+                }
+                break;
+            case K::Say:
+                say(in.say);
+                break;
+            case K::Stop:
+                if (speech_) finish_audio(wire::PublisherState::Idle);
+                break;
+            case K::Intra:
+                if (speech_) ask_intra(speech_->face());
+                break;
+            case K::End:
+                break;
+        }
+    }
+
+    void loop() {
+        std::deque<Incoming> deferred;  // what waits for a text session to play out
+        bool failed = false;
+        for (;;) {
+            Incoming in;
+            bool have = false, end = false;
+            {
+                std::unique_lock lock(m_);
+                auto ready = [&] {
+                    if (!in_.empty()) return true;
+                    if (!paced_.empty() && paced_.front().due <= SteadyClock::now()) return true;
+                    if (text_session_ && paced_.empty()) return true;
+                    if (!text_session_ && !deferred.empty()) return true;
+                    return false;
+                };
+                if (!paced_.empty())
+                    cv_.wait_until(lock, paced_.front().due, ready);
+                else
+                    cv_.wait(lock, ready);
+                if (!in_.empty()) {
+                    in = std::move(in_.front());
+                    in_.pop_front();
+                    have = true;
+                }
+            }
+            // Paced text-session media that are due.
+            bool any = false;
+            while (!paced_.empty() && paced_.front().due <= SteadyClock::now()) {
+                emit(std::move(paced_.front().msg));
+                paced_.pop_front();
+                any = true;
+            }
+            if (text_session_ && paced_.empty()) {
+                text_session_ = false;
+                end_session(wire::PublisherState::Idle);
+                any = true;
+            }
+            if (have) {
+                if (in.kind == Incoming::Kind::End) {
+                    end = true;
+                } else if (text_session_ &&
+                           (in.kind == Incoming::Kind::Say || in.kind == Incoming::Kind::Start ||
+                            in.kind == Incoming::Kind::Audio || in.kind == Incoming::Kind::Stop)) {
+                    deferred.push_back(std::move(in));
+                    have = false;
+                }
+            } else if (!text_session_ && !deferred.empty()) {
+                in = std::move(deferred.front());
+                deferred.pop_front();
+                have = true;
+            }
+            if (have && !end && !failed) {
+                try {
+                    handle(in);
+                } catch (const wire::WireError& e) {
+                    close_publisher(e.close_code(), e.what());
+                    failed = true;
+                } catch (const std::exception& e) {
+                    if (opt_.log) opt_.log("room " + room_ + ": encoder error: " + e.what());
+                    close_publisher(1011, std::string("encoder error: ") + e.what());
+                    failed = true;
+                }
+                any = true;
+            }
+            if (have) {
+                std::lock_guard lock(m_);
+                backlog_ -= static_cast<std::int64_t>(in.samples);
+            }
+            if (end) {
+                // The publisher is gone: flush what the encoder holds, then tell the viewers.
+                try {
+                    if (speech_ && !failed) finish_audio(wire::PublisherState::Idle);
+                } catch (const std::exception& e) {
+                    if (opt_.log)
+                        opt_.log("room " + room_ + ": encoder error at the end: " + e.what());
+                }
+                speech_.reset();
+                paced_.clear();
+                text_session_ = false;
+                emit(text_message(wire::PublisherMessage{wire::PublisherState::Gone, session_}));
+                {
+                    std::lock_guard lock(m_);
+                    out_.push_back(Outgoing::done());
+                }
+                flush_notify();
+                return;
+            }
+            if (any) flush_notify();
+        }
+    }
+
+    const ServerOptions& opt_;
+    std::string room_;
+    int pre_skip_;
+    std::shared_ptr<RoomClock> clock_;
+    std::int64_t mono_base_ = 0;
+    std::function<void()> notify_;
+
+    mutable std::mutex m_;
+    std::condition_variable cv_;
+    std::deque<Incoming> in_;
+    std::vector<Outgoing> out_;
+    std::int64_t backlog_ = 0;
+    bool ended_ = false;
+
+    // Encoder-thread state.
+    std::uint64_t session_ = 0;
+    std::unique_ptr<InputConverter> converter_;
+    std::unique_ptr<SpeechEncoder> speech_;
+    OfflineAlignedRecognizer* aligned_ = nullptr;  // inside speech_, when aligning
+    bool first_plane_ = true;
+    std::deque<OutPtr> held_audio_;
+    std::int64_t release_before_ = 0;
+    std::deque<Paced> paced_;
+    bool text_session_ = false;
+
+    std::thread thread_;  // last: starts after everything else is set up
+};
+
+// ---------------------------------------------------------------------------------------------
+// Connections and rooms (service thread only).
+// ---------------------------------------------------------------------------------------------
+
+struct Room;
+
+struct Conn {
+    enum class Role { View, Publish } role = Role::View;
+    lws* wsi = nullptr;
+    Room* room = nullptr;
+    std::uint64_t id = 0;
+
+    // Receiving.
+    std::vector<std::uint8_t> rx;
+    bool rx_binary = false;
+    bool discarding = false;  // the message coming in is too big
+
+    // Sending.
+    std::deque<OutPtr> queue;
+    std::size_t queued_bytes = 0;
+    bool waiting_intra = false;  // media resume at the next intra plane
+    SteadyClock::time_point last_progress = SteadyClock::now();
+    SteadyClock::time_point last_ping = SteadyClock::now();
+    SteadyClock::time_point ping_sent{};
+    bool ping_due = false, ping_outstanding = false;
+    bool closing = false;
+    int close_code = 0;
+    std::string close_reason;
+    bool killed = false;
+
+    // Publishing.
+    bool in_audio_session = false;
+    wire::Start format;
+    bool throttled = false;
+    SteadyClock::time_point last_intra_request{};
+    RoomWorker* worker = nullptr;  // its encoder thread
+};
+
+struct Room {
+    std::string name;
+    std::vector<Conn*> viewers;
+    Conn* publisher = nullptr;
+    // Encoder threads, oldest first: the front one's output goes out; one that is finishing
+    // (its publisher left) is followed by the next publisher's.
+    std::deque<std::unique_ptr<RoomWorker>> workers;
+    std::shared_ptr<RoomClock> clock = std::make_shared<RoomClock>();
+    wire::PublisherState state = wire::PublisherState::None;
+    std::uint64_t session = 0;
+    RoomWorker* newest() const { return workers.empty() ? nullptr : workers.back().get(); }
+};
+
+struct Pss {
+    Conn* conn;
+};
+
+const std::unordered_map<std::string, std::string>& mime_types() {
+    static const std::unordered_map<std::string, std::string> m = {
+        {"html", "text/html; charset=utf-8"},
+        {"htm", "text/html; charset=utf-8"},
+        {"js", "text/javascript; charset=utf-8"},
+        {"mjs", "text/javascript; charset=utf-8"},
+        {"css", "text/css; charset=utf-8"},
+        {"json", "application/json"},
+        {"map", "application/json"},
+        {"wasm", "application/wasm"},
+        {"png", "image/png"},
+        {"jpg", "image/jpeg"},
+        {"jpeg", "image/jpeg"},
+        {"gif", "image/gif"},
+        {"svg", "image/svg+xml"},
+        {"ico", "image/x-icon"},
+        {"webp", "image/webp"},
+        {"txt", "text/plain; charset=utf-8"},
+        {"glb", "model/gltf-binary"},
+        {"gltf", "model/gltf+json"},
+        {"bin", "application/octet-stream"},
+        {"woff", "font/woff"},
+        {"woff2", "font/woff2"},
+        {"ttf", "font/ttf"},
+        {"ogg", "audio/ogg"},
+        {"opus", "audio/ogg"},
+        {"wav", "audio/wav"},
+        {"mp4", "video/mp4"},
+    };
+    return m;
+}
+
+std::string mime_type(const std::filesystem::path& p) {
+    std::string ext = p.extension().string();
+    if (!ext.empty()) ext.erase(0, 1);
+    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    auto it = mime_types().find(ext);
+    return it == mime_types().end() ? "application/octet-stream" : it->second;
+}
+
+// The file under root that a GET of `uri` names, or nothing (404): no "..", no hidden files, no
+// way out of root (symbolic links included).
+std::optional<std::filesystem::path> static_file(const std::filesystem::path& root,
+                                                 std::string_view uri) {
+    if (root.empty() || uri.empty() || uri.front() != '/' || uri.size() > 1024) return std::nullopt;
+    std::string rel;
+    if (uri == "/" || wire::room_from_path(uri)) {
+        rel = "index.html";
+    } else {
+        rel = std::string(uri.substr(1));
+        std::size_t at = 0;
+        while (at <= rel.size()) {
+            const std::size_t slash = std::min(rel.find('/', at), rel.size());
+            const std::string_view seg(rel.data() + at, slash - at);
+            if (seg.empty() || seg.front() == '.') return std::nullopt;
+            for (char c : seg)
+                if (c == '\\' || c == '\0' || static_cast<unsigned char>(c) < 0x20)
+                    return std::nullopt;
+            at = slash + 1;
+        }
+    }
+    std::error_code ec;
+    const std::filesystem::path full = std::filesystem::weakly_canonical(root / rel, ec);
+    if (ec) return std::nullopt;
+    const std::string r = root.string(), f = full.string();
+    if (f.size() <= r.size() || f.compare(0, r.size(), r) != 0 || f[r.size()] != '/')
+        return std::nullopt;
+    if (!std::filesystem::is_regular_file(full, ec)) return std::nullopt;
+    return full;
+}
+
+// The request's path and query arguments (urldecoded by lws).
+struct Request {
+    std::string path;
+    std::map<std::string, std::string> args;
+    std::string bearer;
+};
+
+Request read_request(lws* wsi) {
+    Request r;
+    char buf[1100];
+    const int n = lws_hdr_copy(wsi, buf, sizeof buf, WSI_TOKEN_GET_URI);
+    if (n > 0) r.path.assign(buf, static_cast<std::size_t>(n));
+    for (int i = 0; i < 32; ++i) {
+        const int k = lws_hdr_copy_fragment(wsi, buf, sizeof buf, WSI_TOKEN_HTTP_URI_ARGS, i);
+        if (k < 0) break;
+        const std::string arg(buf, static_cast<std::size_t>(k));
+        const auto eq = arg.find('=');
+        if (eq == std::string::npos)
+            r.args.emplace(arg, "");
+        else
+            r.args.emplace(arg.substr(0, eq), arg.substr(eq + 1));
+    }
+    const int a = lws_hdr_copy(wsi, buf, sizeof buf, WSI_TOKEN_HTTP_AUTHORIZATION);
+    if (a > 7 && std::strncmp(buf, "Bearer ", 7) == 0)
+        r.bearer.assign(buf + 7, static_cast<std::size_t>(a - 7));
+    return r;
+}
+
+bool same_token(const std::string& given, const std::string& expected) {
+    if (expected.empty() || given.size() != expected.size()) return false;
+    return lws_timingsafe_bcmp(given.data(), expected.data(),
+                               static_cast<std::uint32_t>(given.size())) == 0;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The server
+// ---------------------------------------------------------------------------------------------
+
+struct Server::Impl {
+    struct Tick {
+        lws_sorted_usec_list_t sul;  // first: the callback gets a pointer to it
+        Impl* impl;
+    };
+    ServerOptions opt;
+    std::filesystem::path web_root;  // canonical
+    lws_context* ctx = nullptr;
+    lws_protocols protocols[2]{};
+    std::atomic<bool> stopping{false};
+    std::atomic<bool> running{false};
+    std::thread thread;
+    int pre_skip = 0;
+    int port = 0;
+    Tick tick{};
+
+    std::map<std::string, std::unique_ptr<Room>> rooms;
+    std::list<std::unique_ptr<Conn>> conns;
+    std::unordered_map<Conn*, std::list<std::unique_ptr<Conn>>::iterator> conn_index;
+    std::uint64_t next_id = 1;
+
+    mutable std::mutex stats_mutex;
+    ServerStats stats;
+
+    void log(const std::string& s) const {
+        if (opt.log) opt.log(s);
+    }
+    template <class F>
+    void update_stats(F&& f) {
+        std::lock_guard lock(stats_mutex);
+        f(stats);
+    }
+
+    std::size_t queue_limit_samples() const {
+        return static_cast<std::size_t>(opt.viewer_queue_seconds * codec::kClockRate);
+    }
+    std::size_t hard_queue_bytes() const {
+        return std::max<std::size_t>(4 * opt.max_message, 1u << 20);
+    }
+
+    wire::Hello hello(const Room& r, Conn::Role role) const {
+        wire::Hello h;
+        h.role = role == Conn::Role::View ? "view" : "publish";
+        h.room = r.name;
+        h.fps = opt.fps;
+        h.frame_rate = codec::FrameRate::nearest(opt.fps);
+        h.audio.pre_skip = pre_skip;
+        h.latency_ms = live_latency_ms(opt);
+        h.max_message = opt.max_message;
+        h.intra_seconds = opt.intra_seconds;
+        h.publisher = r.state;
+        h.session = r.session;
+        h.server = "facecast 0.1";
+        return h;
+    }
+
+    Room& room(const std::string& name) {
+        auto& r = rooms[name];
+        if (!r) {
+            r = std::make_unique<Room>();
+            r->name = name;
+        }
+        return *r;
+    }
+    void maybe_remove_room(Room* r) {
+        if (r && r->viewers.empty() && !r->publisher && r->workers.empty()) rooms.erase(r->name);
+    }
+
+    // ---- sending ----
+
+    void wake(Conn& c) {
+        if (c.wsi && !c.killed) lws_callback_on_writable(c.wsi);
+    }
+
+    void note_queue() {
+        std::size_t total = 0, peak_one = 0;
+        for (const auto& c : conns) {
+            total += c->queued_bytes;
+            peak_one = std::max(peak_one, c->queued_bytes);
+        }
+        update_stats([&](ServerStats& s) {
+            s.queued_bytes = total;
+            s.peak_queued_bytes = std::max(s.peak_queued_bytes, total);
+            s.peak_viewer_queue_bytes = std::max(s.peak_viewer_queue_bytes, peak_one);
+        });
+    }
+
+    void push(Conn& c, OutPtr m) {
+        c.queued_bytes += m->size();
+        if (c.queue.empty()) c.last_progress = SteadyClock::now();
+        c.queue.push_back(std::move(m));
+        wake(c);
+    }
+
+    // The viewer fell behind: drop the media queued for it up to the oldest intra plane that
+    // leaves less than the limit queued (or all of them, and wait for the next intra plane), and
+    // tell it so.
+    void skip(Conn& c) {
+        std::int64_t newest = 0;
+        for (const OutPtr& m : c.queue)
+            if (m->media) newest = std::max(newest, m->mono);
+        std::size_t resume = c.queue.size();  // the first message kept as it is
+        for (std::size_t i = 0; i < c.queue.size(); ++i) {
+            const OutMsg& m = *c.queue[i];
+            if (m.media && m.face && m.intra &&
+                static_cast<std::size_t>(newest - m.mono) <= queue_limit_samples()) {
+                resume = i;
+                break;
+            }
+        }
+        const bool at_intra = resume < c.queue.size();
+        std::deque<OutPtr> keep;
+        std::optional<std::int64_t> from, to;
+        for (std::size_t i = 0; i < resume; ++i) {
+            OutPtr& m = c.queue[i];
+            if (m->media) {
+                if (!from) from = m->ts;
+                to = m->ts;
+            } else {
+                keep.push_back(std::move(m));
+            }
+        }
+        wire::Skipped s;
+        s.from = from.value_or(0);
+        s.to = std::max(s.from, to.value_or(0));
+        keep.push_back(text_message(s));
+        for (std::size_t i = resume; i < c.queue.size(); ++i) keep.push_back(std::move(c.queue[i]));
+        c.queue = std::move(keep);
+        c.queued_bytes = 0;
+        for (const OutPtr& m : c.queue) c.queued_bytes += m->size();
+        c.waiting_intra = !at_intra;
+        wake(c);
+        update_stats([](ServerStats& st) { ++st.skips; });
+        if (c.waiting_intra && c.room && c.room->newest())
+            c.room->newest()->post(Incoming(Incoming::Kind::Intra));
+        log("room " + (c.room ? c.room->name : "?") + ": viewer " + std::to_string(c.id) +
+            " is slow: skipped " + std::to_string(s.from) + ".." + std::to_string(s.to));
+    }
+
+    void deliver(Conn& c, const OutPtr& m) {
+        if (c.closing || c.killed) return;
+        if (m->media && c.waiting_intra) {
+            if (!(m->face && m->intra)) return;
+            c.waiting_intra = false;
+        }
+        push(c, m);
+        if (m->media) {
+            const OutMsg* oldest = nullptr;
+            for (const OutPtr& q : c.queue)
+                if (q->media) {
+                    oldest = q.get();
+                    break;
+                }
+            if (oldest && static_cast<std::size_t>(std::max<std::int64_t>(
+                              0, m->mono - oldest->mono)) > queue_limit_samples())
+                skip(c);
+        }
+        if (c.queued_bytes > hard_queue_bytes()) skip(c);
+        if (c.queued_bytes > hard_queue_bytes()) kill(c, "queue over its limit");
+    }
+
+    // Closes c with an error message and a close frame, after what is queued for it now is
+    // dropped. Works from any callback.
+    void fail(Conn& c, int code, const std::string& reason) {
+        if (c.closing || c.killed) return;
+        c.closing = true;
+        c.close_code = code;
+        c.close_reason = wire::WireError::truncate_reason(reason);
+        c.queue.clear();
+        c.queued_bytes = 0;
+        c.queue.push_back(text_message(wire::ErrorMessage{reason}));
+        c.queued_bytes = c.queue.back()->size();
+        if (code == wire::kClosePolicy || code == wire::kCloseTooBig)
+            update_stats([](ServerStats& s) { ++s.closed_malformed; });
+        log("connection " + std::to_string(c.id) + ": closing (" + std::to_string(code) + " " +
+            reason + ")");
+        // What it still sends is read and dropped, so that the close handshake completes.
+        // Whatever happens, it is gone in 3 s.
+        lws_set_timeout(c.wsi, PENDING_TIMEOUT_USER_OK, 3);
+        wake(c);
+    }
+
+    void kill(Conn& c, const std::string& why) {
+        if (c.killed) return;
+        c.killed = true;
+        c.queue.clear();
+        c.queued_bytes = 0;
+        log("connection " + std::to_string(c.id) + ": dropped (" + why + ")");
+        lws_set_timeout(c.wsi, PENDING_TIMEOUT_USER_OK, LWS_TO_KILL_ASYNC);
+    }
+
+    int writeable(Conn& c) {
+        if (c.killed) return -1;
+        if (c.ping_due && !c.closing) {
+            // (A payload: lws 4.1 does not report empty pongs.)
+            std::uint8_t buf[LWS_PRE + 4] = {};
+            std::memcpy(buf + LWS_PRE, "fc01", 4);
+            if (lws_write(c.wsi, buf + LWS_PRE, 4, LWS_WRITE_PING) < 4) return -1;
+            c.ping_due = false;
+            c.ping_outstanding = true;
+            c.ping_sent = SteadyClock::now();
+        }
+        std::size_t written = 0, media = 0;
+        while (!c.queue.empty() && written < 256 * 1024 && !lws_send_pipe_choked(c.wsi)) {
+            OutPtr m = std::move(c.queue.front());
+            c.queue.pop_front();
+            c.queued_bytes -= m->size();
+            // lws writes its frame header into the LWS_PRE bytes before the message; every
+            // writer fills them anew, so one buffer serves every viewer in turn.
+            auto* p = const_cast<std::uint8_t*>(m->buf.data()) + LWS_PRE;
+            if (lws_write(c.wsi, p, m->size(), m->binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT) <
+                static_cast<int>(m->size()))
+                return -1;
+            written += m->size();
+            media += m->media;
+        }
+        if (written > 0) c.last_progress = SteadyClock::now();
+        if (media > 0) update_stats([&](ServerStats& s) { s.media_sent += media; });
+        if (c.closing && c.queue.empty()) {
+            const std::string& r = c.close_reason;
+            lws_close_reason(c.wsi, static_cast<lws_close_status>(c.close_code),
+                             reinterpret_cast<unsigned char*>(const_cast<char*>(r.data())),
+                             r.size());
+            return -1;
+        }
+        if (!c.queue.empty()) lws_callback_on_writable(c.wsi);
+        return 0;
+    }
+
+    // ---- the encoder threads' output ----
+
+    void drain() {
+        std::vector<Room*> emptied;
+        for (auto& [name, r] : rooms) {
+            while (!r->workers.empty()) {
+                RoomWorker& w = *r->workers.front();
+                bool done = false;
+                for (Outgoing& o : w.take()) {
+                    switch (o.kind) {
+                        case Outgoing::Kind::Message:
+                            if (o.msg->state) {
+                                r->state = o.msg->state->state;
+                                r->session = o.msg->state->session;
+                                if (r->state == wire::PublisherState::Live)
+                                    update_stats([](ServerStats& s) { ++s.sessions; });
+                                // The publisher learns when its session starts and ends, too.
+                                if (r->publisher && r->publisher->worker == &w &&
+                                    o.msg->state->state != wire::PublisherState::Gone)
+                                    push(*r->publisher, o.msg);
+                            }
+                            for (Conn* v : r->viewers) deliver(*v, o.msg);
+                            break;
+                        case Outgoing::Kind::ClosePublisher:
+                            if (r->publisher && r->publisher->worker == &w)
+                                fail(*r->publisher, o.code, o.reason);
+                            break;
+                        case Outgoing::Kind::Done:
+                            done = true;
+                            break;
+                    }
+                }
+                if (!done) break;
+                r->workers.pop_front();  // its thread has returned: joins at once
+                if (r->publisher)
+                    r->state = wire::PublisherState::Idle;
+                else
+                    r->state = wire::PublisherState::None;
+            }
+            Conn* p = r->publisher;
+            if (p && p->throttled && p->worker &&
+                p->worker->backlog() < static_cast<std::int64_t>(2 * p->format.sample_rate)) {
+                p->throttled = false;
+                lws_rx_flow_control(p->wsi, 1);
+            }
+            if (r->workers.empty()) emptied.push_back(r.get());
+        }
+        for (Room* r : emptied) maybe_remove_room(r);
+        note_queue();
+    }
+
+    // ---- housekeeping, every 100 ms ----
+
+    void housekeeping() {
+        const auto now = SteadyClock::now();
+        const auto timeout = std::chrono::duration<double>(opt.viewer_timeout_seconds);
+        const auto ping_every =
+            std::chrono::duration<double>(std::clamp(opt.viewer_timeout_seconds / 3, 0.2, 5.0));
+        for (auto& cp : conns) {
+            Conn& c = *cp;
+            if (c.killed || c.closing || c.role != Conn::Role::View) continue;
+            const bool stuck = !c.queue.empty() && now - c.last_progress > timeout;
+            const bool silent = c.ping_outstanding && now - c.ping_sent > timeout;
+            if (stuck || silent) {
+                update_stats([](ServerStats& s) { ++s.dropped_not_reading; });
+                kill(c, stuck ? "not reading" : "no answer to ping");
+                continue;
+            }
+            if (!c.ping_outstanding && !c.ping_due && now - c.last_ping > ping_every) {
+                c.ping_due = true;
+                c.last_ping = now;
+                wake(c);
+            }
+        }
+        drain();
+    }
+
+    static void on_tick(lws_sorted_usec_list_t* sul) {
+        Impl* self = reinterpret_cast<Tick*>(sul)->impl;
+        try {
+            self->housekeeping();
+        } catch (const std::exception& e) {
+            self->log(std::string("housekeeping: ") + e.what());
+        }
+        if (!self->stopping)
+            lws_sul_schedule(self->ctx, 0, &self->tick.sul, on_tick, 100 * LWS_US_PER_MS);
+    }
+
+    // ---- receiving ----
+
+    void message(Conn& c) {
+        const std::span<const std::uint8_t> data(c.rx);
+        if (c.role == Conn::Role::View) {
+            if (c.rx_binary) wire::parse_media(data, wire::Sender::Viewer, opt.max_message);
+            const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
+            const wire::Control m =
+                wire::parse_control(text, wire::Sender::Viewer, opt.max_message);
+            if (std::holds_alternative<wire::RequestIntra>(m)) {
+                const auto now = SteadyClock::now();
+                if (now - c.last_intra_request > std::chrono::milliseconds(500) && c.room &&
+                    c.room->newest()) {
+                    c.last_intra_request = now;
+                    c.room->newest()->post(Incoming(Incoming::Kind::Intra));
+                }
+            }
+            return;
+        }
+        RoomWorker* w = c.worker;
+        if (!w) throw wire::WireError(wire::kClosePolicy, "the room has no encoder");
+        if (c.rx_binary) {
+            const wire::MediaView v =
+                wire::parse_media(data, wire::Sender::Publisher, opt.max_message);
+            if (!c.in_audio_session)
+                throw wire::WireError(wire::kClosePolicy, "audio before \"start\"");
+            Incoming in;
+            in.kind = Incoming::Kind::Audio;
+            in.samples = wire::check_publish_audio(v.payload, c.format);
+            if (c.format.audio == wire::PublishAudio::Opus)
+                in.samples = in.samples * static_cast<std::size_t>(c.format.sample_rate) / 48000;
+            in.audio.assign(v.payload.begin(), v.payload.end());
+            w->post(std::move(in));
+            if (!c.throttled &&
+                w->backlog() > static_cast<std::int64_t>(10 * c.format.sample_rate)) {
+                c.throttled = true;
+                lws_rx_flow_control(c.wsi, 0);
+            }
+            return;
+        }
+        const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
+        const wire::Control m = wire::parse_control(text, wire::Sender::Publisher, opt.max_message);
+        if (const auto* s = std::get_if<wire::Start>(&m)) {
+            if (c.in_audio_session)
+                throw wire::WireError(wire::kClosePolicy,
+                                      "\"start\" during a session: send \"stop\" first");
+            c.in_audio_session = true;
+            c.format = *s;
+            Incoming in;
+            in.kind = Incoming::Kind::Start;
+            in.start = *s;
+            w->post(std::move(in));
+        } else if (const auto* say = std::get_if<wire::Say>(&m)) {
+            if (c.in_audio_session)
+                throw wire::WireError(wire::kClosePolicy,
+                                      "\"say\" during an audio session: send \"stop\" first");
+            Incoming in;
+            in.kind = Incoming::Kind::Say;
+            in.say = *say;
+            w->post(std::move(in));
+        } else if (std::holds_alternative<wire::Stop>(m)) {
+            c.in_audio_session = false;
+            w->post(Incoming(Incoming::Kind::Stop));
+        }
+    }
+
+    int receive(Conn& c, const void* in, std::size_t len, bool first, bool final, bool binary) {
+        if (c.closing || c.killed) return 0;
+        if (first) {
+            c.rx.clear();
+            c.rx_binary = binary;
+        }
+        const std::size_t remaining = lws_remaining_packet_payload(c.wsi);
+        if (c.discarding || c.rx.size() + len + remaining > opt.max_message) {
+            // Too big: nothing more of it is kept. The close waits for its end, so that the
+            // peer is not writing when the connection ends (it would miss the close frame);
+            // at most 10 s.
+            if (!c.discarding) {
+                c.discarding = true;
+                c.rx.clear();
+                c.rx.shrink_to_fit();
+                lws_set_timeout(c.wsi, PENDING_TIMEOUT_USER_OK, 10);
+            }
+            if (final)
+                fail(c, wire::kCloseTooBig,
+                     "message over the limit of " + std::to_string(opt.max_message) + " bytes");
+            return 0;
+        }
+        const auto* p = static_cast<const std::uint8_t*>(in);
+        c.rx.insert(c.rx.end(), p, p + len);
+        if (!final) return 0;
+        try {
+            message(c);
+        } catch (const wire::WireError& e) {
+            fail(c, e.close_code(), e.what());
+        }
+        c.rx.clear();
+        c.rx.shrink_to_fit();
+        return 0;
+    }
+
+    // ---- connections ----
+
+    int confirm_upgrade(lws* wsi) {
+        const Request r = read_request(wsi);
+        auto reject = [&](unsigned code, const char* why) {
+            update_stats([](ServerStats& s) { ++s.rejected; });
+            lws_return_http_status(wsi, code, why);
+            return 1;
+        };
+        const auto name = wire::room_from_path(r.path);
+        if (!name) return reject(HTTP_STATUS_NOT_FOUND, "not a room: /room/NAME");
+        auto role = r.args.find("role");
+        const std::string rl = role == r.args.end() ? "view" : role->second;
+        if (rl != "view" && rl != "publish")
+            return reject(HTTP_STATUS_BAD_REQUEST, "role is view or publish");
+        const std::string token = r.args.count("token") ? r.args.at("token") : r.bearer;
+        if (rl == "publish") {
+            if (!same_token(token, opt.publish_token))
+                return reject(HTTP_STATUS_FORBIDDEN, "bad token");
+        } else if (auto vt = opt.view_tokens.find(*name); vt != opt.view_tokens.end()) {
+            if (!same_token(token, vt->second)) return reject(HTTP_STATUS_FORBIDDEN, "bad token");
+        }
+        if (conns.size() >= opt.max_connections)
+            return reject(HTTP_STATUS_SERVICE_UNAVAILABLE, "too many connections");
+        return 0;
+    }
+
+    void established(lws* wsi, Pss* pss) {
+        const Request r = read_request(wsi);
+        auto owned = std::make_unique<Conn>();
+        Conn* c = owned.get();
+        c->wsi = wsi;
+        c->id = next_id++;
+        conns.push_back(std::move(owned));
+        conn_index[c] = std::prev(conns.end());
+        pss->conn = c;
+        update_stats([](ServerStats& s) { ++s.connections; });
+        const auto name = wire::room_from_path(r.path);
+        if (!name) {  // confirm_upgrade let it through: cannot happen, but never trust it
+            fail(*c, wire::kClosePolicy, "not a room URL");
+            return;
+        }
+        auto role = r.args.find("role");
+        c->role = role != r.args.end() && role->second == "publish" ? Conn::Role::Publish
+                                                                    : Conn::Role::View;
+        Room& room = this->room(*name);
+        c->room = &room;
+        if (c->role == Conn::Role::Publish) {
+            if (room.publisher) {
+                fail(*c, wire::kCloseRoomBusy, "room has a publisher");
+                c->room = nullptr;
+                maybe_remove_room(&room);
+                return;
+            }
+            room.publisher = c;
+            room.workers.push_back(std::make_unique<RoomWorker>(
+                opt, room.name, pre_skip, room.clock, [ctx = ctx] { lws_cancel_service(ctx); }));
+            c->worker = room.workers.back().get();
+            if (room.workers.size() == 1) room.state = wire::PublisherState::Idle;
+            push(*c, text_message(hello(room, Conn::Role::Publish)));
+            log("room " + room.name + ": publisher " + std::to_string(c->id) + " connected");
+        } else {
+            room.viewers.push_back(c);
+            push(*c, text_message(hello(room, Conn::Role::View)));
+            if (room.state == wire::PublisherState::Live) {
+                c->waiting_intra = true;
+                if (room.newest()) room.newest()->post(Incoming(Incoming::Kind::Intra));
+            }
+            log("room " + room.name + ": viewer " + std::to_string(c->id) + " joined");
+        }
+        count_roles();
+    }
+
+    void count_roles() {
+        std::size_t v = 0, p = 0;
+        for (const auto& c : conns) {
+            if (!c->room) continue;
+            (c->role == Conn::Role::View ? v : p) += 1;
+        }
+        update_stats([&](ServerStats& s) {
+            s.viewers = v;
+            s.publishers = p;
+            s.rooms = rooms.size();
+        });
+    }
+
+    void closed(Pss* pss) {
+        Conn* c = pss ? pss->conn : nullptr;
+        if (!c) return;
+        pss->conn = nullptr;
+        Room* r = c->room;
+        if (r) {
+            if (r->publisher == c) {
+                r->publisher = nullptr;
+                if (c->worker) c->worker->post(Incoming(Incoming::Kind::End));
+                c->worker = nullptr;
+                log("room " + r->name + ": publisher " + std::to_string(c->id) + " left");
+            }
+            std::erase(r->viewers, c);
+        }
+        auto it = conn_index.find(c);
+        if (it != conn_index.end()) {
+            conns.erase(it->second);
+            conn_index.erase(it);
+        }
+        maybe_remove_room(r);
+        count_roles();
+        note_queue();
+    }
+
+    // ---- HTTP ----
+
+    int http(lws* wsi, const char* uri) {
+        update_stats([](ServerStats& s) { ++s.http_requests; });
+        auto done = [&] { return lws_http_transaction_completed(wsi) ? -1 : 0; };
+        if (lws_hdr_total_length(wsi, WSI_TOKEN_GET_URI) <= 0) {
+            lws_return_http_status(wsi, HTTP_STATUS_METHOD_NOT_ALLOWED, nullptr);
+            return done();
+        }
+        const auto file = static_file(web_root, uri ? std::string_view(uri) : std::string_view());
+        if (!file) {
+            lws_return_http_status(wsi, HTTP_STATUS_NOT_FOUND, nullptr);
+            return done();
+        }
+        unsigned char headers[256];
+        unsigned char* p = headers;
+        unsigned char* end = headers + sizeof headers;
+        if (lws_add_http_header_by_name(
+                wsi, reinterpret_cast<const unsigned char*>("x-content-type-options:"),
+                reinterpret_cast<const unsigned char*>("nosniff"), 7, &p, end) ||
+            lws_add_http_header_by_name(
+                wsi, reinterpret_cast<const unsigned char*>("cache-control:"),
+                reinterpret_cast<const unsigned char*>("no-cache"), 8, &p, end))
+            return -1;
+        const std::string mime = mime_type(*file);
+        const int n = lws_serve_http_file(wsi, file->c_str(), mime.c_str(),
+                                          reinterpret_cast<const char*>(headers),
+                                          static_cast<int>(p - headers));
+        if (n < 0 || (n > 0 && lws_http_transaction_completed(wsi))) return -1;
+        return 0;
+    }
+
+    int callback(lws* wsi, lws_callback_reasons reason, void* user, void* in, std::size_t len) {
+        auto* pss = static_cast<Pss*>(user);
+        switch (reason) {
+            case LWS_CALLBACK_HTTP:
+                return http(wsi, static_cast<const char*>(in));
+            case LWS_CALLBACK_HTTP_FILE_COMPLETION:
+                return lws_http_transaction_completed(wsi) ? -1 : 0;
+            case LWS_CALLBACK_HTTP_CONFIRM_UPGRADE:
+                return confirm_upgrade(wsi);
+            case LWS_CALLBACK_ESTABLISHED:
+                if (pss) established(wsi, pss);
+                return 0;
+            case LWS_CALLBACK_RECEIVE:
+                if (!pss || !pss->conn) return -1;
+                return receive(*pss->conn, in, len, lws_is_first_fragment(wsi) != 0,
+                               lws_is_final_fragment(wsi) != 0, lws_frame_is_binary(wsi) != 0);
+            case LWS_CALLBACK_RECEIVE_PONG:
+                if (pss && pss->conn) pss->conn->ping_outstanding = false;
+                return 0;
+            case LWS_CALLBACK_SERVER_WRITEABLE:
+                if (!pss || !pss->conn) return 0;
+                return writeable(*pss->conn);
+            case LWS_CALLBACK_CLOSED:
+                closed(pss);
+                return 0;
+            case LWS_CALLBACK_EVENT_WAIT_CANCELLED:
+                if (!stopping) drain();
+                return 0;
+            default:
+                return 0;
+        }
+    }
+
+    static int lws_callback(lws* wsi, lws_callback_reasons reason, void* user, void* in,
+                            std::size_t len) {
+        lws_context* ctx = lws_get_context(wsi);
+        auto* self = ctx ? static_cast<Impl*>(lws_context_user(ctx)) : nullptr;
+        if (!self) return 0;
+        try {
+            return self->callback(wsi, reason, user, in, len);
+        } catch (const std::exception& e) {
+            self->log(std::string("callback: ") + e.what());
+            return -1;
+        }
+    }
+};
+
+namespace {
+
+std::once_flag g_lws_log_once;
+void quiet_lws() {
+    std::call_once(g_lws_log_once, [] { lws_set_log_level(LLL_ERR, nullptr); });
+}
+
+}  // namespace
+
+Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
+    Impl& m = *impl_;
+    m.opt = std::move(options);
+    const ServerOptions& o = m.opt;
+    if (o.publish_token.empty()) throw std::invalid_argument("the publish token is empty");
+    if (o.port < 0 || o.port > 65535) throw std::invalid_argument("bad port");
+    if (o.tls_cert.empty() != o.tls_key.empty())
+        throw std::invalid_argument("give both the TLS certificate and its key, or neither");
+    if (o.max_message < wire::kMinMaxMessage)
+        throw std::invalid_argument("max_message must be at least " +
+                                    std::to_string(wire::kMinMaxMessage));
+    if (!(o.viewer_queue_seconds > 0) || !(o.viewer_timeout_seconds > 0) ||
+        !(o.intra_seconds > 0) || !(o.fps > 0) || o.lookahead_seconds < 0 ||
+        o.stability_lag_seconds < 0)
+        throw std::invalid_argument("bad live settings");
+    for (const auto& [room, token] : o.view_tokens)
+        if (!wire::valid_room_name(room) || token.empty())
+            throw std::invalid_argument("bad view token for room '" + room + "'");
+    if (!o.web_root.empty()) {
+        std::error_code ec;
+        m.web_root = std::filesystem::canonical(o.web_root, ec);
+        if (ec || !std::filesystem::is_directory(m.web_root))
+            throw std::runtime_error(o.web_root.string() + ": not a directory");
+    }
+    m.pre_skip = OpusAudioEncoder(live_speech_options(o, "en").opus).pre_skip();
+    quiet_lws();
+
+    m.protocols[0].name = wire::kSubprotocol;
+    m.protocols[0].callback = &Impl::lws_callback;
+    m.protocols[0].per_session_data_size = sizeof(Pss);
+    m.protocols[0].rx_buffer_size = 65536;
+
+    lws_context_creation_info info;
+    std::memset(&info, 0, sizeof info);
+    info.port = o.port;  // 0: the system picks a free port
+    info.iface = o.bind.empty() ? nullptr : o.bind.c_str();
+    info.protocols = m.protocols;
+    info.user = &m;
+    info.max_http_header_pool = 256;
+    info.timeout_secs = 10;
+    if (!o.bind.empty() && o.bind.find(':') == std::string::npos)
+        info.options |= LWS_SERVER_OPTION_DISABLE_IPV6;
+    std::string cert, key;
+    if (!o.tls_cert.empty()) {
+        cert = o.tls_cert.string();
+        key = o.tls_key.string();
+        for (const auto& f : {o.tls_cert, o.tls_key}) {
+            std::error_code ec;
+            if (!std::filesystem::is_regular_file(f, ec))
+                throw std::runtime_error(f.string() + ": no such file");
+        }
+        info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT;
+        info.ssl_cert_filepath = cert.c_str();
+        info.ssl_private_key_filepath = key.c_str();
+    }
+    m.ctx = lws_create_context(&info);
+    if (!m.ctx)
+        throw std::runtime_error(
+            "cannot listen on " + (o.bind.empty() ? std::string("*") : o.bind) + ":" +
+            std::to_string(o.port) +
+            (o.tls_cert.empty() ? "" : " with TLS (check the certificate and key)") +
+            " (address in use?)");
+    lws_vhost* vh = lws_get_vhost_by_name(m.ctx, "default");
+    m.port = vh ? lws_get_vhost_listen_port(vh) : o.port;
+    m.tick.impl = &m;
+    lws_sul_schedule(m.ctx, 0, &m.tick.sul, &Impl::on_tick, 100 * LWS_US_PER_MS);
+}
+
+Server::~Server() {
+    stop();
+    if (impl_->thread.joinable()) impl_->thread.join();
+    Impl& m = *impl_;
+    // The encoder threads end first (they wake the context), then the connections.
+    for (auto& c : m.conns) c->worker = nullptr;
+    for (auto& [name, r] : m.rooms) r->workers.clear();
+    m.stopping = true;
+    lws_sul_cancel(&m.tick.sul);
+    lws_context_destroy(m.ctx);
+}
+
+int Server::port() const { return impl_->port; }
+const ServerOptions& Server::options() const { return impl_->opt; }
+
+void Server::run() {
+    Impl& m = *impl_;
+    m.running = true;
+    while (!m.stopping) {
+        if (lws_service(m.ctx, 0) < 0) break;
+    }
+    m.running = false;
+}
+
+void Server::start() {
+    impl_->thread = std::thread([this] { run(); });
+}
+
+void Server::stop() {
+    impl_->stopping = true;
+    if (impl_->ctx) lws_cancel_service(impl_->ctx);
+}
+
+ServerStats Server::stats() const {
+    std::lock_guard lock(impl_->stats_mutex);
+    return impl_->stats;
+}
+
+// ---------------------------------------------------------------------------------------------
+// LiveClient
+// ---------------------------------------------------------------------------------------------
+
+struct LiveClient::Impl {
+    LiveClientOptions opt;
+    lws_context* ctx = nullptr;
+    lws* wsi = nullptr;
+    lws_protocols protocols[2]{};
+    std::thread thread;
+    std::atomic<bool> stopping{false};
+
+    mutable std::mutex m;
+    std::condition_variable cv;
+    std::deque<Message> inbox;
+    std::deque<std::vector<std::uint8_t>> outbox;  // LWS_PRE + message, then 1 byte: binary?
+    std::size_t unsent = 0;
+    bool connected = false, failed = false, is_closed = false;
+    std::string error;
+    int peer_code = 0;
+    std::string peer_reason;
+    bool close_requested = false;
+    int close_code = 1000;
+    std::string close_text;
+
+    std::vector<std::uint8_t> rx;
+    bool rx_binary = false;
+
+    int callback(lws* w, lws_callback_reasons reason, void* in, std::size_t len) {
+        switch (reason) {
+            case LWS_CALLBACK_CLIENT_ESTABLISHED: {
+                std::lock_guard lock(m);
+                connected = true;
+                cv.notify_all();
+                return 0;
+            }
+            case LWS_CALLBACK_CLIENT_CONNECTION_ERROR: {
+                std::lock_guard lock(m);
+                failed = true;
+                is_closed = true;
+                error = in ? std::string(static_cast<const char*>(in)) : "connection failed";
+                const unsigned status = lws_http_client_http_response(w);
+                if (status) error += " (HTTP " + std::to_string(status) + ")";
+                wsi = nullptr;
+                cv.notify_all();
+                return 0;
+            }
+            case LWS_CALLBACK_CLIENT_RECEIVE: {
+                if (lws_is_first_fragment(w)) {
+                    rx.clear();
+                    rx_binary = lws_frame_is_binary(w) != 0;
+                }
+                if (rx.size() + len + lws_remaining_packet_payload(w) > opt.max_message) {
+                    const char* r = "message too big";
+                    lws_close_reason(w, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
+                                     reinterpret_cast<unsigned char*>(const_cast<char*>(r)),
+                                     std::strlen(r));
+                    return -1;
+                }
+                const auto* p = static_cast<const std::uint8_t*>(in);
+                rx.insert(rx.end(), p, p + len);
+                if (lws_is_final_fragment(w)) {
+                    Message msg;
+                    msg.binary = rx_binary;
+                    msg.data = std::move(rx);
+                    msg.received = SteadyClock::now();
+                    rx = {};
+                    std::lock_guard lock(m);
+                    inbox.push_back(std::move(msg));
+                    cv.notify_all();
+                }
+                return 0;
+            }
+            case LWS_CALLBACK_WS_PEER_INITIATED_CLOSE: {
+                std::lock_guard lock(m);
+                const auto* p = static_cast<const std::uint8_t*>(in);
+                if (len >= 2) {
+                    peer_code = (p[0] << 8) | p[1];
+                    peer_reason.assign(reinterpret_cast<const char*>(p + 2), len - 2);
+                } else {
+                    peer_code = 1005;
+                }
+                return 0;
+            }
+            case LWS_CALLBACK_CLIENT_WRITEABLE: {
+                std::vector<std::uint8_t> buf;
+                bool do_close = false;
+                {
+                    std::lock_guard lock(m);
+                    if (!outbox.empty()) {
+                        buf = std::move(outbox.front());
+                        outbox.pop_front();
+                    } else if (close_requested) {
+                        do_close = true;
+                    }
+                }
+                if (do_close) {
+                    lws_close_reason(w, static_cast<lws_close_status>(close_code),
+                                     reinterpret_cast<unsigned char*>(close_text.data()),
+                                     close_text.size());
+                    return -1;
+                }
+                if (!buf.empty()) {
+                    const bool binary = buf.back() != 0;
+                    const std::size_t n = buf.size() - 1 - LWS_PRE;
+                    if (lws_write(w, buf.data() + LWS_PRE, n,
+                                  binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT) < static_cast<int>(n))
+                        return -1;
+                    std::lock_guard lock(m);
+                    unsent -= n;
+                    cv.notify_all();
+                }
+                std::lock_guard lock(m);
+                if (!outbox.empty() || close_requested) lws_callback_on_writable(w);
+                return 0;
+            }
+            case LWS_CALLBACK_CLIENT_CLOSED: {
+                std::lock_guard lock(m);
+                is_closed = true;
+                if (peer_code == 0) peer_code = 1006;
+                wsi = nullptr;
+                cv.notify_all();
+                return 0;
+            }
+            case LWS_CALLBACK_EVENT_WAIT_CANCELLED: {
+                std::lock_guard lock(m);
+                if (wsi && (!outbox.empty() || close_requested)) lws_callback_on_writable(wsi);
+                return 0;
+            }
+            default:
+                return 0;
+        }
+    }
+
+    static int lws_callback(lws* w, lws_callback_reasons reason, void*, void* in, std::size_t len) {
+        lws_context* c = lws_get_context(w);
+        auto* self = c ? static_cast<Impl*>(lws_context_user(c)) : nullptr;
+        if (!self) return 0;
+        try {
+            return self->callback(w, reason, in, len);
+        } catch (...) {
+            return -1;
+        }
+    }
+};
+
+LiveClient::LiveClient(LiveClientOptions options) : impl_(std::make_unique<Impl>()) {
+    Impl& m = *impl_;
+    m.opt = std::move(options);
+    quiet_lws();
+    // ws[s]://host[:port]/path
+    const std::string& url = m.opt.url;
+    bool tls = false;
+    std::string rest;
+    if (url.rfind("ws://", 0) == 0) {
+        rest = url.substr(5);
+    } else if (url.rfind("wss://", 0) == 0) {
+        tls = true;
+        rest = url.substr(6);
+    } else {
+        throw std::invalid_argument(url + ": not a ws:// or wss:// URL");
+    }
+    const auto slash = rest.find('/');
+    std::string hostport = rest.substr(0, slash);
+    std::string path = slash == std::string::npos ? "/" : rest.substr(slash);
+    std::string host = hostport;
+    int port = tls ? 443 : 80;
+    if (!hostport.empty() && hostport.front() == '[') {
+        const auto close = hostport.find(']');
+        if (close == std::string::npos) throw std::invalid_argument(url + ": bad host");
+        host = hostport.substr(1, close - 1);
+        if (close + 1 < hostport.size() && hostport[close + 1] == ':')
+            port = std::stoi(hostport.substr(close + 2));
+    } else if (const auto colon = hostport.rfind(':'); colon != std::string::npos) {
+        host = hostport.substr(0, colon);
+        try {
+            port = std::stoi(hostport.substr(colon + 1));
+        } catch (const std::exception&) {
+            throw std::invalid_argument(url + ": bad port");
+        }
+    }
+    if (host.empty() || port <= 0 || port > 65535)
+        throw std::invalid_argument(url + ": bad host or port");
+    path += path.find('?') == std::string::npos ? "?" : "&";
+    path += "role=" + m.opt.role;
+    if (!m.opt.token.empty()) {
+        std::string enc(m.opt.token.size() * 3 + 1, '\0');
+        lws_urlencode(enc.data(), m.opt.token.c_str(), static_cast<int>(enc.size()));
+        path += "&token=" + std::string(enc.c_str());
+    }
+
+    m.protocols[0].name = wire::kSubprotocol;
+    m.protocols[0].callback = &Impl::lws_callback;
+    m.protocols[0].rx_buffer_size = 65536;
+    lws_context_creation_info info;
+    std::memset(&info, 0, sizeof info);
+    info.port = CONTEXT_PORT_NO_LISTEN;
+    info.protocols = m.protocols;
+    info.user = &m;
+    info.fd_limit_per_thread = 64;
+    info.connect_timeout_secs = static_cast<unsigned>(std::max(1.0, m.opt.connect_timeout_seconds));
+    if (tls) info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT;
+    m.ctx = lws_create_context(&info);
+    if (!m.ctx) throw std::runtime_error(url + ": cannot create a libwebsockets context");
+
+    lws_client_connect_info ci;
+    std::memset(&ci, 0, sizeof ci);
+    ci.context = m.ctx;
+    ci.address = host.c_str();
+    ci.port = port;
+    ci.path = path.c_str();
+    ci.host = host.c_str();
+    ci.origin = host.c_str();
+    ci.protocol = wire::kSubprotocol;
+    if (tls) {
+        ci.ssl_connection = LCCSCF_USE_SSL;
+        if (m.opt.insecure_tls)
+            ci.ssl_connection |= LCCSCF_ALLOW_SELFSIGNED | LCCSCF_SKIP_SERVER_CERT_HOSTNAME_CHECK |
+                                 LCCSCF_ALLOW_INSECURE | LCCSCF_ALLOW_EXPIRED;
+    }
+    ci.pwsi = &m.wsi;
+    if (!lws_client_connect_via_info(&ci)) {
+        lws_context_destroy(m.ctx);
+        m.ctx = nullptr;
+        throw std::runtime_error(url + ": cannot connect");
+    }
+    m.thread = std::thread([&m] {
+        while (!m.stopping)
+            if (lws_service(m.ctx, 0) < 0) break;
+    });
+    std::unique_lock lock(m.m);
+    const bool ok =
+        m.cv.wait_for(lock, std::chrono::duration<double>(m.opt.connect_timeout_seconds + 1),
+                      [&] { return m.connected || m.failed; });
+    if (!ok || m.failed) {
+        const std::string why = ok ? m.error : "timed out";
+        lock.unlock();
+        m.stopping = true;
+        lws_cancel_service(m.ctx);
+        m.thread.join();
+        lws_context_destroy(m.ctx);
+        m.ctx = nullptr;
+        throw std::runtime_error(url + ": " + why);
+    }
+}
+
+LiveClient::~LiveClient() {
+    Impl& m = *impl_;
+    if (!m.ctx) return;
+    m.stopping = true;
+    lws_cancel_service(m.ctx);
+    if (m.thread.joinable()) m.thread.join();
+    lws_context_destroy(m.ctx);
+}
+
+std::optional<LiveClient::Message> LiveClient::receive(double timeout_seconds) {
+    Impl& m = *impl_;
+    std::unique_lock lock(m.m);
+    m.cv.wait_for(lock, std::chrono::duration<double>(std::max(0.0, timeout_seconds)),
+                  [&] { return !m.inbox.empty() || m.is_closed; });
+    if (m.inbox.empty()) return std::nullopt;
+    Message msg = std::move(m.inbox.front());
+    m.inbox.pop_front();
+    return msg;
+}
+
+namespace {
+std::vector<std::uint8_t> framed(std::span<const std::uint8_t> data, bool binary) {
+    std::vector<std::uint8_t> buf(LWS_PRE + data.size() + 1);
+    if (!data.empty()) std::memcpy(buf.data() + LWS_PRE, data.data(), data.size());
+    buf.back() = binary ? 1 : 0;
+    return buf;
+}
+}  // namespace
+
+void LiveClient::send_text(const std::string& text) {
+    Impl& m = *impl_;
+    {
+        std::lock_guard lock(m.m);
+        if (m.is_closed) return;
+        m.outbox.push_back(framed(
+            std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()), false));
+        m.unsent += text.size();
+    }
+    lws_cancel_service(m.ctx);
+}
+
+void LiveClient::send_binary(std::vector<std::uint8_t> message) {
+    Impl& m = *impl_;
+    {
+        std::lock_guard lock(m.m);
+        if (m.is_closed) return;
+        m.outbox.push_back(framed(message, true));
+        m.unsent += message.size();
+    }
+    lws_cancel_service(m.ctx);
+}
+
+std::size_t LiveClient::unsent_bytes() const {
+    std::lock_guard lock(impl_->m);
+    return impl_->unsent;
+}
+
+void LiveClient::wait_unsent_below(std::size_t limit) {
+    Impl& m = *impl_;
+    std::unique_lock lock(m.m);
+    m.cv.wait(lock, [&] { return m.unsent <= limit || m.is_closed; });
+}
+
+void LiveClient::close(int code, const std::string& reason) {
+    Impl& m = *impl_;
+    {
+        std::lock_guard lock(m.m);
+        if (m.is_closed) return;
+        m.close_requested = true;
+        m.close_code = code;
+        m.close_text = wire::WireError::truncate_reason(reason);
+    }
+    lws_cancel_service(m.ctx);
+    std::unique_lock lock(m.m);
+    m.cv.wait_for(lock, std::chrono::seconds(5), [&] { return m.is_closed; });
+}
+
+bool LiveClient::closed() const {
+    std::lock_guard lock(impl_->m);
+    return impl_->is_closed;
+}
+
+int LiveClient::close_code() const {
+    std::lock_guard lock(impl_->m);
+    return impl_->peer_code;
+}
+
+std::string LiveClient::close_reason() const {
+    std::lock_guard lock(impl_->m);
+    return impl_->peer_reason;
+}
+
+}  // namespace facecast::encoder

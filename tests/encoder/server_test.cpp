@@ -1,1 +1,911 @@
-// placeholder: being written
+// The live server, for real: libwebsockets on 127.0.0.1 (a free port), in-process on its own
+// thread; real PocketSphinx, espeak-ng and Opus. Native subscribers are LiveClient; the faults use
+// raw sockets that speak just enough HTTP and WebSocket to misbehave.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "facecast/codec/fba_decoder.hpp"
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/pipeline.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/encoder/server.hpp"
+#include "facecast/formats/ogg_container.hpp"
+#include "facecast/formats/wire.hpp"
+
+using namespace facecast;
+using namespace facecast::encoder;
+namespace wire = facecast::formats::wire;
+using Clock = std::chrono::steady_clock;
+
+// libwebsockets 4.1 does not free what OpenSSL loads for a TLS client context (the system's CA
+// store) when the context is destroyed; that is not ours to fix, so LeakSanitizer (the sanitizer
+// build of the tests) is told about it.
+extern "C" const char* __lsan_default_suppressions() { return "leak:libcrypto.so\n"; }
+
+namespace {
+
+const std::string kWav =
+    "/usr/share/pocketsphinx/test/data/librivox/sense_and_sensibility_01_austen_64kb-0880.wav";
+const std::string kToken = "publish-secret";
+constexpr std::int64_t kSyncBound = codec::kClockRate * 15 / 1000;  // 15 ms
+
+ServerOptions test_options() {
+    ServerOptions o;
+    o.bind = "127.0.0.1";
+    o.port = 0;
+    o.publish_token = kToken;
+    if (std::getenv("FACECAST_TEST_LOG"))
+        o.log = [](const std::string& line) { std::fprintf(stderr, "server: %s\n", line.c_str()); };
+    return o;
+}
+
+std::string url(const Server& s, const std::string& room = "demo") {
+    return "ws://127.0.0.1:" + std::to_string(s.port()) + "/room/" + room;
+}
+
+std::unique_ptr<LiveClient> connect(const Server& s, const std::string& role,
+                                    const std::string& room = "demo",
+                                    const std::string& token = "") {
+    LiveClientOptions o;
+    o.url = url(s, room);
+    o.role = role;
+    o.token = token.empty() && role == "publish" ? kToken : token;
+    return std::make_unique<LiveClient>(o);
+}
+
+// The recording as 16-bit PCM (lossless: libsndfile read it as k / 32768).
+std::vector<std::uint8_t> s16(std::span<const float> pcm) {
+    std::vector<std::uint8_t> out(pcm.size() * 2);
+    for (std::size_t i = 0; i < pcm.size(); ++i) {
+        const auto v = static_cast<std::int16_t>(std::lround(pcm[i] * 32768.0f));
+        out[2 * i] = static_cast<std::uint8_t>(v & 0xff);
+        out[2 * i + 1] = static_cast<std::uint8_t>((v >> 8) & 0xff);
+    }
+    return out;
+}
+
+// Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
+// (0: as fast as the server takes it).
+void publish_pcm(LiveClient& pub, const std::vector<float>& pcm, double speed = 0) {
+    wire::Start st;
+    st.audio = wire::PublishAudio::PcmS16le;
+    st.sample_rate = 16000;
+    pub.send(st);
+    const std::size_t chunk = 1600;
+    const auto t0 = Clock::now();
+    for (std::size_t at = 0; at < pcm.size(); at += chunk) {
+        const std::size_t n = std::min(chunk, pcm.size() - at);
+        if (speed > 0)
+            std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<std::int64_t>(
+                                                   at * 1e6 / 16000 / speed)));
+        else
+            pub.wait_unsent_below(128 * 1024);
+        pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
+                                                   s16(std::span(pcm).subspan(at, n))));
+    }
+    pub.send(wire::Stop{});
+}
+
+// What the offline encoder makes of the same audio with the same settings (facecast-encode's
+// loop: 200 ms at a time).
+struct Offline {
+    std::vector<FacePlane> planes;
+    std::vector<OpusPacket> audio;
+    int pre_skip = 0;
+};
+Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
+    SpeechEncoder enc(make_pocketsphinx_recognizer(live_recognizer_options(o, std::nullopt)),
+                      live_speech_options(o, "en"));
+    Offline out;
+    out.pre_skip = enc.opus_pre_skip();
+    auto take = [&] {
+        SpeechEncoder::Output t = enc.take();
+        out.planes.insert(out.planes.end(), t.face.begin(), t.face.end());
+        out.audio.insert(out.audio.end(), t.audio.begin(), t.audio.end());
+    };
+    for (std::size_t at = 0; at < pcm.size(); at += 3200) {
+        enc.push(std::span(pcm).subspan(at, std::min<std::size_t>(3200, pcm.size() - at)));
+        take();
+    }
+    enc.finish();
+    take();
+    return out;
+}
+
+// One viewer's record of a room: what it decoded, in the order it came.
+struct Stream {
+    std::optional<wire::Hello> hello;
+    struct Face {
+        std::int64_t ts;
+        bool intra;
+        std::uint32_t frame;
+        codec::FapFrame decoded;
+    };
+    std::vector<Face> face;
+    std::vector<std::pair<std::int64_t, std::vector<std::uint8_t>>> audio;
+    std::vector<wire::PublisherMessage> states;
+    std::vector<wire::Skipped> skips;
+    std::optional<codec::FbaDecoder> decoder;
+    std::int64_t last_ts = -1;    // of any media
+    std::int64_t last_audio = 0;  // the end of the audio received so far
+    std::int64_t worst_sync = 0;  // largest |face time - audio end| when a face arrives
+    bool ordered = true;
+    bool first_face_intra = true;
+
+    void feed(const LiveClient::Message& m) {
+        if (!m.binary) {
+            const wire::Control c = wire::parse_control(std::string(m.data.begin(), m.data.end()),
+                                                        wire::Sender::Server);
+            if (const auto* h = std::get_if<wire::Hello>(&c)) hello = *h;
+            if (const auto* p = std::get_if<wire::PublisherMessage>(&c)) {
+                states.push_back(*p);
+                if (p->state == wire::PublisherState::Live) {  // the clock restarts
+                    last_ts = -1;
+                    last_audio = 0;
+                    decoder.reset();
+                }
+            }
+            if (const auto* s = std::get_if<wire::Skipped>(&c)) {
+                skips.push_back(*s);
+                decoder.reset();
+            }
+            return;
+        }
+        const wire::MediaView v = wire::parse_media(m.data, wire::Sender::Server);
+        if (v.header.timestamp < last_ts) ordered = false;
+        last_ts = v.header.timestamp;
+        if (v.type() == wire::MediaType::Audio) {
+            audio.emplace_back(v.header.timestamp,
+                               std::vector<std::uint8_t>(v.payload.begin(), v.payload.end()));
+            last_audio = v.header.timestamp;
+            return;
+        }
+        const wire::FacePayload f = wire::parse_face_payload(v.payload);
+        const bool intra = (v.header.flags & wire::kFlagIntra) != 0;
+        if (!decoder) {
+            if (!intra) first_face_intra = false;
+            codec::FbaDecoderOptions o;
+            o.expect_object_start_code = false;
+            decoder.emplace(o);
+        }
+        if (!audio.empty())
+            worst_sync = std::max(worst_sync, std::abs(v.header.timestamp - last_audio));
+        decoder->push_plane(f.bits, f.bit_count);
+        auto frame = decoder->next();
+        REQUIRE(frame);
+        face.push_back({v.header.timestamp, intra, f.frame, frame->faps});
+    }
+
+    // Receives until a publisher message in `state` (or timeout); true if it came.
+    bool until(LiveClient& c, wire::PublisherState state, double timeout = 60) {
+        const auto end = Clock::now() + std::chrono::duration<double>(timeout);
+        while (Clock::now() < end) {
+            auto m = c.receive(0.2);
+            if (!m) {
+                if (c.closed()) return false;
+                continue;
+            }
+            feed(*m);
+            if (!m->binary && !states.empty() && states.back().state == state &&
+                std::string(m->data.begin(), m->data.end()).find("\"publisher\"") !=
+                    std::string::npos)
+                return true;
+        }
+        return false;
+    }
+};
+
+void check_against(const Stream& s, const Offline& ref, bool from_start) {
+    REQUIRE(!s.face.empty());
+    CHECK(s.ordered);
+    CHECK(s.first_face_intra);
+    CHECK(s.worst_sync <= kSyncBound);
+    std::size_t first = 0;
+    if (from_start) {
+        REQUIRE(s.face.size() == ref.planes.size());
+        REQUIRE(s.audio.size() == ref.audio.size());
+    } else {
+        first = s.face.front().frame;
+        REQUIRE(first < ref.planes.size());
+        REQUIRE(s.face.size() == ref.planes.size() - first);
+    }
+    for (std::size_t k = 0; k < s.face.size(); ++k) {
+        const FacePlane& p = ref.planes[first + k];
+        INFO("frame " << first + k);
+        CHECK(s.face[k].frame == static_cast<std::uint32_t>(p.frame.number));
+        CHECK(s.face[k].ts == p.time);
+        CHECK(s.face[k].decoded == p.coded.reconstructed);
+    }
+    // Audio: byte for byte, each at its Ogg time (end minus pre-skip).
+    std::size_t a0 = ref.audio.size() - s.audio.size();
+    for (std::size_t k = 0; k < s.audio.size(); ++k) {
+        const OpusPacket& p = ref.audio[a0 + k];
+        INFO("audio packet " << a0 + k);
+        CHECK(s.audio[k].first == p.end_time - ref.pre_skip);
+        CHECK(s.audio[k].second == p.data);
+    }
+    if (!from_start) {
+        // A late joiner's audio starts with the packet that holds its first frame's time.
+        CHECK(s.audio.front().first > s.face.front().ts);
+        CHECK(s.audio.front().first - 960 <= s.face.front().ts);
+    }
+}
+
+// ---- raw sockets ----
+
+class Raw {
+  public:
+    explicit Raw(int port, int rcvbuf = 0) {
+        fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+        if (rcvbuf > 0) ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_port = htons(static_cast<std::uint16_t>(port));
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        ok_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    }
+    ~Raw() {
+        if (fd_ >= 0) ::close(fd_);
+    }
+    Raw(const Raw&) = delete;
+    Raw& operator=(const Raw&) = delete;
+    bool ok() const { return ok_; }
+
+    bool send_all(const void* data, std::size_t n) {
+        const auto* p = static_cast<const char*>(data);
+        while (n > 0) {
+            const ssize_t k = ::send(fd_, p, n, MSG_NOSIGNAL);
+            if (k <= 0) return false;
+            p += k;
+            n -= static_cast<std::size_t>(k);
+        }
+        return true;
+    }
+    bool send_str(const std::string& s) { return send_all(s.data(), s.size()); }
+
+    // Up to n bytes, waiting at most timeout; empty on EOF, error or timeout.
+    std::string recv_some(std::size_t n, double timeout = 5) {
+        pollfd p{fd_, POLLIN, 0};
+        if (::poll(&p, 1, static_cast<int>(timeout * 1000)) <= 0) return {};
+        std::string buf(n, '\0');
+        const ssize_t k = ::recv(fd_, buf.data(), n, 0);
+        if (k <= 0) return {};
+        buf.resize(static_cast<std::size_t>(k));
+        return buf;
+    }
+    bool recv_exact(std::string& out, std::size_t n, double timeout = 5) {
+        while (out.size() < n) {
+            std::string more = recv_some(n - out.size(), timeout);
+            if (more.empty()) return false;
+            out += more;
+        }
+        return true;
+    }
+    // The HTTP response head (status line and headers).
+    std::string http(const std::string& request) {
+        if (!send_str(request)) return {};
+        std::string head;
+        while (head.find("\r\n\r\n") == std::string::npos) {
+            std::string more = recv_some(1, 5);
+            if (more.empty()) break;
+            head += more;
+        }
+        return head;
+    }
+    std::string upgrade(const std::string& path) {
+        return http("GET " + path +
+                    " HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+                    "Sec-WebSocket-Protocol: facecast.v1\r\n\r\n");
+    }
+    // One masked client frame (a header only when header_only, for "mid-frame").
+    bool frame(int opcode, const std::string& payload, bool header_only = false) {
+        std::string f;
+        f += static_cast<char>(0x80 | opcode);
+        const std::size_t n = payload.size();
+        if (n < 126) {
+            f += static_cast<char>(0x80 | n);
+        } else if (n < 65536) {
+            f += static_cast<char>(0x80 | 126);
+            f += static_cast<char>(n >> 8);
+            f += static_cast<char>(n & 0xff);
+        } else {
+            f += static_cast<char>(0x80 | 127);
+            for (int i = 7; i >= 0; --i)
+                f += static_cast<char>((static_cast<std::uint64_t>(n) >> (8 * i)) & 0xff);
+        }
+        const char mask[4] = {0x11, 0x22, 0x33, 0x44};
+        f.append(mask, 4);
+        if (header_only) return send_str(f);
+        for (std::size_t i = 0; i < n; ++i) f += static_cast<char>(payload[i] ^ mask[i % 4]);
+        return send_str(f);
+    }
+    struct Frame {
+        int opcode = -1;
+        std::string payload;
+    };
+    // The next server frame (answering pings); opcode -1 on EOF or timeout.
+    Frame read_frame(double timeout = 5) {
+        for (;;) {
+            std::string h;
+            if (!recv_exact(h, 2, timeout)) return {};
+            const int opcode = h[0] & 0x0f;
+            std::uint64_t n = static_cast<unsigned char>(h[1]) & 0x7f;
+            if (n >= 126) {
+                std::string ext;
+                if (!recv_exact(ext, n == 126 ? 2 : 8, timeout)) return {};
+                n = 0;
+                for (char c : ext) n = (n << 8) | static_cast<unsigned char>(c);
+            }
+            std::string payload;
+            if (!recv_exact(payload, static_cast<std::size_t>(n), timeout)) return {};
+            if (opcode == 9) {  // ping
+                frame(10, payload);
+                continue;
+            }
+            return {opcode, payload};
+        }
+    }
+    // The close frame's code (or -1 if the connection ended without one).
+    int read_until_close(double timeout = 5) {
+        for (;;) {
+            Frame f = read_frame(timeout);
+            if (f.opcode < 0) return -1;
+            if (f.opcode == 8)
+                return f.payload.size() >= 2 ? (static_cast<unsigned char>(f.payload[0]) << 8) |
+                                                   static_cast<unsigned char>(f.payload[1])
+                                             : 1005;
+        }
+    }
+    void reset() {  // an abrupt end: RST, no close frame
+        linger l{1, 0};
+        ::setsockopt(fd_, SOL_SOCKET, SO_LINGER, &l, sizeof l);
+        ::close(fd_);
+        fd_ = -1;
+    }
+
+  private:
+    int fd_ = -1;
+    bool ok_ = false;
+};
+
+// A sentence the server speaks at real-time pace (a live stream without the recognizer's CPU).
+const std::string kSentence =
+    "The quick brown fox jumps over the lazy dog, and then it runs far away into the woods.";
+
+// A healthy viewer must see a whole text session: live, frames from an intra plane, idle.
+void check_healthy(LiveClient& viewer, Stream& s) {
+    REQUIRE(s.until(viewer, wire::PublisherState::Idle, 60));
+    CHECK(s.skips.empty());
+    CHECK(s.ordered);
+    CHECK(s.first_face_intra);
+    CHECK(s.face.size() > 50);
+    CHECK(s.audio.size() > 100);
+    CHECK(s.worst_sync <= kSyncBound);
+    for (std::size_t k = 1; k < s.face.size(); ++k)
+        CHECK(s.face[k].frame == s.face[k - 1].frame + 1);
+}
+
+}  // namespace
+
+TEST_CASE("viewers of a live room get exactly what the offline encoder makes, in sync",
+          "[server]") {
+    ServerOptions o = test_options();
+    o.viewer_queue_seconds = 60;  // this test is about the content, not slow viewers
+    Server server(o);
+    server.start();
+    std::vector<std::unique_ptr<LiveClient>> viewers;
+    for (int i = 0; i < 3; ++i) viewers.push_back(connect(server, "view"));
+    auto pub = connect(server, "publish");
+    const auto hello = pub->receive_control<wire::Hello>(5);
+    REQUIRE(hello);
+    CHECK(hello->role == "publish");
+
+    const std::vector<float> pcm = read_audio_file(kWav, 16000);
+    publish_pcm(*pub, pcm);
+    const Offline ref = offline(pcm, o);
+    REQUIRE(ref.planes.size() > 50);
+    for (auto& v : viewers) {
+        Stream s;
+        REQUIRE(s.until(*v, wire::PublisherState::Idle));
+        REQUIRE(s.hello);
+        CHECK(s.hello->audio.pre_skip == ref.pre_skip);
+        CHECK(s.hello->fps == 25);
+        CHECK(s.hello->latency_ms == live_latency_ms(o));
+        REQUIRE(s.states.size() == 2);
+        CHECK(s.states[0] == wire::PublisherMessage{wire::PublisherState::Live, 1});
+        CHECK(s.states[1] == wire::PublisherMessage{wire::PublisherState::Idle, 1});
+        check_against(s, ref, true);
+    }
+    // The publisher hears of its session's start and end too.
+    const auto live = pub->receive_control<wire::PublisherMessage>(5);
+    REQUIRE(live);
+    CHECK(live->state == wire::PublisherState::Live);
+    pub->close();
+    Stream s;
+    REQUIRE(s.until(*viewers[0], wire::PublisherState::Gone, 10));
+    const ServerStats st = server.stats();
+    CHECK(st.sessions == 1);
+    CHECK(st.skips == 0);
+}
+
+namespace {
+
+void compare_with_files(const Stream& s, const std::filesystem::path& ogg_path,
+                        const std::filesystem::path& fba_path) {
+    formats::OggReader ogg(ogg_path);
+    std::vector<formats::OggPacket> opus;
+    while (auto p = ogg.next())
+        if (p->kind == formats::OggPacket::Kind::Opus) opus.push_back(*p);
+    REQUIRE(opus.size() == s.audio.size());
+    for (std::size_t k = 0; k < opus.size(); ++k) {
+        CHECK(s.audio[k].first == opus[k].time);
+        CHECK(s.audio[k].second == opus[k].data);
+    }
+    std::ifstream in(fba_path, std::ios::binary);
+    const std::vector<std::uint8_t> fba((std::istreambuf_iterator<char>(in)), {});
+    const std::vector<codec::FbaFrame> frames = codec::decode_stream(fba);
+    REQUIRE(frames.size() == s.face.size());
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+        CHECK(s.face[k].decoded == frames[k].faps);
+        CHECK(s.face[k].frame == static_cast<std::uint32_t>(frames[k].number));
+    }
+}
+
+}  // namespace
+
+TEST_CASE("with facecast-encode's settings the room carries what facecast-encode writes",
+          "[server]") {
+    const std::filesystem::path tool =
+        std::filesystem::path(FACECAST_BINARY_DIR) / "bin" / "facecast-encode";
+    if (!std::filesystem::exists(tool)) {
+        WARN("facecast-encode not built: skipped");
+        return;
+    }
+    const auto dir = std::filesystem::temp_directory_path() /
+                     ("facecast_server_test_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    const std::string cmd = tool.string() + " " + kWav + " -o " + (dir / "out.ogg").string() +
+                            " --fba " + (dir / "out.fba").string() + " --lookahead 0.3 --quiet";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+
+    ServerOptions o = test_options();
+    o.lookahead_seconds = 0.3;  // facecast-encode's default
+    o.stability_lag_seconds = PocketSphinxOptions{}.stability_lag_seconds;  // the recognizer's
+    o.viewer_queue_seconds = 60;
+    Server server(o);
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    publish_pcm(*pub, read_audio_file(kWav, 16000));
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    compare_with_files(s, dir / "out.ogg", dir / "out.fba");
+
+    // And text: a "say" is what facecast-encode --say writes.
+    const std::string text = "Hello there, how are you?";
+    const std::string say_cmd = tool.string() + " --say \"" + text + "\" --lang en -o " +
+                                (dir / "say.ogg").string() + " --fba " +
+                                (dir / "say.fba").string() + " --lookahead 0.3 --quiet";
+    REQUIRE(std::system(say_cmd.c_str()) == 0);
+    pub->send(wire::Say{text, "en"});
+    Stream t;
+    REQUIRE(t.until(*viewer, wire::PublisherState::Idle));
+    compare_with_files(t, dir / "say.ogg", dir / "say.fba");
+    std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("a late joiner starts at an intra plane", "[server]") {
+    ServerOptions o = test_options();
+    o.intra_seconds = 1.0;
+    Server server(o);
+    server.start();
+    auto early = connect(server, "view");
+    auto pub = connect(server, "publish");
+    const std::vector<float> pcm = read_audio_file(kWav, 16000);
+    std::thread publisher([&] { publish_pcm(*pub, pcm, 2.0); });  // 3 s of speech in 1.5 s
+    std::this_thread::sleep_for(std::chrono::milliseconds(700));
+    auto late = connect(server, "view");
+    publisher.join();
+    const Offline ref = offline(pcm, o);
+
+    Stream s;
+    REQUIRE(s.until(*late, wire::PublisherState::Idle));
+    REQUIRE(s.hello);
+    CHECK(s.hello->publisher == wire::PublisherState::Live);
+    CHECK(s.hello->session == 1);
+    REQUIRE(!s.face.empty());
+    CHECK(s.face.front().intra);
+    CHECK(s.face.front().frame > 0);
+    check_against(s, ref, false);
+
+    Stream e;
+    REQUIRE(e.until(*early, wire::PublisherState::Idle));
+    check_against(e, ref, true);
+}
+
+TEST_CASE("tokens, URLs and roles are checked at the upgrade", "[server]") {
+    ServerOptions o = test_options();
+    o.view_tokens["private"] = "view-secret";
+    Server server(o);
+    server.start();
+    const int port = server.port();
+    auto status = [&](const std::string& path) {
+        Raw r(port);
+        const std::string head = r.upgrade(path);
+        return head.substr(0, head.find("\r\n"));
+    };
+    CHECK(status("/room/demo?role=publish").find("403") != std::string::npos);
+    CHECK(status("/room/demo?role=publish&token=wrong").find("403") != std::string::npos);
+    CHECK(status("/room/demo?role=publish&token=" + kToken).find("101") != std::string::npos);
+    CHECK(status("/room/private?role=view").find("403") != std::string::npos);
+    CHECK(status("/room/private?role=view&token=view-secret").find("101") != std::string::npos);
+    CHECK(status("/room/demo?role=admin").find("400") != std::string::npos);
+    CHECK(status("/room/bad%20name").find("404") != std::string::npos);
+    CHECK(status("/elsewhere").find("404") != std::string::npos);
+    CHECK(status("/room/demo").find("101") != std::string::npos);  // viewing is open
+    {
+        Raw r(port);
+        const std::string head = r.http(
+            "GET /room/demo?role=publish HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n"
+            "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+            "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: facecast.v1\r\n"
+            "Authorization: Bearer " +
+            kToken + "\r\n\r\n");
+        CHECK(head.find("101") != std::string::npos);
+    }
+    // One publisher per room.
+    auto first = connect(server, "publish");
+    Raw second(port);
+    REQUIRE(second.upgrade("/room/demo?role=publish&token=" + kToken).find("101") !=
+            std::string::npos);
+    CHECK(second.read_until_close() == wire::kCloseRoomBusy);
+    CHECK_THROWS(connect(server, "publish", "demo", "wrong"));
+}
+
+TEST_CASE("fault: a subscriber that disconnects mid-frame", "[server][fault]") {
+    Server server(test_options());
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    Raw quitter(server.port());
+    REQUIRE(quitter.upgrade("/room/demo").find("101") != std::string::npos);
+    Raw half_sender(server.port());
+    REQUIRE(half_sender.upgrade("/room/demo").find("101") != std::string::npos);
+    pub->send(wire::Say{kSentence, "en"});
+    // Read the hello and part of a media frame, then vanish.
+    REQUIRE(quitter.read_frame().opcode == 1);
+    std::string part;
+    REQUIRE(quitter.recv_exact(part, 3));
+    quitter.reset();
+    // Send half a frame, then vanish.
+    REQUIRE(half_sender.frame(1, std::string(100, 'x'), true));
+    REQUIRE(half_sender.send_str("{\"type\":"));
+    half_sender.reset();
+
+    Stream s;
+    check_healthy(*viewer, s);
+    CHECK(server.stats().viewers == 1);
+}
+
+TEST_CASE("fault: a subscriber that never reads is dropped; memory stays bounded",
+          "[server][fault]") {
+    ServerOptions o = test_options();
+    o.viewer_timeout_seconds = 1.5;
+    o.viewer_queue_seconds = 0.5;
+    Server server(o);
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    Raw sleeper(server.port(), 2048);
+    REQUIRE(sleeper.upgrade("/room/demo").find("101") != std::string::npos);
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    Stream s;
+    check_healthy(*viewer, s);
+    const ServerStats st = server.stats();
+    CHECK(st.dropped_not_reading == 1);
+    CHECK(st.viewers == 1);
+    // Half a second of media is a few kilobytes; the queue never held much more.
+    CHECK(st.peak_viewer_queue_bytes < 64 * 1024);
+}
+
+TEST_CASE("fault: a slow subscriber skips to the next intra plane and is told so",
+          "[server][fault]") {
+    ServerOptions o = test_options();
+    o.viewer_queue_seconds = 0.5;
+    o.intra_seconds = 0.2;  // an intra plane in every queue's worth
+    o.pace_text = false;    // the whole sentence at once: more than any queue holds
+    Server server(o);
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    pub->send(wire::Say{kSentence, "en"});
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    REQUIRE(!s.skips.empty());
+    CHECK(server.stats().skips >= 1);
+    // After a skip, media resume at an intra plane (the decoder restarted there and decoded).
+    CHECK(s.first_face_intra);
+    CHECK(!s.face.empty());
+}
+
+TEST_CASE("fault: a publisher that vanishes; viewers are told it is gone", "[server][fault]") {
+    Server server(test_options());
+    server.start();
+    auto viewer = connect(server, "view");
+    {
+        Raw pub(server.port());
+        REQUIRE(pub.upgrade("/room/demo?role=publish&token=" + kToken).find("101") !=
+                std::string::npos);
+        REQUIRE(pub.read_frame().opcode == 1);  // hello
+        REQUIRE(pub.frame(1, R"({"type":"start","audio":"pcm_s16le","sample_rate":16000})"));
+        const std::vector<float> pcm = read_audio_file(kWav, 16000);
+        for (std::size_t at = 0; at + 1600 <= pcm.size() / 2; at += 1600) {
+            const auto payload = s16(std::span(pcm).subspan(at, 1600));
+            const auto msg = wire::encode_publish_audio(0, payload);
+            REQUIRE(pub.frame(2, std::string(msg.begin(), msg.end())));
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        pub.reset();
+    }
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Gone, 30));
+    CHECK(!s.face.empty());
+    CHECK(s.states.front().state == wire::PublisherState::Live);
+    // The room goes on: a new publisher speaks to the same viewer.
+    auto pub2 = connect(server, "publish");
+    pub2->send(wire::Say{"Hello again.", "en"});
+    Stream s2;
+    REQUIRE(s2.until(*viewer, wire::PublisherState::Idle, 30));
+    CHECK(!s2.face.empty());
+    CHECK(s2.states.back().session == 2);
+}
+
+TEST_CASE("fault: garbage closes that connection with a reason and nothing else",
+          "[server][fault]") {
+    Server server(test_options());
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    pub->send(wire::Say{kSentence, "en"});
+    const int port = server.port();
+    {  // not HTTP at all
+        Raw r(port);
+        r.send_str(std::string("\x16\x03\x01\x00\xff garbage \r\n\r\n", 18));
+        CHECK(r.recv_some(4096, 5).size() < 4096);
+    }
+    {  // a viewer's text that is not JSON
+        Raw r(port);
+        REQUIRE(r.upgrade("/room/demo").find("101") != std::string::npos);
+        REQUIRE(r.frame(1, "this is not json"));
+        CHECK(r.read_until_close() == wire::kClosePolicy);
+    }
+    {  // a viewer may not send binary
+        Raw r(port);
+        REQUIRE(r.upgrade("/room/demo").find("101") != std::string::npos);
+        REQUIRE(r.frame(2, std::string("\x10\x00\x00\x00\x00\x00\x00\x00\x00\x00\x01\x02", 12)));
+        CHECK(r.read_until_close() == wire::kClosePolicy);
+    }
+    {  // a viewer may not publish
+        Raw r(port);
+        REQUIRE(r.upgrade("/room/demo").find("101") != std::string::npos);
+        REQUIRE(r.frame(1, R"({"type":"say","text":"hi"})"));
+        CHECK(r.read_until_close() == wire::kClosePolicy);
+    }
+    {  // broken WebSocket framing (a reserved opcode)
+        Raw r(port);
+        REQUIRE(r.upgrade("/room/demo").find("101") != std::string::npos);
+        REQUIRE(r.frame(3, "??"));
+        CHECK(r.read_until_close() != 0);
+    }
+    {  // a publisher's audio in a bad shape (an odd number of bytes of s16)
+        auto p2 = connect(server, "publish", "other");
+        p2->send(wire::Start{});
+        p2->send_binary(wire::encode_publish_audio(0, std::vector<std::uint8_t>(3, 0)));
+        const auto err = p2->receive_control<wire::ErrorMessage>(5);
+        REQUIRE(err);
+        CHECK(err->reason.find("sample frames") != std::string::npos);
+        for (int i = 0; i < 50 && !p2->closed(); ++i)
+            std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        CHECK(p2->close_code() == wire::kClosePolicy);
+    }
+    Stream s;
+    check_healthy(*viewer, s);
+    CHECK(server.stats().closed_malformed >= 4);
+}
+
+TEST_CASE("fault: 1 MB messages are refused with 1009", "[server][fault]") {
+    Server server(test_options());
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    pub->send(wire::Say{kSentence, "en"});
+    const std::string mb(1 << 20, 'a');
+    {
+        Raw r(server.port());
+        REQUIRE(r.upgrade("/room/demo").find("101") != std::string::npos);
+        r.frame(1, mb);
+        CHECK(r.read_until_close() == wire::kCloseTooBig);
+    }
+    {
+        auto big = connect(server, "publish", "other");
+        big->send(wire::Start{});
+        big->send_binary(wire::encode_publish_audio(0, std::vector<std::uint8_t>(1 << 20, 0)));
+        for (int i = 0; i < 100 && !big->closed(); ++i)
+            std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        CHECK(big->close_code() == wire::kCloseTooBig);
+    }
+    Stream s;
+    check_healthy(*viewer, s);
+}
+
+TEST_CASE("fault: 10 000 connection attempts, bounded in time", "[server][fault]") {
+    Server server(test_options());
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    const int port = server.port();
+    const auto t0 = Clock::now();
+    std::atomic<int> made{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 8; ++t)
+        threads.emplace_back([&, t] {
+            for (int i = 0; i < 1250; ++i) {
+                Raw r(port);
+                if (!r.ok()) continue;
+                ++made;
+                switch ((i + t) % 4) {
+                    case 0:
+                        break;  // connect and leave
+                    case 1:
+                        r.send_str("GET / HT");  // half a request
+                        break;
+                    case 2:
+                        r.send_str("\x01\x02\x03 not http\r\n\r\n");
+                        break;
+                    case 3:
+                        if (i % 40 == 3) r.upgrade("/room/demo");  // a real viewer, briefly
+                        break;
+                }
+            }
+        });
+    for (auto& th : threads) th.join();
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    CHECK(made == 10000);
+    CHECK(seconds < 30);
+    Stream s;
+    check_healthy(*viewer, s);
+    auto after = connect(server, "view");  // still accepting
+    CHECK(after->receive_control<wire::Hello>(5));
+}
+
+TEST_CASE("TLS with a self-signed certificate", "[server]") {
+    if (std::system("command -v openssl > /dev/null 2>&1") != 0) {
+        WARN("openssl is not installed: TLS test skipped");
+        return;
+    }
+    const auto dir = std::filesystem::temp_directory_path() /
+                     ("facecast_tls_test_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    const std::string cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
+    const std::string cmd =
+        "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+        "-keyout " +
+        key + " -out " + cert + " > /dev/null 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    ServerOptions o = test_options();
+    o.tls_cert = cert;
+    o.tls_key = key;
+    Server server(o);
+    server.start();
+    LiveClientOptions vo;
+    vo.url = "wss://127.0.0.1:" + std::to_string(server.port()) + "/room/demo";
+    vo.insecure_tls = true;
+    LiveClient viewer(vo);
+    LiveClientOptions po = vo;
+    po.role = "publish";
+    po.token = kToken;
+    LiveClient pub(po);
+    pub.send(wire::Say{"Hello over TLS.", "en"});
+    Stream s;
+    REQUIRE(s.until(viewer, wire::PublisherState::Idle, 30));
+    CHECK(s.face.size() > 10);
+    CHECK(s.ordered);
+    // Plain WebSocket is not spoken on a TLS port.
+    LiveClientOptions plain;
+    plain.url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/demo";
+    plain.connect_timeout_seconds = 3;
+    CHECK_THROWS(LiveClient(plain));
+    std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("the web client's files, with their MIME types, and nothing outside", "[server]") {
+    const auto dir = std::filesystem::temp_directory_path() /
+                     ("facecast_web_test_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir / "web" / "assets");
+    std::ofstream(dir / "web" / "index.html") << "<!doctype html><title>facecast</title>";
+    std::ofstream(dir / "web" / "assets" / "app.js") << "console.log(1);";
+    std::ofstream(dir / "web" / "assets" / "style.css") << "body{}";
+    std::ofstream(dir / "web" / "assets" / "decoder.wasm") << "\0asm";
+    std::ofstream(dir / "web" / ".secret") << "no";
+    std::ofstream(dir / "outside.txt") << "no";
+    std::filesystem::create_symlink(dir / "outside.txt", dir / "web" / "link.txt");
+    ServerOptions o = test_options();
+    o.web_root = dir / "web";
+    Server server(o);
+    server.start();
+    auto get = [&](const std::string& path) {
+        Raw r(server.port());
+        return r.http("GET " + path + " HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    };
+    auto lower = [](std::string s) {
+        for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        return s;
+    };
+    CHECK(lower(get("/")).find("content-type: text/html") != std::string::npos);
+    CHECK(lower(get("/room/demo")).find("content-type: text/html") != std::string::npos);
+    CHECK(lower(get("/assets/app.js")).find("content-type: text/javascript") != std::string::npos);
+    CHECK(lower(get("/assets/style.css")).find("content-type: text/css") != std::string::npos);
+    CHECK(lower(get("/assets/decoder.wasm")).find("content-type: application/wasm") !=
+          std::string::npos);
+    for (const char* bad : {"/../outside.txt", "/assets/../../outside.txt", "/%2e%2e/outside.txt",
+                            "/.secret", "/link.txt", "/assets", "/nothing.html", "/assets/%00x"}) {
+        INFO(bad);
+        const std::string head = get(bad);
+        CHECK(head.find(" 200") == std::string::npos);
+    }
+    std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("an Opus publisher (as a browser sends) is decoded, recognised and re-encoded",
+          "[server]") {
+    ServerOptions o = test_options();
+    o.viewer_queue_seconds = 60;
+    Server server(o);
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    const std::vector<float> pcm16 = read_audio_file(kWav, 16000);
+    Resampler up(16000, 48000);
+    std::vector<float> pcm48 = up.process(pcm16);
+    const std::vector<float> tail = up.flush();
+    pcm48.insert(pcm48.end(), tail.begin(), tail.end());
+    OpusAudioOptions oo;
+    oo.input_rate = 48000;
+    OpusAudioEncoder opus(oo);
+    std::vector<OpusPacket> packets = opus.push(pcm48);
+    const std::vector<OpusPacket> last = opus.finish();
+    packets.insert(packets.end(), last.begin(), last.end());
+    wire::Start st;
+    st.audio = wire::PublishAudio::Opus;
+    st.sample_rate = 48000;
+    pub->send(st);
+    for (const OpusPacket& p : packets) pub->send_binary(wire::encode_publish_audio(0, p.data));
+    pub->send(wire::Stop{});
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    CHECK(s.ordered);
+    CHECK(s.first_face_intra);
+    CHECK(std::abs(static_cast<double>(s.face.size()) - 25.0 * pcm16.size() / 16000) < 5);
+    CHECK(std::abs(static_cast<double>(s.audio.size()) - 50.0 * pcm16.size() / 16000) < 5);
+    int moving = 0;
+    for (const auto& f : s.face) moving += f.decoded.has(3) && f.decoded.value(3) > 100;
+    CHECK(moving > static_cast<int>(s.face.size()) / 5);
+}

@@ -1,0 +1,310 @@
+// facecast-bench-live-load: one room, many viewers, on loopback. The server runs in a child
+// process (the same code as facecast-serve, default live settings) so that its CPU time and
+// resident memory are its own; the parent is the publisher (PocketSphinx's librivox sentences,
+// looped, at real-time pace in 20 ms messages) and the viewers (player::LiveSource, all on one
+// service thread; face planes decoded, audio counted). Bounded: --seconds of speech (60), then
+// at most 30 s to drain.
+//
+// Reports frames and audio packets lost (every viewer must see every frame number and every
+// packet of the session), skips, face latency percentiles over all viewers (arrival - the moment
+// the frame's sample entered the publisher), and the server's CPU and RSS over time.
+//
+// Usage: facecast-bench-live-load [--viewers N] [--seconds S]
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/server.hpp"
+#include "facecast/formats/wire.hpp"
+#include "facecast/player/live_source.hpp"
+
+namespace {
+
+using namespace facecast;
+using namespace facecast::encoder;
+namespace wire = facecast::formats::wire;
+using Clock = std::chrono::steady_clock;
+
+const std::filesystem::path kData = "/usr/share/pocketsphinx/test/data/librivox";
+
+encoder::Server* g_server = nullptr;
+extern "C" void on_term(int) {
+    if (g_server) g_server->stop();
+}
+
+// The child: a server until SIGTERM; its port on `port_fd`, its stats on `stats_fd` at the end.
+[[noreturn]] void serve(int port_fd, int stats_fd) {
+    try {
+        ServerOptions o;
+        o.bind = "127.0.0.1";
+        o.port = 0;
+        o.publish_token = "bench";
+        Server server(o);
+        g_server = &server;
+        signal(SIGTERM, on_term);
+        const int port = server.port();
+        if (write(port_fd, &port, sizeof port) != sizeof port) _exit(1);
+        server.run();
+        const ServerStats s = server.stats();
+        char line[512];
+        const int n = std::snprintf(
+            line, sizeof line,
+            "connections %llu, media messages sent %llu, skips %llu, dropped %llu, "
+            "peak queued %zu bytes (one viewer %zu)",
+            static_cast<unsigned long long>(s.connections),
+            static_cast<unsigned long long>(s.media_sent), static_cast<unsigned long long>(s.skips),
+            static_cast<unsigned long long>(s.dropped_not_reading), s.peak_queued_bytes,
+            s.peak_viewer_queue_bytes);
+        if (write(stats_fd, line, static_cast<std::size_t>(n)) < 0) _exit(1);
+        g_server = nullptr;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "server: %s\n", e.what());
+        _exit(1);
+    }
+    _exit(0);
+}
+
+struct ProcSample {
+    double t = 0;    // seconds since the start
+    double cpu = 0;  // seconds of CPU (user + system) so far
+    long rss_kb = 0;
+};
+
+ProcSample sample(pid_t pid, Clock::time_point t0) {
+    ProcSample s;
+    s.t = std::chrono::duration<double>(Clock::now() - t0).count();
+    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+    std::string all((std::istreambuf_iterator<char>(stat)), {});
+    const auto close = all.rfind(')');
+    if (close != std::string::npos) {
+        std::istringstream in(all.substr(close + 2));
+        std::string f;
+        std::vector<std::string> fields;
+        while (in >> f) fields.push_back(f);
+        // After the name: state(0) ... utime(11) stime(12)
+        if (fields.size() > 12)
+            s.cpu = (std::stod(fields[11]) + std::stod(fields[12])) /
+                    static_cast<double>(sysconf(_SC_CLK_TCK));
+    }
+    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+    for (std::string line; std::getline(status, line);)
+        if (line.rfind("VmRSS:", 0) == 0) s.rss_kb = std::stol(line.substr(6));
+    return s;
+}
+
+double pct(std::vector<double>& v, double p) {
+    if (v.empty()) return NAN;
+    const auto i = static_cast<std::size_t>(p / 100 * static_cast<double>(v.size() - 1));
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(i), v.end());
+    return v[i];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    int viewers = 200;
+    double seconds = 60;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--viewers" && i + 1 < argc)
+            viewers = std::clamp(std::atoi(argv[++i]), 1, 2000);
+        else if (a == "--seconds" && i + 1 < argc)
+            seconds = std::clamp(std::atof(argv[++i]), 1.0, 600.0);
+        else {
+            std::fprintf(stderr, "usage: facecast-bench-live-load [--viewers N] [--seconds S]\n");
+            return 2;
+        }
+    }
+    int port_pipe[2], stats_pipe[2];
+    if (pipe(port_pipe) != 0 || pipe(stats_pipe) != 0) return 1;
+    const pid_t child = fork();  // before any thread exists
+    if (child < 0) return 1;
+    if (child == 0) serve(port_pipe[1], stats_pipe[1]);
+    int port = 0;
+    if (read(port_pipe[0], &port, sizeof port) != sizeof port) {
+        std::fprintf(stderr, "the server did not start\n");
+        return 1;
+    }
+    const std::string url = "ws://127.0.0.1:" + std::to_string(port) + "/room/load";
+    int rc = 0;
+    try {
+        // The speech: the five sentences, looped to `seconds`.
+        std::vector<float> one;
+        for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
+            const auto f = read_audio_file(
+                kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"),
+                16000);
+            one.insert(one.end(), f.begin(), f.end());
+        }
+        std::vector<float> pcm;
+        while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
+            pcm.insert(pcm.end(), one.begin(), one.end());
+        pcm.resize(static_cast<std::size_t>(seconds * 16000));
+
+        const auto t0 = Clock::now();
+        std::vector<ProcSample> samples{sample(child, t0)};
+        auto hub = std::make_shared<player::LiveHub>();
+        std::vector<std::unique_ptr<player::LiveSource>> sources;
+        player::LiveSourceOptions vo;
+        vo.url = url;
+        vo.decode_audio = false;
+        vo.max_pending_seconds = 120;
+        for (int v = 0; v < viewers; ++v)
+            sources.push_back(std::make_unique<player::LiveSource>(vo, hub));
+        const double connect_s = std::chrono::duration<double>(Clock::now() - t0).count();
+        samples.push_back(sample(child, t0));
+
+        LiveClientOptions po;
+        po.url = url;
+        po.role = "publish";
+        po.token = "bench";
+        LiveClient pub(po);
+        constexpr std::size_t kChunk = 320;
+        std::vector<Clock::time_point> entered((pcm.size() + kChunk - 1) / kChunk);
+        std::atomic<bool> published{false};
+        std::thread publisher([&] {
+            wire::Start st;
+            st.sample_rate = 16000;
+            pub.send(st);
+            const auto start = Clock::now() + std::chrono::milliseconds(50);
+            for (std::size_t k = 0; k < entered.size(); ++k) {
+                const std::size_t at = k * kChunk, n = std::min(kChunk, pcm.size() - at);
+                std::this_thread::sleep_until(
+                    start + std::chrono::microseconds((at + n) * 1000000 / 16000));
+                std::vector<std::uint8_t> b(n * 2);
+                for (std::size_t i = 0; i < n; ++i) {
+                    const auto x = static_cast<std::int16_t>(std::lround(pcm[at + i] * 32768.0f));
+                    b[2 * i] = static_cast<std::uint8_t>(x & 0xff);
+                    b[2 * i + 1] = static_cast<std::uint8_t>((x >> 8) & 0xff);
+                }
+                entered[k] = Clock::now();
+                pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3, b));
+            }
+            pub.send(wire::Stop{});
+            published = true;
+        });
+
+        struct Seen {
+            std::size_t frames = 0, packets = 0, gaps = 0, skips = 0;
+            std::int64_t last = -1;
+            bool idle = false;
+        };
+        std::vector<Seen> seen(sources.size());
+        std::vector<double> latency;
+        latency.reserve(static_cast<std::size_t>(viewers) *
+                        static_cast<std::size_t>(seconds * 25 + 100));
+        std::vector<std::pair<std::uint32_t, Clock::time_point>> pending_latency;
+        auto last_sample = Clock::now();
+        const auto deadline = Clock::now() + std::chrono::duration<double>(seconds + 30);
+        for (;;) {
+            bool all_idle = true;
+            for (std::size_t v = 0; v < sources.size(); ++v) {
+                player::LiveSource::Batch b = sources[v]->take();
+                Seen& s = seen[v];
+                for (const auto& f : b.frames) {
+                    ++s.frames;
+                    if (s.last >= 0 && f.number != s.last + 1) ++s.gaps;
+                    s.last = f.number;
+                    pending_latency.emplace_back(f.number, f.received);
+                }
+                s.packets += b.audio.size();
+                for (const auto& e : b.events) {
+                    if (e.kind == player::LiveEvent::Kind::Skipped) ++s.skips;
+                    if (e.kind == player::LiveEvent::Kind::Idle ||
+                        e.kind == player::LiveEvent::Kind::Closed)
+                        s.idle = true;
+                }
+                all_idle = all_idle && s.idle;
+            }
+            // Latency needs the publisher's times, written before the frame could exist.
+            for (const auto& [n, t] : pending_latency) {
+                const std::int64_t t48 = codec::frame_time(n, 25);
+                const std::size_t k =
+                    std::min(static_cast<std::size_t>(t48 / 3) / kChunk, entered.size() - 1);
+                if (static_cast<std::size_t>(t48 / 3) < pcm.size())
+                    latency.push_back(
+                        std::chrono::duration<double, std::milli>(t - entered[k]).count());
+            }
+            pending_latency.clear();
+            if (Clock::now() - last_sample > std::chrono::seconds(5)) {
+                samples.push_back(sample(child, t0));
+                last_sample = Clock::now();
+            }
+            if ((all_idle && published) || Clock::now() > deadline) break;
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        samples.push_back(sample(child, t0));
+        publisher.join();
+
+        // Every viewer must have seen every frame and packet the best-served one saw.
+        std::size_t most_frames = 0, most_packets = 0, least_frames = SIZE_MAX,
+                    least_packets = SIZE_MAX;
+        std::size_t gaps = 0, skips = 0, idle = 0;
+        for (const Seen& s : seen) {
+            most_frames = std::max(most_frames, s.frames);
+            least_frames = std::min(least_frames, s.frames);
+            most_packets = std::max(most_packets, s.packets);
+            least_packets = std::min(least_packets, s.packets);
+            gaps += s.gaps;
+            skips += s.skips;
+            idle += s.idle;
+        }
+        const std::size_t expected_frames = static_cast<std::size_t>(std::ceil(seconds * 25));
+        std::size_t lost = 0;
+        for (const Seen& s : seen) lost += most_frames - s.frames;
+
+        kill(child, SIGTERM);
+        char stats[512] = {};
+        const ssize_t n = read(stats_pipe[0], stats, sizeof stats - 1);
+        int status = 0;
+        waitpid(child, &status, 0);
+
+        std::printf(
+            "%d viewers, %.0f s of speech (one session), connected in %.2f s; %zu of %d viewers "
+            "saw the "
+            "session end.\n\n",
+            viewers, seconds, connect_s, idle, viewers);
+        std::printf(
+            "| frames per viewer (expected ~%zu) | frames lost | gaps in frame numbers | audio "
+            "packets per "
+            "viewer | skips | face latency p50 / p90 / p99 / max (ms) |\n",
+            expected_frames);
+        std::printf("|---|---:|---:|---|---:|---|\n");
+        std::printf("| %zu .. %zu | %zu | %zu | %zu .. %zu | %zu | %.0f / %.0f / %.0f / %.0f |\n\n",
+                    least_frames, most_frames, lost, gaps, least_packets, most_packets, skips,
+                    pct(latency, 50), pct(latency, 90), pct(latency, 99), pct(latency, 100));
+        std::printf("Server process (%s):\n\n", n > 0 ? stats : "no stats");
+        std::printf(
+            "| time (s) | CPU since previous row (%% of one core) | RSS (MB) "
+            "|\n|---:|---:|---:|\n");
+        for (std::size_t i = 0; i < samples.size(); ++i) {
+            const double cpu = i == 0 ? 0
+                                      : 100 * (samples[i].cpu - samples[i - 1].cpu) /
+                                            std::max(1e-9, samples[i].t - samples[i - 1].t);
+            std::printf("| %.1f | %.0f | %.1f |\n", samples[i].t, cpu,
+                        static_cast<double>(samples[i].rss_kb) / 1024);
+        }
+        if (lost || gaps || skips) rc = 3;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "facecast-bench-live-load: %s\n", e.what());
+        kill(child, SIGTERM);
+        waitpid(child, nullptr, 0);
+        rc = 1;
+    }
+    return rc;
+}

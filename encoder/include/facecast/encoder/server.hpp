@@ -1,0 +1,187 @@
+// The live server (facecast-serve) and a small client of its protocol (docs/protocol.md).
+//
+// Server: one libwebsockets context on one service thread accepts every connection, serves the
+// web client's static files, and moves messages; each room with a publisher has an encoder thread
+// of its own that runs the speech encoder incrementally (SpeechEncoder with PocketSphinx for
+// audio, FaceEncoder with espeak-ng's phones for text) and hands the service thread Opus packets
+// and FBA planes in timestamp order, the audio held back until the face of the same time is
+// settled. The service thread copies nothing per viewer: one buffer per message is shared by
+// every viewer's queue. Every queue is bounded (a slow viewer skips to the next intra plane, one
+// that stops reading is dropped), every message is size-limited and checked
+// (formats/wire.hpp), and a connection that breaks the protocol is closed with a reason without
+// touching any other.
+//
+// LiveClient: a WebSocket client of one room (a publisher or a viewer), with a service thread of
+// its own: for facecast-publish, the tests and the benchmarks.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "facecast/encoder/pipeline.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/formats/wire.hpp"
+
+namespace facecast::encoder {
+
+struct ServerOptions {
+    std::string bind;  // an address to listen on ("127.0.0.1", "::1"); empty: every interface
+    int port = 8080;   // 0: a free port (Server::port() tells which)
+    std::string publish_token;                       // required, not empty
+    std::map<std::string, std::string> view_tokens;  // room -> token; other rooms are open
+    std::filesystem::path web_root;                  // GET / and its files; empty: none
+    std::filesystem::path tls_cert, tls_key;         // both or neither (PEM)
+
+    // Live settings. The face waits for the dominance model's look-ahead and the recognizer's
+    // stability lag; the audio is held back as long, so both leave in sync.
+    double lookahead_seconds = 0.08;
+    double stability_lag_seconds = 0.02;
+    double intra_seconds = 2.0;
+    double fps = 25;
+    // The recognizer (model paths, tuning); its transcript and stability lag are set per session.
+    PocketSphinxOptions recognizer;
+    // The recognizer's phones are taken as facecast-encode takes them (every 200 ms of audio), so
+    // that however the publisher cuts its audio the room gets what the offline encoder writes
+    // (PocketSphinx cuts runs of silence where it is asked for phones). Speech is not delayed by
+    // it; the end of a pause may be, by up to this much. 0: take them as they come.
+    std::int64_t offline_take_samples = 3200;  // 16 kHz samples
+
+    std::size_t max_message = formats::wire::kDefaultMaxMessage;
+    double viewer_queue_seconds = 2.0;     // media queued for one viewer before it skips ahead
+    double viewer_timeout_seconds = 10.0;  // a viewer whose socket takes nothing this long: dropped
+    std::size_t max_connections = 4096;    // WebSocket connections at once (more: HTTP 503)
+    bool pace_text = true;  // "say": send the speech at real-time pace (false: as fast as made)
+
+    // One line per event (connections, sessions, closes); empty: silent.
+    std::function<void(const std::string&)> log;
+};
+
+// The encoder settings a room uses for a session, and so the offline encoder's for the same output
+// (facecast-encode with --lookahead and the same recognizer settings).
+SpeechEncoderOptions live_speech_options(const ServerOptions& options, const std::string& lang);
+FaceEncoderOptions live_face_options(const ServerOptions& options, const std::string& lang);
+PocketSphinxOptions live_recognizer_options(const ServerOptions& options,
+                                            const std::optional<std::string>& transcript);
+// The delay the server nominally adds (hello's latency_ms): look-ahead, stability lag, the
+// recognizer's 50 ms decision interval and one frame.
+int live_latency_ms(const ServerOptions& options);
+
+struct ServerStats {
+    std::uint64_t connections = 0;  // WebSocket connections accepted, ever
+    std::uint64_t http_requests = 0;
+    std::uint64_t rejected = 0;          // upgrades refused (bad token, bad URL, full)
+    std::uint64_t closed_malformed = 0;  // closed for a bad message (1008, 1009)
+    std::uint64_t dropped_not_reading = 0;
+    std::uint64_t skips = 0;  // "skipped" sent to slow viewers
+    std::uint64_t sessions = 0;
+    std::uint64_t media_sent = 0;             // media messages written to viewers
+    std::size_t viewers = 0;                  // now
+    std::size_t publishers = 0;               // now
+    std::size_t rooms = 0;                    // now
+    std::size_t queued_bytes = 0;             // in viewer queues, now
+    std::size_t peak_queued_bytes = 0;        // largest queued_bytes seen
+    std::size_t peak_viewer_queue_bytes = 0;  // largest one viewer's queue
+};
+
+class Server {
+  public:
+    // Listens (throws std::runtime_error when it cannot: port in use, unreadable certificate,
+    // bad options).
+    explicit Server(ServerOptions options);
+    ~Server();  // stop(), and join start()'s thread (a run() on another thread must have returned)
+    Server(const Server&) = delete;
+    Server& operator=(const Server&) = delete;
+
+    int port() const;
+    void run();    // services connections on this thread until stop()
+    void start();  // run() on a thread of its own
+    void stop();   // from any thread, or a signal handler; returns at once
+    ServerStats stats() const;
+    const ServerOptions& options() const;
+
+  private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// ---------------------------------------------------------------------------------------------
+
+struct LiveClientOptions {
+    std::string url;            // ws://HOST:PORT/room/NAME or wss://...
+    std::string role = "view";  // "view" or "publish"
+    std::string token;          // sent as the token query parameter when not empty
+    bool insecure_tls = false;  // wss: accept a self-signed certificate and any host name
+    std::size_t max_message = 4 * 1024 * 1024;  // what this client accepts
+    double connect_timeout_seconds = 10;
+};
+
+// A connection to one room. Received messages are queued in order; receive() takes them.
+class LiveClient {
+  public:
+    // Connects and waits for the upgrade. Throws std::runtime_error naming the URL and why
+    // (refused, HTTP status such as 403, timeout).
+    explicit LiveClient(LiveClientOptions options);
+    ~LiveClient();
+    LiveClient(const LiveClient&) = delete;
+    LiveClient& operator=(const LiveClient&) = delete;
+
+    struct Message {
+        bool binary = false;
+        std::vector<std::uint8_t> data;
+        std::chrono::steady_clock::time_point received;
+    };
+    // The next message, waiting up to timeout_seconds; nothing on timeout or once closed and
+    // drained.
+    std::optional<Message> receive(double timeout_seconds);
+    // Waits for the next text message that parses (as from the server) to a T, skipping others.
+    template <class T>
+    std::optional<T> receive_control(double timeout_seconds);
+
+    void send_text(const std::string& text);
+    void send_binary(std::vector<std::uint8_t> message);
+    void send(const formats::wire::Control& message) {
+        send_text(formats::wire::encode_control(message));
+    }
+    // Bytes given to send_*() and not yet written to the socket.
+    std::size_t unsent_bytes() const;
+    // Blocks until unsent_bytes() <= limit or the connection closed.
+    void wait_unsent_below(std::size_t limit);
+    void close(int code = formats::wire::kCloseNormal, const std::string& reason = "");
+
+    bool closed() const;
+    int close_code() const;  // the peer's close code (0 while open, 1006 if none was sent)
+    std::string close_reason() const;
+
+  private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+template <class T>
+std::optional<T> LiveClient::receive_control(double timeout_seconds) {
+    const auto until = std::chrono::steady_clock::now() +
+                       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                           std::chrono::duration<double>(timeout_seconds));
+    for (;;) {
+        const double left =
+            std::chrono::duration<double>(until - std::chrono::steady_clock::now()).count();
+        if (left <= 0) return std::nullopt;
+        std::optional<Message> m = receive(left);
+        if (!m) return std::nullopt;
+        if (m->binary) continue;
+        const std::string text(m->data.begin(), m->data.end());
+        formats::wire::Control c =
+            formats::wire::parse_control(text, formats::wire::Sender::Server, 1u << 30);
+        if (T* t = std::get_if<T>(&c)) return *t;
+    }
+}
+
+}  // namespace facecast::encoder

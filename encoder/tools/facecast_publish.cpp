@@ -1,0 +1,193 @@
+// facecast-publish: speech into a live room of facecast-serve (docs/protocol.md). A recording is
+// read as the offline encoder reads it (mono, 16 kHz) and sent as PCM, at real-time pace with
+// --realtime (a live source) or as fast as the server takes it; --say has the server speak text.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/server.hpp"
+
+namespace {
+
+using namespace facecast;
+using namespace facecast::encoder;
+namespace wire = formats::wire;
+
+constexpr const char* kUsage =
+    "usage: facecast-publish ws://HOST:PORT/room/NAME --token T IN.wav [--realtime]\n"
+    "                        [--text \"words\"] [--lang en|zh] [--chunk-ms N] [--format "
+    "auto|s16|f32]\n"
+    "       facecast-publish ws://HOST:PORT/room/NAME --token T --say \"text\" [--lang en|zh]\n"
+    "       (wss://... with --insecure accepts a self-signed certificate)\n";
+
+constexpr int kRate = 16000;
+
+struct UsageError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+struct Args {
+    std::string url, token, input, say, text, lang = "en", format = "auto";
+    bool realtime = false, insecure = false, quiet = false;
+    int chunk_ms = 20;
+};
+
+Args parse(int argc, char** argv) {
+    Args a;
+    for (int i = 1; i < argc; ++i) {
+        const std::string s = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) throw UsageError(s + " needs a value");
+            return argv[++i];
+        };
+        if (s == "--token")
+            a.token = value();
+        else if (s == "--say")
+            a.say = value();
+        else if (s == "--text")
+            a.text = value();
+        else if (s == "--lang") {
+            a.lang = value();
+            if (a.lang != "en" && a.lang != "zh") throw UsageError("--lang takes en or zh");
+        } else if (s == "--realtime")
+            a.realtime = true;
+        else if (s == "--insecure")
+            a.insecure = true;
+        else if (s == "--quiet")
+            a.quiet = true;
+        else if (s == "--chunk-ms") {
+            a.chunk_ms = std::atoi(value().c_str());
+            if (a.chunk_ms < 5 || a.chunk_ms > 1000) throw UsageError("--chunk-ms takes 5 to 1000");
+        } else if (s == "--format") {
+            a.format = value();
+            if (a.format != "auto" && a.format != "s16" && a.format != "f32")
+                throw UsageError("--format takes auto, s16 or f32");
+        } else if (!s.empty() && s[0] == '-')
+            throw UsageError("unknown option '" + s + "'");
+        else if (a.url.empty())
+            a.url = s;
+        else if (a.input.empty())
+            a.input = s;
+        else
+            throw UsageError("unexpected argument '" + s + "'");
+    }
+    if (a.url.empty()) throw UsageError("the room's URL is required");
+    if (a.token.empty()) throw UsageError("--token is required");
+    if (a.input.empty() == a.say.empty()) throw UsageError("give either IN.wav or --say \"text\"");
+    return a;
+}
+
+// Waits for the session's end ("idle" or "gone"), reporting errors.
+bool wait_idle(LiveClient& c, double seconds) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < until) {
+        auto m = c.receive(0.5);
+        if (!m) {
+            if (c.closed()) return false;
+            continue;
+        }
+        if (m->binary) continue;
+        const wire::Control ctl = wire::parse_control(std::string(m->data.begin(), m->data.end()),
+                                                      wire::Sender::Server, 1u << 24);
+        if (const auto* e = std::get_if<wire::ErrorMessage>(&ctl))
+            throw std::runtime_error("the server says: " + e->reason);
+        if (const auto* p = std::get_if<wire::PublisherMessage>(&ctl))
+            if (p->state != wire::PublisherState::Live) return true;
+    }
+    return false;
+}
+
+int publish(const Args& a) {
+    LiveClientOptions co;
+    co.url = a.url;
+    co.role = "publish";
+    co.token = a.token;
+    co.insecure_tls = a.insecure;
+    LiveClient client(co);
+    const auto hello = client.receive_control<wire::Hello>(10);
+    if (!hello) throw std::runtime_error(a.url + ": no hello from the server");
+    if (!a.quiet)
+        std::fprintf(stderr, "facecast-publish: room %s, latency %d ms\n", hello->room.c_str(),
+                     hello->latency_ms);
+
+    if (!a.say.empty()) {
+        client.send(wire::Say{a.say, a.lang});
+        if (!wait_idle(client, 600)) throw std::runtime_error("the session did not end");
+        client.close();
+        return 0;
+    }
+
+    AudioFileReader reader(a.input, kRate);
+    const AudioSourceInfo& src = reader.source();
+    const bool lossless_s16 = src.sample_rate == kRate && src.channels == 1 &&
+                              src.format.find("16 bit PCM") != std::string::npos;
+    const bool s16 = a.format == "s16" || (a.format == "auto" && lossless_s16);
+    wire::Start start;
+    start.audio = s16 ? wire::PublishAudio::PcmS16le : wire::PublishAudio::PcmF32le;
+    start.sample_rate = kRate;
+    start.channels = 1;
+    start.lang = a.lang;
+    if (!a.text.empty()) start.text = a.text;
+    client.send(start);
+
+    const std::size_t chunk = static_cast<std::size_t>(kRate * a.chunk_ms / 1000);
+    const auto t0 = std::chrono::steady_clock::now();
+    std::int64_t sent = 0;
+    for (;;) {
+        const std::vector<float> pcm = reader.read(chunk);
+        if (pcm.empty()) break;
+        std::vector<std::uint8_t> payload;
+        if (s16) {
+            payload.resize(pcm.size() * 2);
+            for (std::size_t i = 0; i < pcm.size(); ++i) {
+                const long v =
+                    std::lround(std::clamp(pcm[i], -1.0f, 32767.0f / 32768.0f) * 32768.0f);
+                const auto u = static_cast<std::uint16_t>(static_cast<std::int16_t>(v));
+                payload[2 * i] = static_cast<std::uint8_t>(u);
+                payload[2 * i + 1] = static_cast<std::uint8_t>(u >> 8);
+            }
+        } else {
+            payload.resize(pcm.size() * 4);
+            std::memcpy(payload.data(), pcm.data(), payload.size());
+        }
+        if (a.realtime) {
+            std::this_thread::sleep_until(t0 + std::chrono::microseconds(sent * 1000000 / kRate));
+        } else {
+            client.wait_unsent_below(256 * 1024);
+        }
+        client.send_binary(wire::encode_publish_audio(sent * codec::kClockRate / kRate, payload));
+        sent += static_cast<std::int64_t>(pcm.size());
+        if (client.closed()) break;
+    }
+    client.send(wire::Stop{});
+    const bool ended = wait_idle(client, 120);
+    if (client.closed() && client.close_code() != wire::kCloseNormal)
+        throw std::runtime_error("the server closed the connection: " +
+                                 std::to_string(client.close_code()) + " " + client.close_reason());
+    client.close();
+    if (!a.quiet)
+        std::fprintf(stderr, "facecast-publish: %.2f s of audio sent%s\n",
+                     static_cast<double>(sent) / kRate, ended ? "" : " (no end of session seen)");
+    return ended ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    try {
+        return publish(parse(argc, argv));
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "facecast-publish: %s\n%s", e.what(), kUsage);
+        return 2;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "facecast-publish: error: %s\n", e.what());
+        return 1;
+    }
+}
