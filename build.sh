@@ -22,7 +22,7 @@ PACKAGES=(
   libopus-dev libopusfile-dev libopusenc-dev libogg-dev
   nlohmann-json3-dev libstb-dev fonts-dejavu-core
   # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
-  libdraco-dev draco libtinygltf-dev libglm-dev
+  libdraco-dev draco libtinygltf-dev libglm-dev zlib1g-dev
   libegl-dev libgl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
   # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
@@ -49,6 +49,8 @@ install_missing() {
 build_release() {
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
   cmake --build build -j "$JOBS"
+  log "web client (web/build.sh -> build/web)"
+  bash web/build.sh build/web
 }
 
 build_sanitized() {
@@ -65,7 +67,9 @@ run_demo() {
     --fap demo/out.fap --fba demo/out.fba --visemes demo/out.tsv --plot demo/out.png
   "$bin/facecast-fba" info demo/out.ogg
   "$bin/facecast-conform" check demo/out.ogg | tail -n 1
-  log "demo/out.ogg (Opus + FBA), demo/out.fap, demo/out.png (dominance functions and FAP curves)"
+  log "rendering the default head speaking it (headless OpenGL) into demo/out.mp4"
+  "$bin/facecast-play" demo/out.ogg --render demo/out.mp4 --size 512x512
+  log "demo/out.ogg (Opus + FBA), demo/out.fap, demo/out.png (dominance functions and FAP curves), demo/out.mp4"
 }
 
 # The libFuzzer targets (conformance/fuzz/README.md): a clang build of their own in build-fuzz/,
@@ -81,6 +85,8 @@ run_fuzz() {
 run_tests() {
   log "tests (Release)"
   ctest --test-dir build --output-on-failure -j "$JOBS"
+  log "web client end to end in headless Chromium (web/test/browser_test.mjs)"
+  node web/test/browser_test.mjs
   log "unit tests under AddressSanitizer + UndefinedBehaviorSanitizer"
   build_sanitized
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \

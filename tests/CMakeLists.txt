@@ -40,6 +40,8 @@ facecast_test(facecast_formats_tests
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(TEST_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+# The fuzz regressions replay head and wire inputs too.
+target_compile_definitions(facecast_formats_tests PRIVATE FACECAST_FUZZ_HEAD_LOADER FACECAST_FUZZ_WIRE)
 # The container test makes real Opus packets.
 target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS)
 
@@ -83,3 +85,17 @@ add_test(NAME facecast_encode_cli
           $<TARGET_FILE:facecast-conform> $<TARGET_FILE:facecast-fba>)
 set_tests_properties(facecast_encode_cli PROPERTIES LABELS "unit;cli")
 
+# The web client (web/; web/build.sh makes build/web, ./build.sh runs it first, the fixture makes
+# it when ctest runs alone): the WebAssembly FBA decoder against the conformance vectors and
+# cases, and the whole conformance suite through it.
+add_test(NAME facecast_web_build COMMAND bash ${CMAKE_SOURCE_DIR}/web/build.sh ${CMAKE_BINARY_DIR}/web)
+set_tests_properties(facecast_web_build PROPERTIES LABELS web FIXTURES_SETUP web_client TIMEOUT 300)
+add_test(NAME facecast_web_wasm COMMAND node --test ${CMAKE_SOURCE_DIR}/web/test/wasm_decoder.test.mjs)
+set_tests_properties(facecast_web_wasm PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
+  ENVIRONMENT "FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web;FACECAST_SHARED_DIR=${FACECAST_SHARED_DIR}")
+add_test(NAME facecast_web_wasm_conform
+  COMMAND $<TARGET_FILE:facecast-conform> run
+          --decoder "node ${CMAKE_SOURCE_DIR}/web/test/wasm_decode_cli.mjs {input} {output}"
+          ${CMAKE_SOURCE_DIR}/conformance/testcases)
+set_tests_properties(facecast_web_wasm_conform PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
+  ENVIRONMENT "FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web")
