@@ -321,12 +321,30 @@ std::unique_ptr<draco::Mesh> decode_draco_mesh(std::span<const std::uint8_t> dat
     return std::move(r).value();
 }
 
+// `expected_points`: what the accessor's count says. Draco allocates for the point count its
+// header declares before it decodes a single value, so a forged count (2^28, 2^31 - 1) would cost
+// gigabytes before any check could reject the file. A Draco point cloud starts with the 11-byte
+// header ("DRACO", version 2 bytes, encoder type, method, flags 2 bytes) and, with no metadata
+// (flag 0x8000), the geometry data opens with the point count as a little-endian 32-bit integer,
+// for both the sequential and the k-d tree method (draco/compression/point_cloud/
+// point_cloud_{sequential,kd_tree}_decoder.cc); our tables never carry metadata.
 std::unique_ptr<draco::PointCloud> decode_draco_points(std::span<const std::uint8_t> data,
+                                                       std::uint64_t expected_points,
                                                        const std::string& where) {
     draco::DecoderBuffer buf;
     buf.Init(reinterpret_cast<const char*>(data.data()), data.size());
     auto type = draco::Decoder::GetEncodedGeometryType(&buf);
     if (!type.ok() || type.value() != draco::POINT_CLOUD) bad(where + ": not a Draco point cloud");
+    constexpr std::size_t kHeader = 11;
+    if (data.size() < kHeader + 4) bad(where + ": the Draco table is truncated");
+    const unsigned flags = data[9] | (unsigned{data[10]} << 8);
+    if (flags & 0x8000u) bad(where + ": the Draco table carries metadata (not written here)");
+    const std::uint64_t declared = data[kHeader] | (std::uint64_t{data[kHeader + 1]} << 8) |
+                                   (std::uint64_t{data[kHeader + 2]} << 16) |
+                                   (std::uint64_t{data[kHeader + 3]} << 24);
+    if (declared != expected_points)
+        bad(where + ": the Draco table declares " + std::to_string(declared) +
+            " entries, count says " + std::to_string(expected_points));
     draco::Decoder dec;
     auto r = dec.DecodePointCloudFromBuffer(&buf);
     if (!r.ok()) bad(where + ": Draco: " + r.status().error_msg_string());
@@ -1015,7 +1033,7 @@ Table read_table(const Reader& r, const json& j, const std::string& where, std::
     if (count == 0) return t;
     const auto data = r.view(member(j, "bufferView", where), where + ".bufferView");
     const json& atts = member(j, "attributes", where);
-    const auto pc = decode_draco_points(data, where);
+    const auto pc = decode_draco_points(data, static_cast<std::uint64_t>(count), where);
     if (pc->num_points() != static_cast<std::uint64_t>(count))
         bad(where + ": the Draco table has " + std::to_string(pc->num_points()) +
             " entries, count says " + std::to_string(count));

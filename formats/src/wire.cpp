@@ -176,6 +176,14 @@ json parse_json(std::string_view text) {
     return j;
 }
 
+// At most `max` bytes of `s`, never ending inside a UTF-8 sequence.
+std::string utf8_prefix(std::string_view s, std::size_t max) {
+    if (s.size() <= max) return std::string(s);
+    std::size_t n = max;
+    while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0) == 0x80) --n;
+    return std::string(s.substr(0, n));
+}
+
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
 bool allowed(std::string_view type, Sender from) {
@@ -273,11 +281,7 @@ WireError::WireError(int close_code, const std::string& reason)
     : std::runtime_error(reason), code_(close_code) {}
 
 std::string WireError::truncate_reason(std::string_view reason) {
-    if (reason.size() <= kMaxReason) return std::string(reason);
-    std::size_t n = kMaxReason;
-    // Back up to the start of a UTF-8 sequence.
-    while (n > 0 && (static_cast<unsigned char>(reason[n]) & 0xC0) == 0x80) --n;
-    return std::string(reason.substr(0, n));
+    return utf8_prefix(reason, kMaxReason);
 }
 
 std::string_view to_string(PublisherState s) {
@@ -633,7 +637,8 @@ Control parse_control(std::string_view text, Sender from, std::size_t max_messag
             e.reason = get_string(required(o, "error", "reason"), "error", "reason", 1024);
             return e;
         }
-        return UnknownMessage{type.substr(0, 64)};
+        // Cut where a character starts: half a character would come back as U+FFFD.
+        return UnknownMessage{utf8_prefix(type, 64)};
     }
     if (type == "request_intra") return RequestIntra{};
     if (type == "start") return parse_start(o);

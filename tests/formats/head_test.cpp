@@ -10,6 +10,7 @@
 #include <string>
 
 #include "facecast/formats/head.hpp"
+#include "test_tracks.hpp"
 
 using namespace facecast;
 using formats::HeadAsset;
@@ -292,6 +293,16 @@ TEST_CASE("head: corrupt and truncated files are rejected with the file's name",
     CHECK_THAT(message(not_glb), Catch::Contains("not a glTF binary"));
     CHECK_THROWS_WITH(formats::read_head("/nonexistent/head.glb"),
                       Catch::Contains("/nonexistent/head.glb"));
+}
+
+// Found by head_loader_fuzz: a table whose Draco header declares 2^28 points made Draco allocate
+// gigabytes before the count could be compared with the accessor's.
+TEST_CASE("head: a Draco table declaring more entries than its accessor is refused first",
+          "[head]") {
+    const auto file =
+        test::source_dir() / "tests/fuzz_regressions/head_loader/draco_point_count_1gib.glb";
+    CHECK_THROWS_WITH(formats::read_head(file),
+                      Catch::Contains("declares 268435456 entries, count says"));
 }
 
 TEST_CASE("head: edits of the JSON are checked", "[head]") {
