@@ -27,6 +27,7 @@ if(FACECAST_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+add_subdirectory(cli)
 add_subdirectory(codec)
 add_subdirectory(formats)
 add_subdirectory(encoder)

@@ -19,6 +19,7 @@ add_library(facecast_player
   src/media_source.cpp
   src/video_export.cpp
   src/live_source.cpp
+  src/live_room.cpp
 )
 add_library(facecast::player ALIAS facecast_player)
 target_include_directories(facecast_player PUBLIC include PRIVATE src)
@@ -34,4 +35,4 @@ target_compile_definitions(facecast_player PRIVATE FACECAST_HAVE_ZLIB)
 add_executable(facecast-head tools/facecast_head.cpp)
 target_link_libraries(facecast-head PRIVATE facecast::player)
 add_executable(facecast-play tools/facecast_play.cpp)
-target_link_libraries(facecast-play PRIVATE facecast::player)
+target_link_libraries(facecast-play PRIVATE facecast::player facecast::cli)

@@ -72,6 +72,11 @@ facecast_test(facecast_player_tests
     player/render_test.cpp
     player/av_sync_test.cpp
   LIBS facecast::player)
+# The player following a live room of the real server: the one test binary that links both
+# (the player itself never links the encoder).
+facecast_test(facecast_live_tests
+  SOURCES player/live_room_test.cpp
+  LIBS facecast::player facecast::encoder)
 
 facecast_test(facecast_conformance_tests
   SOURCES conformance/conformance_test.cpp
@@ -84,6 +89,10 @@ add_test(NAME facecast_encode_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_encode_test.sh $<TARGET_FILE:facecast-encode>
           $<TARGET_FILE:facecast-conform> $<TARGET_FILE:facecast-fba>)
 set_tests_properties(facecast_encode_cli PROPERTIES LABELS "unit;cli")
+add_test(NAME facecast_play_live_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_play_live_test.sh $<TARGET_FILE:facecast-serve>
+          $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)
+set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180)
 
 # The web client (web/; web/build.sh makes build/web, ./build.sh runs it first, the fixture makes
 # it when ctest runs alone): the WebAssembly FBA decoder against the conformance vectors and

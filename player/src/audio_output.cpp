@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <deque>
 #include <mutex>
 #include <thread>
 
@@ -35,8 +36,84 @@ struct AudioOutput::Impl {
     std::int64_t delay = 0;
     SteadyClock::time_point measured;
 
+    // Live outputs: the queue push() fills, and where the writer had to play silence instead
+    // (intervals of `written`, merged when adjacent), so that position() can leave them out.
+    bool live = false;
+    std::deque<float> queue;
+    std::int64_t pushed = 0;                                             // frames
+    mutable std::deque<std::pair<std::int64_t, std::int64_t>> silences;  // (start, length), frames
+    std::int64_t silence_total = 0;
+    mutable std::int64_t silence_heard = 0;  // of intervals pruned as wholly heard
+    // Live without a device: the wall clock, held when the queue is empty.
+    mutable std::int64_t virtual_heard = 0;
+    mutable SteadyClock::time_point virtual_at;
+
     std::int64_t to_clock(std::int64_t frames) const {
         return frames * codec::kClockRate / std::max(1, clip.sample_rate);
+    }
+
+    // The pushed samples heard by the time `heard` (frames of `written`, silence included).
+    std::int64_t content_before(std::int64_t heard) const {
+        std::int64_t silent = silence_heard;
+        while (!silences.empty() && silences.front().first + silences.front().second <= heard) {
+            // Never again partly ahead of the clock: fold it into the base (keeps the deque short).
+            silence_heard += silences.front().second;
+            silent += silences.front().second;
+            silences.pop_front();
+        }
+        for (const auto& [start, len] : silences)
+            silent += std::clamp<std::int64_t>(heard - start, 0, len);
+        return std::clamp<std::int64_t>(heard - silent, 0, pushed);
+    }
+
+    void run_live() {
+        const int ch = clip.channels;
+        const std::int64_t chunk = std::max<std::int64_t>(256, clip.sample_rate / 100);  // ~10 ms
+        std::vector<float> buf(static_cast<std::size_t>(chunk * ch));
+        while (!stopping) {
+            std::int64_t n = 0;
+            {
+                std::lock_guard lock(mutex);
+                n = std::min<std::int64_t>(chunk, static_cast<std::int64_t>(queue.size()) / ch);
+                std::copy_n(queue.begin(), n * ch, buf.begin());
+                queue.erase(queue.begin(), queue.begin() + n * ch);
+            }
+            const bool silent = n == 0;
+            if (silent) {
+                n = chunk;
+                std::fill(buf.begin(), buf.end(), 0.0f);
+            }
+            std::int64_t off = 0;
+            while (off < n && !stopping) {
+                const snd_pcm_sframes_t w =
+                    snd_pcm_writei(pcm, &buf[static_cast<std::size_t>(off * ch)],
+                                   static_cast<snd_pcm_uframes_t>(n - off));
+                if (w < 0) {
+                    if (snd_pcm_recover(pcm, static_cast<int>(w), 1) < 0) {
+                        stopping = true;
+                        break;
+                    }
+                    continue;
+                }
+                snd_pcm_sframes_t d = 0;
+                if (snd_pcm_delay(pcm, &d) < 0) d = 0;
+                std::lock_guard lock(mutex);
+                if (silent) {
+                    if (!silences.empty() &&
+                        silences.back().first + silences.back().second == written)
+                        silences.back().second += w;
+                    else
+                        silences.emplace_back(written, w);
+                    silence_total += w;
+                }
+                off += w;
+                written += w;
+                delay = d;
+                measured = SteadyClock::now();
+            }
+        }
+        std::lock_guard lock(mutex);
+        done = true;
     }
 
     void run() {
@@ -69,6 +146,8 @@ struct AudioOutput::Impl {
     }
 };
 
+AudioOutput::AudioOutput() : impl_(std::make_unique<Impl>()) {}
+
 AudioOutput::AudioOutput(const AudioClip& clip, std::int64_t duration,
                          const AudioOutputOptions& options)
     : impl_(std::make_unique<Impl>()) {
@@ -79,6 +158,46 @@ AudioOutput::AudioOutput(const AudioClip& clip, std::int64_t duration,
         a.description = "silent (no audio)";
         return;
     }
+    open_device(options);
+}
+
+std::unique_ptr<AudioOutput> AudioOutput::live(int sample_rate, int channels,
+                                               const AudioOutputOptions& options) {
+    std::unique_ptr<AudioOutput> out(new AudioOutput());  // the constructor is private
+    Impl& a = *out->impl_;
+    a.live = true;
+    a.clip.sample_rate = sample_rate;
+    a.clip.channels = channels;
+    out->open_device(options);
+    return out;
+}
+
+void AudioOutput::push(std::span<const float> samples) {
+    Impl& a = *impl_;
+    if (!a.live) return;
+    std::lock_guard lock(a.mutex);
+    a.pushed += static_cast<std::int64_t>(samples.size()) / std::max(1, a.clip.channels);
+    if (a.pcm) a.queue.insert(a.queue.end(), samples.begin(), samples.end());
+}
+
+std::int64_t AudioOutput::queued() const {
+    const Impl& a = *impl_;
+    std::int64_t pushed = 0;
+    {
+        std::lock_guard lock(a.mutex);
+        pushed = a.pushed;
+    }
+    return std::max<std::int64_t>(0, a.to_clock(pushed) - position());
+}
+
+std::int64_t AudioOutput::underruns() const {
+    std::lock_guard lock(impl_->mutex);
+    return impl_->to_clock(impl_->silence_total);
+}
+
+void AudioOutput::open_device(const AudioOutputOptions& options) {
+    Impl& a = *impl_;
+    const AudioClip& clip = a.clip;
     if (options.device.empty()) {
         a.description = "silent (no device asked for)";
         return;
@@ -112,7 +231,8 @@ void AudioOutput::start() {
     a.started = true;
     a.start_time = SteadyClock::now();
     a.measured = a.start_time;
-    if (a.pcm) a.writer = std::thread([&a] { a.run(); });
+    a.virtual_at = a.start_time;
+    if (a.pcm) a.writer = std::thread([&a] { a.live ? a.run_live() : a.run(); });
 }
 
 void AudioOutput::stop() {
@@ -128,6 +248,21 @@ std::int64_t AudioOutput::position() const {
     const Impl& a = *impl_;
     if (!a.started) return 0;
     const auto now = SteadyClock::now();
+    if (a.live) {
+        std::lock_guard lock(a.mutex);
+        if (!a.pcm) {  // the wall clock, never past what was pushed
+            const double dt = std::chrono::duration<double>(now - a.virtual_at).count();
+            a.virtual_at = now;
+            a.virtual_heard = std::min(
+                a.pushed, a.virtual_heard + static_cast<std::int64_t>(dt * a.clip.sample_rate));
+            return a.to_clock(a.virtual_heard);
+        }
+        const double since = std::chrono::duration<double>(now - a.measured).count();
+        const std::int64_t heard = std::clamp<std::int64_t>(
+            a.written - a.delay + static_cast<std::int64_t>(since * a.clip.sample_rate), 0,
+            a.written);
+        return a.to_clock(a.content_before(heard));
+    }
     if (!a.pcm) {
         const double s = std::chrono::duration<double>(now - a.start_time).count();
         return codec::seconds_to_clock(s);
@@ -149,7 +284,7 @@ std::int64_t AudioOutput::latency() const {
 
 bool AudioOutput::finished() const {
     const Impl& a = *impl_;
-    if (!a.started) return false;
+    if (!a.started || a.live) return false;
     if (a.pcm && !a.done) return false;
     return position() >= a.duration;
 }

@@ -339,6 +339,21 @@ FaceAnimation::FaceAnimation(const FaceRig& rig, std::span<const FaceFrame> fram
     }
 }
 
+void FaceAnimation::append(const FaceRig& rig, const FaceFrame& frame) {
+    if (!times_.empty() && frame.time <= times_.back()) return;
+    times_.push_back(frame.time);
+    values_.push_back(rig.resolve(frame.faps));
+}
+
+void FaceAnimation::drop_before(std::int64_t time) {
+    // Keep the last frame at or before `time`: sample() interpolates from it.
+    const auto it = std::upper_bound(times_.begin(), times_.end(), time);
+    if (it - times_.begin() <= 1) return;
+    const auto n = (it - times_.begin()) - 1;
+    times_.erase(times_.begin(), times_.begin() + n);
+    values_.erase(values_.begin(), values_.begin() + n);
+}
+
 FapValues FaceAnimation::sample(std::int64_t time) const {
     if (times_.empty()) return {};
     if (time <= times_.front()) return values_.front();

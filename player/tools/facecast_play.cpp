@@ -1,25 +1,27 @@
 // facecast-play: plays a face stream (with its audio) on a 3D head, in a window or headless into
-// an MP4 or PNG frames.
+// an MP4 or PNG frames. The stream is a file, or a live room of facecast-serve (ws://, wss://),
+// followed across dropped connections and publisher sessions.
 //
-//   facecast-play IN.ogg|IN.fba|IN.fap [--head HEAD.glb] [--audio IN.wav|IN.opus]
-//                 [--render OUT.mp4 | --frames DIR] [--size WxH] [--fps N] [--samples N]
-//                 [--audio-codec aac|opus] [--quiet]
+//   facecast-play IN.ogg|IN.fba|IN.fap|ws://HOST:PORT/room/NAME [options] (see kUsage)
 //
 // Errors: one line on stderr, exit status 1 (2 for a bad command line).
+#include <atomic>
 #include <chrono>
-#include <cmath>
+#include <csignal>
 #include <cstdio>
-#include <cstdlib>
-#include <exception>
+#include <deque>
 #include <filesystem>
-#include <optional>
+#include <memory>
 #include <string>
 #include <thread>
 
+#include "facecast/cli/args.hpp"
+#include "facecast/codec/clock.hpp"
 #include "facecast/formats/head.hpp"
 #include "facecast/player/audio_output.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
+#include "facecast/player/live_room.hpp"
 #include "facecast/player/media_source.hpp"
 #include "facecast/player/renderer.hpp"
 #include "facecast/player/video_export.hpp"
@@ -29,21 +31,32 @@
 #endif
 
 using namespace facecast;
+using cli::UsageError;
 
 namespace {
 
+constexpr const char* kName = "facecast-play";
 constexpr const char* kUsage =
     "usage: facecast-play IN.ogg|IN.fba|IN.fap [--head HEAD.glb] [--audio IN.wav|IN.opus]\n"
     "                     [--render OUT.mp4 | --frames DIR] [--size WxH] [--fps N] [--samples N]\n"
     "                     [--audio-codec aac|opus] [--quiet]\n"
+    "       facecast-play ws://HOST:PORT/room/NAME [--token T] [--insecure] [--jitter-ms N]\n"
+    "                     [--render OUT.mp4 | --frames DIR] [--duration S] [--sessions N] ...\n"
     "  without --render/--frames: plays in a window (Esc quits) with the audio on ALSA\n"
     "  --size WxH      image size (default 512x512)\n"
     "  --fps N         output frame rate (default: the face stream's); in the window, at most N\n"
     "  --samples N     multisampling (default 4 for --render/--frames, 1 in the window)\n"
-    "  --head FILE     a head asset (.glb); default: the built-in head\n";
+    "  --head FILE     a head asset (.glb); default: the built-in head\n"
+    "  a live room (ws:// or wss://) is reconnected whenever the connection drops:\n"
+    "  --token T       the room's view token, if it has one\n"
+    "  --insecure      wss: accept a self-signed certificate\n"
+    "  --jitter-ms N   the window's audio buffer before playing (default 150)\n"
+    "  --render/--frames record the room, then export; the recording stops after\n"
+    "  --sessions N    N publisher sessions ended (default 1; 0: never),\n"
+    "  --duration S    S seconds, or on Ctrl-C\n";
 
 struct Args {
-    std::filesystem::path input;
+    std::string input;  // a file, or a ws:// / wss:// room
     std::filesystem::path head;
     std::filesystem::path audio;
     std::filesystem::path render;
@@ -54,30 +67,32 @@ struct Args {
     int samples = 0;  // 0: 4 when exporting, 1 in the window (llvmpipe keeps up in real time)
     std::string audio_codec = "aac";
     bool quiet = false;
-};
+    // Live rooms.
+    std::string token;
+    bool insecure = false;
+    double duration = 0;  // 0: no limit
+    int sessions = 1;
+    int jitter_ms = 150;
 
-struct UsageError : std::runtime_error {
-    using std::runtime_error::runtime_error;
+    bool live() const { return input.starts_with("ws://") || input.starts_with("wss://"); }
+    bool exporting() const { return !render.empty() || !frames.empty(); }
 };
 
 Args parse(int argc, char** argv) {
     Args a;
-    for (int i = 1; i < argc; ++i) {
-        const std::string s = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) throw UsageError(s + " needs a value");
-            return argv[++i];
-        };
-        if (s == "--head")
-            a.head = value();
-        else if (s == "--audio")
-            a.audio = value();
-        else if (s == "--render")
-            a.render = value();
-        else if (s == "--frames")
-            a.frames = value();
-        else if (s == "--size") {
-            const std::string v = value();
+    bool live_option = false;
+    cli::ArgReader args(argc, argv);
+    while (args.next()) {
+        if (args.is("--head"))
+            a.head = args.value();
+        else if (args.is("--audio"))
+            a.audio = args.value();
+        else if (args.is("--render"))
+            a.render = args.value();
+        else if (args.is("--frames"))
+            a.frames = args.value();
+        else if (args.is("--size")) {
+            const std::string v = args.value();
             int w = 0, h = 0;
             char x = 0, extra = 0;
             if (std::sscanf(v.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 ||
@@ -85,38 +100,41 @@ Args parse(int argc, char** argv) {
                 throw UsageError("--size wants WxH (16..8192), not " + v);
             a.width = w;
             a.height = h;
-        } else if (s == "--fps") {
-            const std::string v = value();
-            char* end = nullptr;
-            a.fps = std::strtod(v.c_str(), &end);
-            if (!end || *end || !(a.fps > 0 && a.fps <= 240))
-                throw UsageError("--fps wants a rate in (0, 240], not " + v);
-        } else if (s == "--samples") {
-            const std::string v = value();
-            a.samples = std::atoi(v.c_str());
-            if (a.samples < 1 || a.samples > 16)
-                throw UsageError("--samples wants 1..16, not " + v);
-        } else if (s == "--audio-codec") {
-            a.audio_codec = value();
-            if (a.audio_codec != "aac" && a.audio_codec != "opus")
-                throw UsageError("--audio-codec is aac or opus");
-        } else if (s == "--quiet" || s == "-q")
+        } else if (args.is("--fps"))
+            a.fps = args.number(0.5, 240);
+        else if (args.is("--samples"))
+            a.samples = static_cast<int>(args.integer(1, 16));
+        else if (args.is("--audio-codec"))
+            a.audio_codec = args.choice({"aac", "opus"});
+        else if (args.is("--quiet") || args.is("-q"))
             a.quiet = true;
-        else if (s == "-h" || s == "--help") {
-            std::fputs(kUsage, stdout);
-            std::exit(0);
-        } else if (!s.empty() && s[0] == '-')
-            throw UsageError("unknown option " + s);
+        else if (args.is("--token"))
+            a.token = args.value(), live_option = true;
+        else if (args.is("--insecure"))
+            a.insecure = true, live_option = true;
+        else if (args.is("--duration"))
+            a.duration = args.number(0.1, 7 * 24 * 3600), live_option = true;
+        else if (args.is("--sessions"))
+            a.sessions = static_cast<int>(args.integer(0, 1000000)), live_option = true;
+        else if (args.is("--jitter-ms"))
+            a.jitter_ms = static_cast<int>(args.integer(0, 5000)), live_option = true;
+        else if (args.is_option())
+            args.unknown();
         else if (a.input.empty())
-            a.input = s;
+            a.input = args.arg();
         else
-            throw UsageError("more than one input (" + a.input.string() + ", " + s + ")");
+            throw UsageError("more than one input (" + a.input + ", " + args.arg() + ")");
     }
     if (a.input.empty()) throw UsageError("no input");
     if (!a.render.empty() && !a.frames.empty())
         throw UsageError("--render and --frames exclude each other");
     if (!a.render.empty() && (a.width % 2 || a.height % 2))
         throw UsageError("--render needs an even --size (yuv420p)");
+    if (a.live() && !a.audio.empty()) throw UsageError("--audio: a live room brings its own");
+    if (!a.live() && live_option)
+        throw UsageError(
+            "--token, --insecure, --duration, --sessions and --jitter-ms are for "
+            "a live room (ws://...)");
     return a;
 }
 
@@ -134,76 +152,206 @@ formats::HeadAsset load_head(const Args& a) {
 #endif
 }
 
-int play_window(const Args& a, const formats::HeadAsset& head, const player::Media& media) {
-    player::WindowContext win(a.width, a.height, "facecast-play: " + media.name);
-    player::FaceRig rig(head);
-    player::RenderOptions ro;
-    ro.width = a.width;
-    ro.height = a.height;
-    ro.samples = a.samples > 0 ? a.samples : 1;
-    player::Renderer renderer(win, rig, ro);
-    const player::FaceAnimation anim(rig, media.frames);
-    player::AudioOutput audio(media.audio, media.duration());
-    if (!a.quiet)
-        std::fprintf(stderr, "facecast-play: %s; audio %s\n", win.describe().c_str(),
-                     audio.describe().c_str());
-    audio.start();
-    auto next_frame = std::chrono::steady_clock::now();
-    while (!win.should_close()) {
-        // The face at the sample being heard now (the audio clock, device latency taken off).
-        const std::int64_t t = audio.position();
-        renderer.update(rig, rig.apply(anim.sample(t)));
-        renderer.render();
-        const auto [fw, fh] = win.framebuffer_size();
-        renderer.present(fw, fh);
-        win.swap_buffers();
-        win.poll_events();
-        if (audio.finished()) break;
-        if (a.fps > 0) {  // at most --fps frames per second (vsync paces it otherwise)
-            next_frame += std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                std::chrono::duration<double>(1.0 / a.fps));
-            std::this_thread::sleep_until(next_frame);
+// Set by SIGINT/SIGTERM: a live recording stops and is exported, a live window closes.
+std::atomic<bool> g_stop{false};
+extern "C" void on_stop_signal(int) { g_stop = true; }
+
+void say(const Args& a, const std::string& line) {
+    if (!a.quiet) std::fprintf(stderr, "%s: %s\n", kName, line.c_str());
+}
+
+void log_update(const Args& a, const player::LiveRoom::Update& u) {
+    for (const std::string& line : u.log) say(a, line);
+}
+
+std::string room_summary(const player::LiveRoom& room) {
+    const player::LiveRoomStats s = room.stats();
+    return std::to_string(s.frames) + " frames and " +
+           std::to_string(static_cast<double>(s.audio_samples) / codec::kClockRate).substr(0, 5) +
+           " s of audio received, " + std::to_string(s.sessions) + " session(s), " +
+           std::to_string(s.reconnects) + " reconnect(s), " + std::to_string(s.skips) +
+           " skip(s), " + std::to_string(s.decode_errors) + " decode error(s)";
+}
+
+// The room's media until the stop condition of --sessions / --duration / a signal.
+player::Media record_room(const Args& a, player::LiveRoom& room) {
+    player::LiveRecording recording(a.input);
+    const auto started = std::chrono::steady_clock::now();
+    int ended = 0;
+    while (!g_stop) {
+        const double elapsed =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+        if (a.duration > 0 && elapsed >= a.duration) break;
+        const player::LiveRoom::Update u = room.poll(0.05);
+        log_update(a, u);
+        recording.add(u, room.fps());
+        // A session that ends before anything was recorded (the one the room had when we came)
+        // does not count.
+        if (u.session_ended && !recording.empty() && a.sessions > 0 && ++ended >= a.sessions) break;
+    }
+    say(a, room_summary(room));
+    if (recording.empty()) throw std::runtime_error(a.input + ": nothing received from the room");
+    return recording.media();
+}
+
+int export_media(const Args& a, const formats::HeadAsset& head, const player::Media& media) {
+    player::ExportOptions eo;
+    eo.width = a.width;
+    eo.height = a.height;
+    eo.fps = a.fps > 0 ? a.fps : media.fps;
+    eo.samples = a.samples > 0 ? a.samples : 4;
+    eo.audio_codec = a.audio_codec;
+    const player::ExportStats st = a.render.empty()
+                                       ? player::export_png_frames(head, media, a.frames, eo)
+                                       : player::export_mp4(head, media, a.render, eo);
+    say(a, std::to_string(st.frames) + " frames at " + player::fps_rational(eo.fps) + " fps, " +
+               std::to_string(eo.width) + "x" + std::to_string(eo.height) + ", in " +
+               std::to_string(st.seconds).substr(0, 5) + " s (render " +
+               std::to_string(st.render_seconds > 0 ? st.frames / st.render_seconds : 0.0)
+                   .substr(0, 5) +
+               " fps; " + st.renderer + ")" + (media.audio.empty() ? ", no audio" : ""));
+    return 0;
+}
+
+// What the window shows: the face, rendered and presented once per display frame.
+class Window {
+  public:
+    Window(const Args& a, const formats::HeadAsset& head, const std::string& title)
+        : a_(a),
+          win_(a.width, a.height, "facecast-play: " + title),
+          rig_(head),
+          renderer_(win_, rig_, render_options(a)) {}
+
+    player::WindowContext& context() { return win_; }
+    const player::FaceRig& rig() const { return rig_; }
+    bool open() const { return !win_.should_close() && !g_stop; }
+
+    void show(const player::FapValues& values) {
+        renderer_.update(rig_, rig_.apply(values));
+        renderer_.render();
+        const auto [fw, fh] = win_.framebuffer_size();
+        renderer_.present(fw, fh);
+        win_.swap_buffers();
+        win_.poll_events();
+        if (a_.fps > 0) {  // at most --fps frames per second (vsync paces it otherwise)
+            next_frame_ += std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                std::chrono::duration<double>(1.0 / a_.fps));
+            std::this_thread::sleep_until(next_frame_);
         }
     }
+
+  private:
+    static player::RenderOptions render_options(const Args& a) {
+        player::RenderOptions ro;
+        ro.width = a.width;
+        ro.height = a.height;
+        ro.samples = a.samples > 0 ? a.samples : 1;
+        return ro;
+    }
+    const Args& a_;
+    player::WindowContext win_;
+    player::FaceRig rig_;
+    player::Renderer renderer_;
+    std::chrono::steady_clock::time_point next_frame_ = std::chrono::steady_clock::now();
+};
+
+int play_window(const Args& a, const formats::HeadAsset& head, const player::Media& media) {
+    Window window(a, head, media.name);
+    const player::FaceAnimation anim(window.rig(), media.frames);
+    player::AudioOutput audio(media.audio, media.duration());
+    say(a, window.context().describe() + "; audio " + audio.describe());
+    audio.start();
+    while (window.open() && !audio.finished())
+        // The face at the sample being heard now (the audio clock, device latency taken off).
+        window.show(anim.sample(audio.position()));
     return 0;
+}
+
+// A live room in the window. The audio is played as it comes, after a jitter buffer of
+// --jitter-ms; the face is sampled at the timeline time being heard (the live output's clock
+// holds when the audio runs dry, so the face waits with it). A gap in the audio of up to a second
+// is played as silence; a longer one (a reconnect, a new session, a skip) starts the buffer again.
+int play_live_window(const Args& a, const formats::HeadAsset& head, player::LiveRoom& room) {
+    Window window(a, head, room.url());
+    player::FaceAnimation anim;
+    std::unique_ptr<player::AudioOutput> audio;
+    std::int64_t origin = 0;                     // the timeline time of the output's sample 0
+    std::int64_t pushed_end = 0;                 // the timeline end of what was pushed
+    std::deque<player::LiveAudioPiece> waiting;  // the jitter buffer, before the output starts
+    const std::int64_t jitter = static_cast<std::int64_t>(a.jitter_ms) * codec::kClockRate / 1000;
+    const std::int64_t max_gap = codec::kClockRate;
+
+    auto push = [&](const player::LiveAudioPiece& p) {
+        std::int64_t start = p.start;
+        std::size_t skip = 0;
+        if (start < pushed_end) {  // overlaps what was pushed: keep that
+            skip = static_cast<std::size_t>(std::min<std::int64_t>(
+                pushed_end - start, static_cast<std::int64_t>(p.pcm.size())));
+            start = pushed_end;
+        }
+        if (start > pushed_end) {
+            const std::vector<float> silence(static_cast<std::size_t>(start - pushed_end), 0.0f);
+            audio->push(silence);
+        }
+        audio->push(std::span<const float>(p.pcm).subspan(skip));
+        pushed_end = std::max(pushed_end, p.start + static_cast<std::int64_t>(p.pcm.size()));
+    };
+    bool described = false;
+    while (window.open()) {
+        const player::LiveRoom::Update u = room.poll(0.002);
+        log_update(a, u);
+        for (const player::FaceFrame& f : u.frames) anim.append(window.rig(), f);
+        for (const player::LiveAudioPiece& p : u.audio) {
+            if (audio && p.start > pushed_end + max_gap) audio.reset();  // start again
+            if (audio)
+                push(p);
+            else
+                waiting.push_back(p);
+        }
+        if (!audio && !waiting.empty() &&
+            waiting.back().start + static_cast<std::int64_t>(waiting.back().pcm.size()) -
+                    waiting.front().start >=
+                jitter) {
+            audio = player::AudioOutput::live(codec::kClockRate, 1);
+            origin = pushed_end = waiting.front().start;
+            for (const player::LiveAudioPiece& p : waiting) push(p);
+            waiting.clear();
+            audio->start();
+            if (!described) say(a, window.context().describe() + "; audio " + audio->describe());
+            described = true;
+        }
+        // Without audio (yet) the face holds its last frame.
+        const std::int64_t t = audio ? origin + audio->position() : anim.end();
+        anim.drop_before(t - max_gap);
+        window.show(anim.sample(t));
+    }
+    say(a, room_summary(room));
+    return 0;
+}
+
+int run(const Args& a) {
+    std::signal(SIGINT, on_stop_signal);
+    std::signal(SIGTERM, on_stop_signal);
+    if (!a.live()) {
+        player::MediaOptions mo;
+        mo.audio = a.audio;
+        const player::Media media = player::open_media(a.input, mo);
+        const formats::HeadAsset head = load_head(a);
+        return a.exporting() ? export_media(a, head, media) : play_window(a, head, media);
+    }
+    const formats::HeadAsset head = load_head(a);
+    player::LiveRoomOptions ro;
+    ro.source.url = a.input;
+    ro.source.token = a.token;
+    ro.source.insecure_tls = a.insecure;
+    player::LiveRoom room(ro);  // throws when the room cannot be reached at all
+    say(a, "connected to " + a.input + " (" + std::to_string(room.fps()).substr(0, 5) + " fps)");
+    if (!a.exporting()) return play_live_window(a, head, room);
+    return export_media(a, head, record_room(a, room));
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-    Args a;
-    try {
-        a = parse(argc, argv);
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "facecast-play: %s\n%s", e.what(), kUsage);
-        return 2;
-    }
-    try {
-        player::MediaOptions mo;
-        mo.audio = a.audio;
-        const player::Media media = player::open_media(a.input, mo);
-        const formats::HeadAsset head = load_head(a);
-        if (a.render.empty() && a.frames.empty()) return play_window(a, head, media);
-
-        player::ExportOptions eo;
-        eo.width = a.width;
-        eo.height = a.height;
-        eo.fps = a.fps > 0 ? a.fps : media.fps;
-        eo.samples = a.samples > 0 ? a.samples : 4;
-        eo.audio_codec = a.audio_codec;
-        const player::ExportStats st = a.render.empty()
-                                           ? player::export_png_frames(head, media, a.frames, eo)
-                                           : player::export_mp4(head, media, a.render, eo);
-        if (!a.quiet)
-            std::fprintf(
-                stderr,
-                "facecast-play: %lld frames at %s fps, %dx%d, in %.2f s (render %.1f fps; %s)%s\n",
-                static_cast<long long>(st.frames), player::fps_rational(eo.fps).c_str(), eo.width,
-                eo.height, st.seconds, st.render_seconds > 0 ? st.frames / st.render_seconds : 0.0,
-                st.renderer.c_str(), media.audio.empty() ? ", no audio" : "");
-        return 0;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "facecast-play: %s\n", e.what());
-        return 1;
-    }
+    return cli::run_tool(kName, kUsage, [&] { return run(parse(argc, argv)); });
 }

@@ -27,11 +27,16 @@
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/ogg_container.hpp"
 #include "facecast/formats/wire.hpp"
+#include "live_publish.hpp"
 
 using namespace facecast;
 using namespace facecast::encoder;
 namespace wire = facecast::formats::wire;
 using Clock = std::chrono::steady_clock;
+using test::Offline;
+using test::offline;
+using test::publish_pcm;
+using test::s16;
 
 // libwebsockets 4.1 does not free what OpenSSL loads for a TLS client context (the system's CA
 // store) when the context is destroyed; that is not ours to fix, so LeakSanitizer (the sanitizer
@@ -67,65 +72,6 @@ std::unique_ptr<LiveClient> connect(const Server& s, const std::string& role,
     o.role = role;
     o.token = token.empty() && role == "publish" ? kToken : token;
     return std::make_unique<LiveClient>(o);
-}
-
-// The recording as 16-bit PCM (lossless: libsndfile read it as k / 32768).
-std::vector<std::uint8_t> s16(std::span<const float> pcm) {
-    std::vector<std::uint8_t> out(pcm.size() * 2);
-    for (std::size_t i = 0; i < pcm.size(); ++i) {
-        const auto v = static_cast<std::int16_t>(std::lround(pcm[i] * 32768.0f));
-        out[2 * i] = static_cast<std::uint8_t>(v & 0xff);
-        out[2 * i + 1] = static_cast<std::uint8_t>((v >> 8) & 0xff);
-    }
-    return out;
-}
-
-// Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
-// (0: as fast as the server takes it).
-void publish_pcm(LiveClient& pub, const std::vector<float>& pcm, double speed = 0) {
-    wire::Start st;
-    st.audio = wire::PublishAudio::PcmS16le;
-    st.sample_rate = 16000;
-    pub.send(st);
-    const std::size_t chunk = 1600;
-    const auto t0 = Clock::now();
-    for (std::size_t at = 0; at < pcm.size(); at += chunk) {
-        const std::size_t n = std::min(chunk, pcm.size() - at);
-        if (speed > 0)
-            std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<std::int64_t>(
-                                                   at * 1e6 / 16000 / speed)));
-        else
-            pub.wait_unsent_below(128 * 1024);
-        pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
-                                                   s16(std::span(pcm).subspan(at, n))));
-    }
-    pub.send(wire::Stop{});
-}
-
-// What the offline encoder makes of the same audio with the same settings (facecast-encode's
-// loop: 200 ms at a time).
-struct Offline {
-    std::vector<FacePlane> planes;
-    std::vector<OpusPacket> audio;
-    int pre_skip = 0;
-};
-Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
-    SpeechEncoder enc(make_pocketsphinx_recognizer(live_recognizer_options(o, std::nullopt)),
-                      live_speech_options(o, "en"));
-    Offline out;
-    out.pre_skip = enc.opus_pre_skip();
-    auto take = [&] {
-        SpeechEncoder::Output t = enc.take();
-        out.planes.insert(out.planes.end(), t.face.begin(), t.face.end());
-        out.audio.insert(out.audio.end(), t.audio.begin(), t.audio.end());
-    };
-    for (std::size_t at = 0; at < pcm.size(); at += 3200) {
-        enc.push(std::span(pcm).subspan(at, std::min<std::size_t>(3200, pcm.size() - at)));
-        take();
-    }
-    enc.finish();
-    take();
-    return out;
 }
 
 // One viewer's record of a room: what it decoded, in the order it came.

@@ -7,12 +7,14 @@
 #include <opus/opus.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/fap_track.hpp"
@@ -20,6 +22,7 @@
 #include "facecast/formats/fap_file.hpp"
 #include "facecast/formats/fba_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
+#include "facecast/player/audio_output.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
 #include "facecast/player/media_source.hpp"
@@ -389,11 +392,39 @@ TEST_CASE("facecast-play: PNG frames, and one-line errors", "[player][cli]") {
               log) == 1);
     std::ifstream in(log);
     std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    CHECK(all == "facecast-play: " + (dir / "missing.ogg").string() + ": no such file\n");
+    CHECK(all == "facecast-play: error: " + (dir / "missing.ogg").string() + ": no such file\n");
     CHECK(player::run_command({exe.string(), (dir / "cli.fap").string(), "--size", "banana"},
                               log) == 2);
     CHECK(player::run_command(
               {exe.string(), (dir / "cli.fap").string(), "--head", (dir / "none.glb").string(),
                "--frames", (dir / "cli_frames").string()},
               log) == 1);
+}
+
+TEST_CASE("a live audio output's clock holds when the audio runs dry", "[player][avsync]") {
+    // Without a device the wall clock plays the pushed samples; the face driven by position()
+    // must never run ahead of the audio that came.
+    player::AudioOutputOptions o;
+    o.device = "";
+    auto out = player::AudioOutput::live(48000, 1, o);
+    REQUIRE(out);
+    CHECK(out->silent());
+    const std::vector<float> tenth(4800, 0.25f);
+    out->push(tenth);
+    out->start();
+    CHECK(out->position() < 4800);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    CHECK(out->position() == 4800);  // held at what was pushed
+    CHECK(out->queued() == 0);
+    out->push(tenth);
+    CHECK(out->queued() > 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    CHECK(out->position() == 9600);  // went on from there, not from the wall clock
+    CHECK_FALSE(out->finished());    // a live output never finishes by itself
+    // 16 kHz stereo input is counted on the 48 kHz clock.
+    auto st = player::AudioOutput::live(16000, 2, o);
+    st->push(std::vector<float>(3200, 0.0f));  // 1600 frames = 0.1 s
+    st->start();
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    CHECK(st->position() == 4800);
 }

@@ -237,3 +237,31 @@ TEST_CASE("FaceAnimation interpolates decoded frames linearly by time", "[player
     std::swap(frames[0], frames[2]);
     CHECK_THROWS(player::FaceAnimation(rig, frames));
 }
+
+TEST_CASE("a live FaceAnimation grows by append and forgets what it no longer needs",
+          "[player][rig]") {
+    player::FaceRig rig(player::make_sample_head(16));
+    player::FaceAnimation anim;
+    auto frame = [](std::int64_t time, int jaw) {
+        player::FaceFrame f;
+        f.time = time;
+        f.faps.set(3, jaw);
+        return f;
+    };
+    anim.append(rig, frame(0, 0));
+    anim.append(rig, frame(1920, 100));
+    anim.append(rig, frame(1920, 500));  // not after the last: a straggler, ignored
+    anim.append(rig, frame(960, 500));
+    anim.append(rig, frame(3840, 300));
+    REQUIRE(anim.size() == 3);
+    CHECK(anim.sample(960)[3] == Approx(50));
+    anim.drop_before(2000);  // keeps 1920, the frame to interpolate from
+    CHECK(anim.size() == 2);
+    CHECK(anim.start() == 1920);
+    CHECK(anim.sample(2880)[3] == Approx(200));
+    anim.drop_before(100000);
+    CHECK(anim.size() == 1);
+    CHECK(anim.sample(100000)[3] == Approx(300));
+    anim.clear();
+    CHECK(anim.empty());
+}

@@ -5,10 +5,16 @@
 // (snd_pcm_delay), advanced by the wall clock since that was measured. Without a device (or
 // with no audio at all) playback is silent and position() is the wall clock since start().
 // Either way the clock is on the 48 kHz grid of codec/clock.hpp.
+//
+// A live output (AudioOutput::live) plays what push() gives it as it arrives. When the queue runs
+// dry the device gets silence, and position() holds at the last sample pushed until more comes:
+// it counts the samples pushed that have been heard, so a face driven by it waits for the audio
+// rather than running ahead of it. Without a device the wall clock plays that part.
 #pragma once
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 
 #include "facecast/player/media_source.hpp"
@@ -29,6 +35,16 @@ class AudioOutput {
     AudioOutput(const AudioOutput&) = delete;
     AudioOutput& operator=(const AudioOutput&) = delete;
 
+    // A live output: nothing to play until push(). `sample_rate` and `channels` of what is pushed.
+    static std::unique_ptr<AudioOutput> live(int sample_rate, int channels,
+                                             const AudioOutputOptions& options = {});
+    // Appends interleaved samples (live outputs only).
+    void push(std::span<const float> samples);
+    // Pushed but not yet heard (48 kHz samples).
+    std::int64_t queued() const;
+    // Silence the device played because nothing was pushed in time (48 kHz samples).
+    std::int64_t underruns() const;
+
     void start();
     void stop();
     // The 48 kHz time being heard now (0 before start()).
@@ -41,6 +57,8 @@ class AudioOutput {
     std::string describe() const;
 
   private:
+    AudioOutput();
+    void open_device(const AudioOutputOptions& options);
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };

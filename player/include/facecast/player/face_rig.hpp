@@ -131,6 +131,14 @@ class FaceAnimation {
     FaceAnimation(const FaceRig& rig, std::span<const FaceFrame> frames);
 
     FapValues sample(std::int64_t time) const;
+    // Live playback: adds a frame after the others (one not later than the last is ignored:
+    // a straggler) and forgets the frames no longer needed to sample at `time` or later.
+    void append(const FaceRig& rig, const FaceFrame& frame);
+    void drop_before(std::int64_t time);
+    void clear() {
+        times_.clear();
+        values_.clear();
+    }
     bool empty() const { return times_.empty(); }
     std::size_t size() const { return times_.size(); }
     std::int64_t start() const { return times_.empty() ? 0 : times_.front(); }

@@ -1,0 +1,201 @@
+// player::LiveRoom and LiveRecording (what facecast-play does with ws://) against a real
+// facecast server on 127.0.0.1: real libwebsockets, PocketSphinx and Opus. The server is stopped
+// and started again on the same port to drop the player's connection for real.
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "facecast/codec/clock.hpp"
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/server.hpp"
+#include "facecast/player/live_room.hpp"
+#include "live_publish.hpp"
+
+using namespace facecast;
+namespace wire = formats::wire;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+const std::string kWav =
+    "/usr/share/pocketsphinx/test/data/librivox/sense_and_sensibility_01_austen_64kb-0880.wav";
+const std::string kToken = "publish-secret";
+constexpr std::int64_t kFrame = codec::kClockRate / 25;
+
+encoder::ServerOptions options(int port = 0) {
+    encoder::ServerOptions o;
+    o.bind = "127.0.0.1";
+    o.port = port;
+    o.publish_token = kToken;
+    o.viewer_queue_seconds = 60;  // the content matters here, not slow viewers
+    return o;
+}
+
+std::string room_url(int port) { return "ws://127.0.0.1:" + std::to_string(port) + "/room/t"; }
+
+player::LiveRoomOptions room_options(int port, double first_wait = 0.25, double max_wait = 4) {
+    player::LiveRoomOptions o;
+    o.source.url = room_url(port);
+    o.reconnect_first_seconds = first_wait;
+    o.reconnect_max_seconds = max_wait;
+    return o;
+}
+
+std::unique_ptr<encoder::LiveClient> publisher(int port) {
+    encoder::LiveClientOptions o;
+    o.url = room_url(port);
+    o.role = "publish";
+    o.token = kToken;
+    return std::make_unique<encoder::LiveClient>(o);
+}
+
+// What a room gave, update by update.
+struct Followed {
+    std::vector<player::FaceFrame> frames;
+    std::vector<player::LiveAudioPiece> audio;
+    std::vector<std::string> log;
+    int discontinuities = 0;
+    int ended = 0;
+    player::LiveRecording recording{"test"};
+
+    void take(player::LiveRoom& room, double timeout) {
+        player::LiveRoom::Update u = room.poll(timeout);
+        recording.add(u, room.fps());
+        frames.insert(frames.end(), u.frames.begin(), u.frames.end());
+        audio.insert(audio.end(), u.audio.begin(), u.audio.end());
+        log.insert(log.end(), u.log.begin(), u.log.end());
+        discontinuities += u.discontinuity;
+        ended += u.session_ended;
+    }
+    template <class Done>
+    bool until(player::LiveRoom& room, Done done, double seconds = 60) {
+        const auto end = Clock::now() + std::chrono::duration<double>(seconds);
+        while (Clock::now() < end) {
+            take(room, 0.05);
+            if (done()) return true;
+        }
+        return false;
+    }
+    bool logged(const std::string& what) const {
+        for (const std::string& l : log)
+            if (l.find(what) != std::string::npos) return true;
+        return false;
+    }
+};
+
+bool strictly_increasing(const std::vector<player::FaceFrame>& frames) {
+    for (std::size_t k = 1; k < frames.size(); ++k)
+        if (frames[k].time <= frames[k - 1].time) return false;
+    return true;
+}
+
+}  // namespace
+
+TEST_CASE("a live room followed by the player is what the offline encoder makes, in sync",
+          "[live]") {
+    encoder::Server server(options());
+    server.start();
+    player::LiveRoom room(room_options(server.port()));
+    CHECK(room.connected());
+    CHECK(room.fps() == 25);
+
+    const std::vector<float> pcm = encoder::read_audio_file(kWav, 16000);
+    auto pub = publisher(server.port());
+    test::publish_pcm(*pub, pcm);
+    Followed f;
+    REQUIRE(f.until(room, [&] { return f.ended > 0; }));
+    const test::Offline ref = test::offline(pcm, server.options());
+
+    // Face: every frame, at its time, as the offline encoder reconstructed it (with the
+    // symmetric fill the player applies).
+    REQUIRE(f.frames.size() == ref.planes.size());
+    for (std::size_t k = 0; k < ref.planes.size(); ++k) {
+        INFO("frame " << k);
+        codec::FapFrame expected = ref.planes[k].coded.reconstructed;
+        codec::fill_symmetric(expected);
+        CHECK(f.frames[k].time == ref.planes[k].time);
+        CHECK(f.frames[k].faps == expected);
+    }
+    // Audio: contiguous from the start, to the end of the last packet.
+    REQUIRE(!f.audio.empty());
+    std::int64_t at = f.audio.front().start;
+    for (const player::LiveAudioPiece& p : f.audio) {
+        CHECK(p.start == at);
+        at = p.start + static_cast<std::int64_t>(p.pcm.size());
+    }
+    CHECK(at == ref.audio.back().end_time - ref.pre_skip);
+    // The recording the export uses: face and audio end together (the face's last frame lasts
+    // one frame), so a frame at time t plays with the audio at t.
+    const player::Media m = f.recording.media();
+    CHECK(m.frames.size() == f.frames.size());
+    CHECK(m.frames.front().time ==
+          f.frames.front().time - std::min(f.frames.front().time, f.audio.front().start));
+    CHECK(std::abs(m.audio.duration() - (m.frames.back().time + kFrame)) <= kFrame);
+    const player::LiveRoomStats st = room.stats();
+    CHECK(st.sessions == 1);
+    CHECK(st.reconnects == 0);
+    CHECK(st.decode_errors == 0);
+}
+
+TEST_CASE("the player reconnects when the server goes and comes back; the next session follows",
+          "[live]") {
+    auto server = std::make_unique<encoder::Server>(options());
+    server->start();
+    const int port = server->port();
+    player::LiveRoom room(room_options(port, 0.1, 0.5));
+    const std::vector<float> pcm = encoder::read_audio_file(kWav, 16000);
+    Followed f;
+    {
+        // The first session is cut off: the server goes away in the middle of it.
+        auto pub = publisher(port);
+        wire::Start st;
+        st.audio = wire::PublishAudio::PcmS16le;
+        st.sample_rate = 16000;
+        pub->send(st);
+        const std::size_t half = pcm.size() / 2;
+        for (std::size_t at = 0; at + 1600 <= half; at += 1600)
+            pub->send_binary(wire::encode_publish_audio(
+                static_cast<std::int64_t>(at) * 3, test::s16(std::span(pcm).subspan(at, 1600))));
+        REQUIRE(f.until(room, [&] { return f.frames.size() >= 25; }));
+        server.reset();
+        REQUIRE(f.until(
+            room, [&] { return !room.connected(); }, 10));
+    }
+    const std::size_t first_session = f.frames.size();
+    const std::int64_t first_end = f.frames.back().time;
+    // Nobody there: the attempts fail, and the room keeps trying.
+    REQUIRE(f.until(
+        room, [&] { return room.stats().failed_attempts >= 1; }, 10));
+    CHECK(f.logged("reconnecting"));
+
+    server = std::make_unique<encoder::Server>(options(port));
+    server->start();
+    REQUIRE(f.until(
+        room, [&] { return room.connected(); }, 10));
+    CHECK(f.logged("reconnected"));
+    // The new server numbers its sessions from 1 again; the player still sees a new session.
+    auto pub = publisher(port);
+    test::publish_pcm(*pub, pcm);
+    REQUIRE(f.until(room, [&] { return f.ended > 0; }));
+
+    const player::LiveRoomStats st = room.stats();
+    CHECK(st.reconnects == 1);
+    CHECK(st.sessions == 2);
+    CHECK(f.discontinuities >= 2);  // the drop, the new session
+    CHECK(f.logged("a new session"));
+    REQUIRE(f.frames.size() > first_session);
+    // One timeline: the second session after everything of the first, all of it there.
+    CHECK(strictly_increasing(f.frames));
+    CHECK(f.frames[first_session].time > first_end);
+    const std::size_t second = f.frames.size() - first_session;
+    CHECK(second == test::offline(pcm, server->options()).planes.size());
+    // The recording holds the face across the gap and keeps the audio in step with it.
+    const player::Media m = f.recording.media();
+    CHECK(strictly_increasing(m.frames));
+    CHECK(m.frames.size() >= f.frames.size());
+    CHECK(std::abs(m.audio.duration() - (m.frames.back().time + kFrame)) <= kFrame);
+}

@@ -1,0 +1,87 @@
+// Publishing into a live room as the tests do, and what the offline encoder makes of the same
+// audio: shared by the server's tests and the player's live-room tests.
+#pragma once
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <thread>
+#include <vector>
+
+#include "facecast/encoder/pipeline.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/encoder/server.hpp"
+#include "facecast/formats/wire.hpp"
+
+namespace facecast::test {
+
+namespace wire = formats::wire;
+using encoder::FacePlane;
+using encoder::OpusPacket;
+using encoder::ServerOptions;
+using encoder::SpeechEncoder;
+
+// The recording as 16-bit PCM (lossless: libsndfile read it as k / 32768).
+inline std::vector<std::uint8_t> s16(std::span<const float> pcm) {
+    std::vector<std::uint8_t> out(pcm.size() * 2);
+    for (std::size_t i = 0; i < pcm.size(); ++i) {
+        const auto v = static_cast<std::int16_t>(std::lround(pcm[i] * 32768.0f));
+        out[2 * i] = static_cast<std::uint8_t>(v & 0xff);
+        out[2 * i + 1] = static_cast<std::uint8_t>((v >> 8) & 0xff);
+    }
+    return out;
+}
+
+// Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
+// (0: as fast as the server takes it).
+inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0) {
+    wire::Start st;
+    st.audio = wire::PublishAudio::PcmS16le;
+    st.sample_rate = 16000;
+    pub.send(st);
+    const std::size_t chunk = 1600;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (std::size_t at = 0; at < pcm.size(); at += chunk) {
+        const std::size_t n = std::min(chunk, pcm.size() - at);
+        if (speed > 0)
+            std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<std::int64_t>(
+                                                   at * 1e6 / 16000 / speed)));
+        else
+            pub.wait_unsent_below(128 * 1024);
+        pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
+                                                   s16(std::span(pcm).subspan(at, n))));
+    }
+    pub.send(wire::Stop{});
+}
+
+// What the offline encoder makes of the same audio with the same settings (facecast-encode's
+// loop: 200 ms at a time).
+struct Offline {
+    std::vector<FacePlane> planes;
+    std::vector<OpusPacket> audio;
+    int pre_skip = 0;
+};
+inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
+    SpeechEncoder enc(
+        encoder::make_pocketsphinx_recognizer(encoder::live_recognizer_options(o, std::nullopt)),
+        encoder::live_speech_options(o, "en"));
+    Offline out;
+    out.pre_skip = enc.opus_pre_skip();
+    auto take = [&] {
+        SpeechEncoder::Output t = enc.take();
+        out.planes.insert(out.planes.end(), t.face.begin(), t.face.end());
+        out.audio.insert(out.audio.end(), t.audio.begin(), t.audio.end());
+    };
+    for (std::size_t at = 0; at < pcm.size(); at += 3200) {
+        enc.push(std::span(pcm).subspan(at, std::min<std::size_t>(3200, pcm.size() - at)));
+        take();
+    }
+    enc.finish();
+    take();
+    return out;
+}
+
+}  // namespace facecast::test
