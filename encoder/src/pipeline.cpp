@@ -121,6 +121,8 @@ void FaceEncoder::finish() {
 
 std::vector<FacePlane> FaceEncoder::take() { return std::exchange(impl_->ready, {}); }
 
+void FaceEncoder::request_intra() { impl_->fba.request_intra(); }
+
 std::vector<std::uint8_t> FaceEncoder::take_end() {
     if (!impl_->finished) throw std::logic_error("FaceEncoder::take_end before finish()");
     return impl_->fba.finish();

@@ -20,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "facecast/codec/fap.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/pipeline.hpp"
@@ -157,7 +158,24 @@ struct Stream {
     }
 };
 
-void check_against(const Stream& s, const Offline& ref, bool from_start) {
+// Whether two reconstructions of the same frame agree within one quantisation step per FAP:
+// what an intra plane sent on request (a viewer joined) does to the closed loop's values, each
+// within half a step of the model's.
+bool within_a_step(const codec::FapFrame& a, const codec::FapFrame& b,
+                   const codec::FbaEncoderOptions& fba) {
+    if (a.mask != b.mask || a.viseme != b.viseme || a.expression != b.expression) return false;
+    for (int f = 3; f <= codec::kNumFaps; ++f) {
+        if (!a.has(f)) continue;
+        const int step = std::max(codec::fap_info(f).quant_step * std::max(1, fba.fap_quant),
+                                  fba.steps[static_cast<std::size_t>(f)]);
+        if (std::abs(a.value(f) - b.value(f)) > step) return false;
+    }
+    return true;
+}
+
+// exact: bit for bit what the offline encoder made; otherwise intra planes may have been sent on
+// request, and the values agree within a step.
+void check_against(const Stream& s, const Offline& ref, bool from_start, bool exact = true) {
     REQUIRE(!s.face.empty());
     CHECK(s.ordered);
     CHECK(s.first_face_intra);
@@ -176,7 +194,10 @@ void check_against(const Stream& s, const Offline& ref, bool from_start) {
         INFO("frame " << first + k);
         CHECK(s.face[k].frame == static_cast<std::uint32_t>(p.frame.number));
         CHECK(s.face[k].ts == p.time);
-        CHECK(s.face[k].decoded == p.coded.reconstructed);
+        if (exact)
+            CHECK(s.face[k].decoded == p.coded.reconstructed);
+        else
+            CHECK(within_a_step(s.face[k].decoded, p.coded.reconstructed, ref.fba));
     }
     // Audio: byte for byte, each at its Ogg time (end minus pre-skip).
     std::size_t a0 = ref.audio.size() - s.audio.size();
@@ -479,11 +500,18 @@ TEST_CASE("a late joiner starts at an intra plane", "[server]") {
     REQUIRE(!s.face.empty());
     CHECK(s.face.front().intra);
     CHECK(s.face.front().frame > 0);
-    check_against(s, ref, false);
+    check_against(s, ref, false, false);
 
     Stream e;
     REQUIRE(e.until(*early, wire::PublisherState::Idle));
-    check_against(e, ref, true);
+    check_against(e, ref, true, false);
+    // The late joiner asked for an intra plane and got one off the schedule: the room carries
+    // one more than the offline encoder's schedule makes.
+    const auto intras = [](auto& faces, auto is_intra) {
+        return std::count_if(faces.begin(), faces.end(), is_intra);
+    };
+    CHECK(intras(e.face, [](const Stream::Face& f) { return f.intra; }) >
+          intras(ref.planes, [](const FacePlane& p) { return p.coded.intra; }));
 }
 
 TEST_CASE("tokens, URLs and roles are checked at the upgrade", "[server]") {

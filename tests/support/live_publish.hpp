@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "facecast/codec/fba_encoder.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/encoder/server.hpp"
@@ -63,6 +64,7 @@ struct Offline {
     std::vector<FacePlane> planes;
     std::vector<OpusPacket> audio;
     int pre_skip = 0;
+    codec::FbaEncoderOptions fba;  // how the planes were coded (their quantisation steps)
 };
 inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
     SpeechEncoder enc(
@@ -70,6 +72,7 @@ inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
         encoder::live_speech_options(o, "en"));
     Offline out;
     out.pre_skip = enc.opus_pre_skip();
+    out.fba = enc.face().fba_options();
     auto take = [&] {
         SpeechEncoder::Output t = enc.take();
         out.planes.insert(out.planes.end(), t.face.begin(), t.face.end());

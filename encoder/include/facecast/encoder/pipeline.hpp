@@ -28,15 +28,15 @@ struct FaceEncoderOptions {
 
 // One coded plane: the frame the model made, what it was coded as, and its bits.
 struct FacePlane {
-    codec::TrackFrame frame;        // as the dominance model made it (before coding)
-    codec::EncodedFrame coded;      // coded.reconstructed is what a decoder shows
-    codec::BitChunk bits;           // the plane's bits (the first also carries the start code)
-    std::int64_t time = 0;          // the frame's time, 48 kHz clock
+    codec::TrackFrame frame;    // as the dominance model made it (before coding)
+    codec::EncodedFrame coded;  // coded.reconstructed is what a decoder shows
+    codec::BitChunk bits;       // the plane's bits (the first also carries the start code)
+    std::int64_t time = 0;      // the frame's time, 48 kHz clock
 };
 
 // Phones -> visemes -> dominance model -> FBA planes.
 class FaceEncoder {
-public:
+  public:
     FaceEncoder(PhoneSet phone_set, FaceEncoderOptions options = {});
     ~FaceEncoder();
     FaceEncoder(FaceEncoder&&) noexcept;
@@ -48,13 +48,16 @@ public:
     // After finish(): the end of the FBA stream (stuffing and the end code), as
     // FbaEncoder::finish() gives it (formats::OggWriter::write_fba_end takes these bytes).
     std::vector<std::uint8_t> take_end();
+    // The next plane coded is an intra plane (a viewer joins or resumes there); requests before
+    // it is coded count once.
+    void request_intra();
 
     const std::vector<VisemeSegment>& visemes() const;  // every viseme so far
     const DominanceParams& params() const;
     const codec::FbaEncoderOptions& fba_options() const;
     double fps() const;
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };
@@ -62,7 +65,8 @@ private:
 // The FBA options FaceEncoder uses: fitted bounds from the range of the model's targets (its
 // output is a weighted mean of them, so it never leaves that range), steps for the error
 // budget, the frame rate.
-codec::FbaEncoderOptions face_fba_options(const DominanceParams& params, const FaceEncoderOptions& options);
+codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
+                                          const FaceEncoderOptions& options);
 
 struct SpeechEncoderOptions {
     FaceEncoderOptions face;
@@ -71,7 +75,7 @@ struct SpeechEncoderOptions {
 
 // Audio -> (recognizer -> FaceEncoder) and (Opus), together.
 class SpeechEncoder {
-public:
+  public:
     SpeechEncoder(std::unique_ptr<PhoneRecognizer> recognizer, SpeechEncoderOptions options = {});
     ~SpeechEncoder();
     SpeechEncoder(SpeechEncoder&&) noexcept;
@@ -92,7 +96,7 @@ public:
     FaceEncoder& face();
     int opus_pre_skip() const;
 
-private:
+  private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };
