@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
 # Runs the benchmarks and prints their tables (markdown). Build first: ./build.sh build
-#   bench/run.sh            all benchmarks
-#   bench/run.sh fba        the FBA codec only
+#   bench/run.sh            all benchmarks (about 15 minutes on 2 cores)
+#   bench/run.sh fba        the FBA codec only (issue 2)
+#   bench/run.sh speech     the recognizer and the viseme agreement (issue 3)
+#   bench/run.sh player     decode + deform + render rates and memory (issue 4)
+#   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
+# Each program prints its own markdown tables; bench/RESULTS.md keeps them with the machine
+# and the date, and what they mean for the goals.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BIN="$ROOT/build/bin"
@@ -24,3 +29,36 @@ if [ "$what" = all ] || [ "$what" = fba ]; then
     "$BIN/facecast-bench-fba" --out "$OUT" --track "$SHARED/conformance-vectors/long_lips_q1/source.fap"
   fi
 fi
+if [ "$what" = all ] || [ "$what" = speech ]; then
+  echo "# Recognizer: PocketSphinx allphone, tight beams vs defaults"
+  echo
+  "$BIN/facecast-bench-recognizer" --runs 3
+  echo
+  echo "# Agreement: viseme classes against reference phones (espeak-ng and librivox)"
+  echo
+  "$BIN/facecast-bench-agreement" --sentences 40
+  echo
+fi
+if [ "$what" = all ] || [ "$what" = player ]; then
+  heads=()
+  if [ -d "$SHARED/assets/ict-facekit" ]; then
+    # The realistic head stays in shared/: built into bench/out for the run, never committed.
+    "$BIN/facecast-head" ict "$SHARED/assets/ict-facekit" -o "$OUT/ict.glb" > /dev/null
+    heads=(--head "$OUT/ict.glb")
+  fi
+  echo "# Player: decode + deform + render + read back, one CPU"
+  echo
+  LP_NUM_THREADS=1 taskset -c 0 "$BIN/facecast-bench-player" --samples 1 "${heads[@]}"
+  echo
+fi
+if [ "$what" = all ] || [ "$what" = live ]; then
+  echo "# Live server: latency and sync"
+  echo
+  "$BIN/facecast-bench-live-latency"
+  echo
+  echo "# Live server: 200 viewers, 60 s"
+  echo
+  "$BIN/facecast-bench-live-load" --viewers 200 --seconds 60
+  echo
+fi
+case "$what" in all|fba|speech|player|live) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live)" >&2; exit 2 ;; esac
