@@ -149,6 +149,9 @@ struct FbaEncoder::Impl {
                      std::vector<EncodeEvent>& events);
     void write_predictive(const FapFrame& in, std::int64_t number, FapFrame& out,
                           std::vector<EncodeEvent>& events);
+    template <class CodeVe, class CodeLowLevel>
+    void write_blocks(const FapFrame& in, FapFrame& out, CodeVe code_ve,
+                      CodeLowLevel code_low_level);
 };
 
 FbaEncoder::FbaEncoder(const FbaEncoderOptions& options) : impl_(std::make_unique<Impl>(options)) {}
@@ -328,108 +331,107 @@ IntraHeader FbaEncoder::Impl::make_intra_header(const FapFrame& in, std::int64_t
     return h;
 }
 
+// The blocks of a plane's data, the same in intra and predictive planes (mpeg4-fba.md section
+// 4): FAP 1's fields in an arithmetic-coded block of their own and its define bit, FAP 2's and
+// its two bits, then one block for the low-level FAPs in number order. The plane kinds differ
+// only in how one value is coded: code_ve(coder, fap, field, value) and
+// code_low_level(coder, fap, value) code it and return what the decoder will reconstruct.
+template <class CodeVe, class CodeLowLevel>
+void FbaEncoder::Impl::write_blocks(const FapFrame& in, FapFrame& out, CodeVe code_ve,
+                                    CodeLowLevel code_low_level) {
+    const std::array<int, kNumVeFields> ve_in = ve_values(in);
+    std::array<int, kNumVeFields> ve_out{};
+    auto code_ve_block = [&](int fap, int first, int last) {
+        ArithEncoder ac(w);
+        for (int f = first; f <= last; ++f) {
+            const auto i = static_cast<std::size_t>(f);
+            ve_out[i] = st.ve_prev[i] = code_ve(ac, fap, f, ve_in[i]);
+        }
+        ac.flush();
+    };
+    if (in.has(1)) {
+        code_ve_block(1, kVisemeSelect1, kVisemeBlend);
+        w.put_bit(in.viseme.define);
+    }
+    if (in.has(2)) {
+        code_ve_block(2, kExpressionSelect1, kExpressionIntensity2);
+        w.put_bit(in.expression.init_face);
+        w.put_bit(in.expression.define);
+    }
+    set_ve_values(out, ve_out);
+    out.viseme.define = in.viseme.define;
+    out.expression.init_face = in.expression.init_face;
+    out.expression.define = in.expression.define;
+
+    ArithEncoder ac(w);
+    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
+        if (!in.has(f)) continue;
+        const auto i = static_cast<std::size_t>(f);
+        out.values[i] = st.prev[i] = code_low_level(ac, f, in.value(f));
+    }
+    ac.flush();
+}
+
 void FbaEncoder::Impl::write_intra(const FapFrame& in, const IntraHeader& h, std::int64_t number,
                                    FapFrame& out, std::vector<EncodeEvent>& events) {
     const Ranges after = CodingState::ranges_after(st.ranges, h);
     write_intra_header(w, h);
     st.begin_intra(h, after, PlaneLayout(h.mask, h.fap_quant));
-
-    const std::array<int, kNumVeFields> ve_in = ve_values(in);
-    std::array<int, kNumVeFields> ve_out{};
-    auto code_ve_block = [&](int fap, int first, int last) {
-        ArithEncoder ac(w);
-        for (int f = first; f <= last; ++f) {
+    // Intra values: uniform models over the plane's bounds.
+    write_blocks(
+        in, out,
+        [&](ArithEncoder& ac, int fap, int f, int value) {
             const auto i = static_cast<std::size_t>(f);
-            CodedValue cv = code_intra(ve_in[i], st.ve_qstep(f), after.ve_intra[i]);
+            CodedValue cv = code_intra(value, st.ve_qstep(f), after.ve_intra[i]);
             if (ve_field_is_scaled(f)) cv = within_0_63(cv, st.ve_qstep(f), after.ve_intra[i]);
             if (cv.clipped)
-                events.push_back({EncodeEvent::Kind::Clipped, number, fap, ve_in[i],
+                events.push_back({EncodeEvent::Kind::Clipped, number, fap, value,
                                   fapu_range(after.ve_intra[i], st.ve_qstep(f))});
             ac.encode(UniformModel(after.ve_intra[i].size()).span_of(cv.symbol));
-            ve_out[i] = st.ve_prev[i] = cv.recon;
-        }
-        ac.flush();
-    };
-    if (in.has(1)) {
-        code_ve_block(1, kVisemeSelect1, kVisemeBlend);
-        w.put_bit(in.viseme.define);
-    }
-    if (in.has(2)) {
-        code_ve_block(2, kExpressionSelect1, kExpressionIntensity2);
-        w.put_bit(in.expression.init_face);
-        w.put_bit(in.expression.define);
-    }
-    set_ve_values(out, ve_out);
-    out.viseme.define = in.viseme.define;
-    out.expression.init_face = in.expression.init_face;
-    out.expression.define = in.expression.define;
-
-    ArithEncoder ac(w);
-    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
-        if (!in.has(f)) continue;
-        const auto i = static_cast<std::size_t>(f);
-        const int step = st.qstep(f);
-        const CodedValue cv = code_intra(in.value(f), step, after.intra[i], coarse_for(f));
-        if (cv.clipped)
-            events.push_back({EncodeEvent::Kind::Clipped, number, f, in.value(f),
-                              fapu_range(after.intra[i], step)});
-        ac.encode(UniformModel(after.intra[i].size()).span_of(cv.symbol));
-        st.prev[i] = cv.recon;
-        out.values[i] = cv.recon;
-    }
-    ac.flush();
+            return cv.recon;
+        },
+        [&](ArithEncoder& ac, int f, int value) {
+            const auto i = static_cast<std::size_t>(f);
+            const int step = st.qstep(f);
+            const CodedValue cv = code_intra(value, step, after.intra[i], coarse_for(f));
+            if (cv.clipped)
+                events.push_back({EncodeEvent::Kind::Clipped, number, f, value,
+                                  fapu_range(after.intra[i], step)});
+            ac.encode(UniformModel(after.intra[i].size()).span_of(cv.symbol));
+            return cv.recon;
+        });
 }
 
 void FbaEncoder::Impl::write_predictive(const FapFrame& in, std::int64_t number, FapFrame& out,
                                         std::vector<EncodeEvent>& events) {
-    const std::array<int, kNumVeFields> ve_in = ve_values(in);
-    std::array<int, kNumVeFields> ve_out{};
-    auto code_ve_block = [&](int fap, int first, int last) {
-        ArithEncoder ac(w);
-        for (int f = first; f <= last; ++f) {
+    // Predictive values: the difference from the previous reconstruction (closed loop), with
+    // adaptive models.
+    write_blocks(
+        in, out,
+        [&](ArithEncoder& ac, int fap, int f, int value) {
             const auto i = static_cast<std::size_t>(f);
             const int step = st.ve_qstep(f);
-            CodedValue cv = code_pred(ve_in[i], st.ve_prev[i], step, st.ranges.ve_pred[i]);
+            CodedValue cv = code_pred(value, st.ve_prev[i], step, st.ranges.ve_pred[i]);
             if (ve_field_is_scaled(f)) cv = within_0_63(cv, step, st.ranges.ve_pred[i]);
             if (cv.clipped)
-                events.push_back({EncodeEvent::Kind::Clipped, number, fap, ve_in[i],
+                events.push_back({EncodeEvent::Kind::Clipped, number, fap, value,
                                   fapu_range(st.ranges.ve_pred[i], step)});
             ac.encode(st.ve_models[i].span_of(cv.symbol));
             st.ve_models[i].update(cv.symbol);
-            ve_out[i] = st.ve_prev[i] = cv.recon;
-        }
-        ac.flush();
-    };
-    if (in.has(1)) {
-        code_ve_block(1, kVisemeSelect1, kVisemeBlend);
-        w.put_bit(in.viseme.define);
-    }
-    if (in.has(2)) {
-        code_ve_block(2, kExpressionSelect1, kExpressionIntensity2);
-        w.put_bit(in.expression.init_face);
-        w.put_bit(in.expression.define);
-    }
-    set_ve_values(out, ve_out);
-    out.viseme.define = in.viseme.define;
-    out.expression.init_face = in.expression.init_face;
-    out.expression.define = in.expression.define;
-
-    ArithEncoder ac(w);
-    for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
-        if (!in.has(f)) continue;
-        const auto i = static_cast<std::size_t>(f);
-        const int step = st.qstep(f);
-        const CodedValue cv =
-            code_pred(in.value(f), st.prev[i], step, st.ranges.pred[i], coarse_for(f));
-        if (cv.clipped)
-            events.push_back({EncodeEvent::Kind::Clipped, number, f, in.value(f) - st.prev[i],
-                              fapu_range(st.ranges.pred[i], step)});
-        ac.encode(st.models[i].span_of(cv.symbol));
-        st.models[i].update(cv.symbol);
-        st.prev[i] = cv.recon;
-        out.values[i] = cv.recon;
-    }
-    ac.flush();
+            return cv.recon;
+        },
+        [&](ArithEncoder& ac, int f, int value) {
+            const auto i = static_cast<std::size_t>(f);
+            const int step = st.qstep(f);
+            const CodedValue cv =
+                code_pred(value, st.prev[i], step, st.ranges.pred[i], coarse_for(f));
+            if (cv.clipped)
+                events.push_back({EncodeEvent::Kind::Clipped, number, f, value - st.prev[i],
+                                  fapu_range(st.ranges.pred[i], step)});
+            ac.encode(st.models[i].span_of(cv.symbol));
+            st.models[i].update(cv.symbol);
+            return cv.recon;
+        });
 }
 
 FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant,
