@@ -166,12 +166,8 @@ Result run(const Config& c, const std::vector<float>& pcm) {
             // The piece is complete (captured) at its end.
             std::this_thread::sleep_until(t0 +
                                           std::chrono::microseconds((at + n) * 1000000 / 16000));
-            std::vector<std::uint8_t> b(n * 2);
-            for (std::size_t i = 0; i < n; ++i) {
-                const auto v = static_cast<std::int16_t>(std::lround(pcm[at + i] * 32768.0f));
-                b[2 * i] = static_cast<std::uint8_t>(v & 0xff);
-                b[2 * i + 1] = static_cast<std::uint8_t>((v >> 8) & 0xff);
-            }
+            const std::vector<std::uint8_t> b =
+                wire::encode_pcm(std::span(pcm).subspan(at, n), wire::PublishAudio::PcmS16le);
             entered[k] = Clock::now();
             pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3, b));
         }

@@ -186,12 +186,8 @@ int main(int argc, char** argv) {
                 const std::size_t at = k * kChunk, n = std::min(kChunk, pcm.size() - at);
                 std::this_thread::sleep_until(
                     start + std::chrono::microseconds((at + n) * 1000000 / 16000));
-                std::vector<std::uint8_t> b(n * 2);
-                for (std::size_t i = 0; i < n; ++i) {
-                    const auto x = static_cast<std::int16_t>(std::lround(pcm[at + i] * 32768.0f));
-                    b[2 * i] = static_cast<std::uint8_t>(x & 0xff);
-                    b[2 * i + 1] = static_cast<std::uint8_t>((x >> 8) & 0xff);
-                }
+                const std::vector<std::uint8_t> b =
+                    wire::encode_pcm(std::span(pcm).subspan(at, n), wire::PublishAudio::PcmS16le);
                 entered[k] = Clock::now();
                 pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3, b));
             }

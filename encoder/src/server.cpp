@@ -274,21 +274,8 @@ class InputConverter {
                     wire::kClosePolicy,
                     std::string("cannot decode an Opus packet: ") + opus_strerror(n));
             inter.resize(static_cast<std::size_t>(n * ch));
-        } else if (format_.audio == wire::PublishAudio::PcmS16le) {
-            inter.resize(bytes.size() / 2);
-            for (std::size_t i = 0; i < inter.size(); ++i) {
-                const auto v = static_cast<std::int16_t>(bytes[2 * i] | (bytes[2 * i + 1] << 8));
-                inter[i] = static_cast<float>(v) * (1.0f / 32768.0f);
-            }
         } else {
-            inter.resize(bytes.size() / 4);
-            for (std::size_t i = 0; i < inter.size(); ++i) {
-                std::uint32_t u = 0;
-                for (int k = 0; k < 4; ++k)
-                    u |= static_cast<std::uint32_t>(bytes[4 * i + static_cast<std::size_t>(k)])
-                         << (8 * k);
-                std::memcpy(&inter[i], &u, 4);
-            }
+            inter = wire::decode_pcm(bytes, format_.audio);
         }
         std::vector<float> mono;
         if (ch == 1) {

@@ -537,6 +537,48 @@ std::size_t check_publish_audio(std::span<const std::uint8_t> payload, const Sta
     return frames;
 }
 
+std::vector<std::uint8_t> encode_pcm(std::span<const float> samples, PublishAudio format) {
+    if (format == PublishAudio::Opus) throw std::invalid_argument("encode_pcm: Opus is not PCM");
+    std::vector<std::uint8_t> out;
+    if (format == PublishAudio::PcmS16le) {
+        out.resize(samples.size() * 2);
+        for (std::size_t i = 0; i < samples.size(); ++i) {
+            const long v =
+                std::lround(std::clamp(samples[i], -1.0f, 32767.0f / 32768.0f) * 32768.0f);
+            const auto u = static_cast<std::uint16_t>(static_cast<std::int16_t>(v));
+            out[2 * i] = static_cast<std::uint8_t>(u & 0xff);
+            out[2 * i + 1] = static_cast<std::uint8_t>(u >> 8);
+        }
+        return out;
+    }
+    out.resize(samples.size() * 4);
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+        std::uint32_t bits = 0;
+        std::memcpy(&bits, &samples[i], 4);
+        put_u32(out.data() + 4 * i, bits);
+    }
+    return out;
+}
+
+std::vector<float> decode_pcm(std::span<const std::uint8_t> payload, PublishAudio format) {
+    if (format == PublishAudio::Opus) throw std::invalid_argument("decode_pcm: Opus is not PCM");
+    std::vector<float> out;
+    if (format == PublishAudio::PcmS16le) {
+        out.resize(payload.size() / 2);
+        for (std::size_t i = 0; i < out.size(); ++i) {
+            const auto v = static_cast<std::int16_t>(payload[2 * i] | (payload[2 * i + 1] << 8));
+            out[i] = static_cast<float>(v) * (1.0f / 32768.0f);
+        }
+        return out;
+    }
+    out.resize(payload.size() / 4);
+    for (std::size_t i = 0; i < out.size(); ++i) {
+        const std::uint32_t bits = get_u32(payload.data() + 4 * i);
+        std::memcpy(&out[i], &bits, 4);
+    }
+    return out;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Control
 // ---------------------------------------------------------------------------------------------

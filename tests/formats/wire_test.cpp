@@ -357,3 +357,27 @@ TEST_CASE("random and mutated input never crashes the parsers", "[wire]") {
     CHECK(errors > 0);
     CHECK(accepted > 0);
 }
+
+TEST_CASE("PCM payloads: s16le exact for 16-bit sources and clamped, f32le bit for bit",
+          "[wire]") {
+    std::vector<float> x;
+    for (int k = -32768; k <= 32767; k += 97) x.push_back(static_cast<float>(k) / 32768.0f);
+    const auto s16 = wire::encode_pcm(x, wire::PublishAudio::PcmS16le);
+    REQUIRE(s16.size() == 2 * x.size());
+    CHECK(s16[0] == 0x00);  // -32768 little-endian
+    CHECK(s16[1] == 0x80);
+    CHECK(wire::decode_pcm(s16, wire::PublishAudio::PcmS16le) == x);
+    const std::vector<float> loud = {1.5f, -2.0f, 1.0f};
+    CHECK(wire::decode_pcm(wire::encode_pcm(loud, wire::PublishAudio::PcmS16le),
+                           wire::PublishAudio::PcmS16le) ==
+          std::vector<float>{32767.0f / 32768.0f, -1.0f, 32767.0f / 32768.0f});
+    const std::vector<float> f = {0.1f, -0.333f, 1e-30f, 7.5f};
+    const auto f32 = wire::encode_pcm(f, wire::PublishAudio::PcmF32le);
+    CHECK(f32.size() == 16);
+    CHECK(wire::decode_pcm(f32, wire::PublishAudio::PcmF32le) == f);
+    wire::Start format;
+    format.audio = wire::PublishAudio::PcmF32le;
+    format.sample_rate = 16000;
+    CHECK(wire::check_publish_audio(f32, format) == 4);
+    CHECK_THROWS_AS(wire::encode_pcm(f, wire::PublishAudio::Opus), std::invalid_argument);
+}

@@ -27,13 +27,7 @@ using encoder::SpeechEncoder;
 
 // The recording as 16-bit PCM (lossless: libsndfile read it as k / 32768).
 inline std::vector<std::uint8_t> s16(std::span<const float> pcm) {
-    std::vector<std::uint8_t> out(pcm.size() * 2);
-    for (std::size_t i = 0; i < pcm.size(); ++i) {
-        const auto v = static_cast<std::int16_t>(std::lround(pcm[i] * 32768.0f));
-        out[2 * i] = static_cast<std::uint8_t>(v & 0xff);
-        out[2 * i + 1] = static_cast<std::uint8_t>((v >> 8) & 0xff);
-    }
-    return out;
+    return wire::encode_pcm(pcm, wire::PublishAudio::PcmS16le);
 }
 
 // Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time

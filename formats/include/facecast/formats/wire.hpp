@@ -238,6 +238,13 @@ Control parse_control(std::string_view text, Sender from,
 // one second, f32 samples finite; one well-formed Opus packet. Throws WireError (1008).
 std::size_t check_publish_audio(std::span<const std::uint8_t> payload, const Start& format);
 
+// PCM payloads of PublishAudio (docs/protocol.md): interleaved samples in -1..1. pcm_s16le is
+// round(x * 32768) clamped to 16 bits (lossless for what was read from 16-bit PCM as k / 32768),
+// pcm_f32le the float's bits, little-endian. Not for Opus (std::invalid_argument).
+std::vector<std::uint8_t> encode_pcm(std::span<const float> samples, PublishAudio format);
+// The inverse, for a payload check_publish_audio accepted (a partial last sample is ignored).
+std::vector<float> decode_pcm(std::span<const std::uint8_t> payload, PublishAudio format);
+
 // ---------------------------------------------------------------------------------------------
 // URLs
 // ---------------------------------------------------------------------------------------------
