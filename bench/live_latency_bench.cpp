@@ -102,15 +102,7 @@ std::vector<codec::FapFrame> reference_face(const std::vector<float>& pcm) {
     SpeechEncoder enc(make_pocketsphinx_recognizer(live_recognizer_options(o, std::nullopt)),
                       live_speech_options(o, "en"));
     std::vector<codec::FapFrame> out;
-    auto take = [&] {
-        for (const FacePlane& p : enc.take().face) out.push_back(p.coded.reconstructed);
-    };
-    for (std::size_t at = 0; at < pcm.size(); at += 3200) {
-        enc.push(std::span(pcm).subspan(at, std::min<std::size_t>(3200, pcm.size() - at)));
-        take();
-    }
-    enc.finish();
-    take();
+    for (const FacePlane& p : encode_recording(enc, pcm).face) out.push_back(p.coded.reconstructed);
     return out;
 }
 

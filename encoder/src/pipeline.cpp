@@ -188,4 +188,22 @@ std::vector<std::uint8_t> SpeechEncoder::take_face_end() { return impl_->face.ta
 FaceEncoder& SpeechEncoder::face() { return impl_->face; }
 int SpeechEncoder::opus_pre_skip() const { return impl_->opus.pre_skip(); }
 
+SpeechEncoder::Output encode_recording(SpeechEncoder& encoder, std::span<const float> pcm) {
+    SpeechEncoder::Output all;
+    auto take = [&] {
+        SpeechEncoder::Output o = encoder.take();
+        all.audio.insert(all.audio.end(), o.audio.begin(), o.audio.end());
+        all.face.insert(all.face.end(), o.face.begin(), o.face.end());
+        all.phones.insert(all.phones.end(), o.phones.begin(), o.phones.end());
+    };
+    const auto piece = static_cast<std::size_t>(std::max(1, encoder.sample_rate() / 5));
+    for (std::size_t at = 0; at < pcm.size(); at += piece) {
+        encoder.push(pcm.subspan(at, std::min(piece, pcm.size() - at)));
+        take();
+    }
+    encoder.finish();
+    take();
+    return all;
+}
+
 }  // namespace facecast::encoder

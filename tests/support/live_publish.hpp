@@ -67,17 +67,9 @@ inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
     Offline out;
     out.pre_skip = enc.opus_pre_skip();
     out.fba = enc.face().fba_options();
-    auto take = [&] {
-        SpeechEncoder::Output t = enc.take();
-        out.planes.insert(out.planes.end(), t.face.begin(), t.face.end());
-        out.audio.insert(out.audio.end(), t.audio.begin(), t.audio.end());
-    };
-    for (std::size_t at = 0; at < pcm.size(); at += 3200) {
-        enc.push(std::span(pcm).subspan(at, std::min<std::size_t>(3200, pcm.size() - at)));
-        take();
-    }
-    enc.finish();
-    take();
+    SpeechEncoder::Output all = encoder::encode_recording(enc, pcm);
+    out.planes = std::move(all.face);
+    out.audio = std::move(all.audio);
     return out;
 }
 

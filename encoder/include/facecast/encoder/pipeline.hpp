@@ -101,4 +101,9 @@ class SpeechEncoder {
     std::unique_ptr<Impl> impl_;
 };
 
+// A whole recording (at encoder.sample_rate()) through `encoder` as facecast-encode feeds it:
+// 200 ms pieces, taking after each, then finish(). Returns everything it made, in order (what the
+// live server's viewers are compared with in tests and benchmarks).
+SpeechEncoder::Output encode_recording(SpeechEncoder& encoder, std::span<const float> pcm);
+
 }  // namespace facecast::encoder
