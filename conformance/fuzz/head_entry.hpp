@@ -17,22 +17,6 @@
 
 namespace facecast::fuzz {
 
-// CRC-32 (ISO-HDLC, zlib's), as the head format checksums its buffer views.
-inline std::uint32_t crc32_iso_hdlc(const std::uint8_t* p, std::size_t n) {
-    static const std::array<std::uint32_t, 256> table = [] {
-        std::array<std::uint32_t, 256> t{};
-        for (std::uint32_t i = 0; i < 256; ++i) {
-            std::uint32_t c = i;
-            for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-            t[i] = c;
-        }
-        return t;
-    }();
-    std::uint32_t c = 0xFFFFFFFFu;
-    for (std::size_t i = 0; i < n; ++i) c = table[(c ^ p[i]) & 0xFF] ^ (c >> 8);
-    return c ^ 0xFFFFFFFFu;
-}
-
 inline std::uint32_t glb_le32(std::span<const std::uint8_t> b, std::size_t at) {
     return static_cast<std::uint32_t>(b[at]) | static_cast<std::uint32_t>(b[at + 1]) << 8 |
            static_cast<std::uint32_t>(b[at + 2]) << 16 |
@@ -75,7 +59,8 @@ inline std::optional<std::vector<std::uint8_t>> with_fixed_head_checksums(
             if (l != v.end() && l->is_number_unsigned()) len = l->get<std::uint64_t>();
         }
         if (off > bin.size() || len > bin.size() - off) off = len = 0;
-        crcs.push_back(crc32_iso_hdlc(bin.data() + off, static_cast<std::size_t>(len)));
+        crcs.push_back(formats::crc32(
+            std::span(bin).subspan(static_cast<std::size_t>(off), static_cast<std::size_t>(len))));
     }
     const auto old = ext->find("bufferViewCrc32");
     if (old != ext->end() && *old == crcs) return std::nullopt;

@@ -68,24 +68,6 @@ bool finite(const Vec3& v) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// CRC-32 (ISO-HDLC, the one of zlib and PNG).
-
-std::uint32_t crc32(std::span<const std::uint8_t> data) {
-    static const std::array<std::uint32_t, 256> table = [] {
-        std::array<std::uint32_t, 256> t{};
-        for (std::uint32_t i = 0; i < 256; ++i) {
-            std::uint32_t c = i;
-            for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-            t[i] = c;
-        }
-        return t;
-    }();
-    std::uint32_t c = 0xFFFFFFFFu;
-    for (std::uint8_t b : data) c = table[(c ^ b) & 0xFF] ^ (c >> 8);
-    return c ^ 0xFFFFFFFFu;
-}
-
-// ---------------------------------------------------------------------------------------------
 // The GLB container.
 
 std::uint32_t le32(std::span<const std::uint8_t> b, std::size_t at) {
@@ -1945,6 +1927,24 @@ MorphTargetMesh read_morph_target_mesh(const std::filesystem::path& path) {
     if (out.mesh.normals.empty())
         out.mesh.normals = area_normals(out.mesh.positions, out.mesh.indices);
     return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// CRC-32 (ISO-HDLC, the one of zlib and PNG): bit-reflected polynomial 0xEDB88320, table driven.
+
+std::uint32_t crc32(std::span<const std::uint8_t> data) {
+    static const std::array<std::uint32_t, 256> table = [] {
+        std::array<std::uint32_t, 256> t{};
+        for (std::uint32_t i = 0; i < 256; ++i) {
+            std::uint32_t c = i;
+            for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+            t[i] = c;
+        }
+        return t;
+    }();
+    std::uint32_t c = 0xFFFFFFFFu;
+    for (std::uint8_t b : data) c = table[(c ^ b) & 0xFF] ^ (c >> 8);
+    return c ^ 0xFFFFFFFFu;
 }
 
 }  // namespace facecast::formats

@@ -113,6 +113,11 @@ void validate_head(const HeadAsset& head);
 // Throws std::runtime_error naming the file and what is wrong. Reading checks everything (the
 // container, every index and size, a CRC-32 of every buffer view) before using it.
 HeadAsset read_head(const std::filesystem::path& path);
+
+// The checksum of a head's buffer views (FACECAST_face_animation.bufferViewCrc32): CRC-32/ISO-HDLC,
+// the one of zlib and PNG. Public for tools that edit a head's bytes and must keep it readable
+// (the fuzz target's mutator).
+std::uint32_t crc32(std::span<const std::uint8_t> data);
 void write_head(const std::filesystem::path& path, const HeadAsset& head,
                 const HeadWriteOptions& options = {});
 
