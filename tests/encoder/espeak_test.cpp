@@ -10,20 +10,14 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
+#include "phone_text.hpp"
 
 using namespace facecast::encoder;
 using facecast::codec::kClockRate;
 
 namespace {
 
-std::string describe(const PhoneSequence& phones) {
-    std::ostringstream out;
-    for (const PhoneSegment& p : phones) {
-        out << p.phone << "[" << (p.start * 1000 / kClockRate) << "-" << (p.end * 1000 / kClockRate)
-            << "] ";
-    }
-    return out.str();
-}
+using facecast::test::describe;
 
 std::vector<std::string> names(const PhoneSequence& phones, bool with_pauses = true) {
     std::vector<std::string> out;

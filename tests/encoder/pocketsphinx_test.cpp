@@ -17,6 +17,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "phone_text.hpp"
 
 using namespace facecast::encoder;
 using Catch::Matchers::Contains;
@@ -50,14 +51,7 @@ Audio read_wav(const std::filesystem::path& p) {
     return a;
 }
 
-std::string describe(const PhoneSequence& phones) {
-    std::ostringstream out;
-    for (const PhoneSegment& p : phones) {
-        out << p.phone << "[" << (p.start * 1000 / kClockRate) << "-" << (p.end * 1000 / kClockRate)
-            << "] ";
-    }
-    return out.str();
-}
+using facecast::test::describe;
 
 std::vector<std::string> speech_phones(const PhoneSequence& phones) {
     std::vector<std::string> out;

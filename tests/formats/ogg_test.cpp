@@ -19,6 +19,7 @@
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/formats/fba_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
+#include "test_signals.hpp"
 #include "test_tracks.hpp"
 
 using namespace facecast;
@@ -30,26 +31,10 @@ using formats::OggWriter;
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
-constexpr double kPi = 3.14159265358979323846;
 
 // ---- test signals and streams ---------------------------------------------------------------
 
-// A voiced, syllable-like signal: a harmonic series with a wandering pitch, 4 syllables/s.
-std::vector<float> speechlike(double seconds, int rate) {
-    const auto n = static_cast<std::size_t>(seconds * rate);
-    std::vector<float> x(n);
-    double phase = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-        const double t = static_cast<double>(i) / rate;
-        const double f0 = 120.0 + 20.0 * std::sin(2 * kPi * 3 * t);
-        phase += 2 * kPi * f0 / rate;
-        const double env = 0.5 * (1 - std::cos(2 * kPi * 4 * t));
-        double s = 0;
-        for (int h = 1; h <= 10; ++h) s += std::sin(h * phase) / h;
-        x[i] = static_cast<float>(0.25 * env * s);
-    }
-    return x;
-}
+using facecast::test::speechlike;
 
 struct OpusRun {
     std::vector<Bytes> packets;
