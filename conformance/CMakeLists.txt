@@ -12,9 +12,9 @@ target_include_directories(facecast_conformance PUBLIC include PRIVATE src)
 target_link_libraries(facecast_conformance PUBLIC facecast::codec facecast::formats PRIVATE nlohmann_json::nlohmann_json)
 
 add_executable(facecast-conform tools/facecast_conform.cpp)
-target_link_libraries(facecast-conform PRIVATE facecast::conformance)
+target_link_libraries(facecast-conform PRIVATE facecast::conformance facecast::cli)
 target_compile_definitions(facecast-conform PRIVATE FACECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # Writes conformance/testcases (a developer tool: it uses the encoder library for Opus).
 add_executable(facecast-make-testcases tools/make_testcases.cpp)
-target_link_libraries(facecast-make-testcases PRIVATE facecast::conformance facecast::encoder nlohmann_json::nlohmann_json)
+target_link_libraries(facecast-make-testcases PRIVATE facecast::conformance facecast::encoder facecast::cli nlohmann_json::nlohmann_json)

@@ -20,4 +20,4 @@ target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig:
 target_include_directories(facecast_formats SYSTEM PRIVATE /usr/include/stb /usr/include/nlohmann)
 
 add_executable(facecast-fba tools/facecast_fba.cpp)
-target_link_libraries(facecast-fba PRIVATE facecast::formats)
+target_link_libraries(facecast-fba PRIVATE facecast::formats facecast::cli)

@@ -33,6 +33,6 @@ target_link_libraries(facecast_player PRIVATE ZLIB::ZLIB)
 target_compile_definitions(facecast_player PRIVATE FACECAST_HAVE_ZLIB)
 
 add_executable(facecast-head tools/facecast_head.cpp)
-target_link_libraries(facecast-head PRIVATE facecast::player)
+target_link_libraries(facecast-head PRIVATE facecast::player facecast::cli)
 add_executable(facecast-play tools/facecast_play.cpp)
 target_link_libraries(facecast-play PRIVATE facecast::player facecast::cli)

@@ -6,11 +6,17 @@
 #include <string>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/conformance/checker.hpp"
 #include "facecast/conformance/suite.hpp"
 
 namespace {
 
+using namespace facecast;
+using namespace facecast::conformance;
+using cli::UsageError;
+
+constexpr const char* kName = "facecast-conform";
 constexpr const char* kUsage =
     "usage:\n"
     "  facecast-conform check FILE.fba|FILE.ogg [--json]\n"
@@ -28,61 +34,61 @@ std::filesystem::path self_dir() {
     return std::filesystem::path(buf).parent_path();
 }
 
+int check(cli::ArgReader& args) {
+    std::string file;
+    bool json = false;
+    while (args.next()) {
+        if (args.is("--json"))
+            json = true;
+        else if (args.is_option())
+            args.unknown();
+        else if (file.empty())
+            file = args.arg();
+        else
+            throw UsageError("check takes one FILE");
+    }
+    if (file.empty()) throw UsageError("check needs a FILE");
+    if (!std::filesystem::exists(file)) throw std::runtime_error(file + ": no such file");
+    const CheckReport r = check_file(file);
+    if (json) {
+        std::printf("%s\n", r.json().c_str());
+    } else {
+        for (const Finding& f : r.findings) std::printf("%s\n", f.to_string().c_str());
+        std::printf("%s\n", r.summary().c_str());
+    }
+    return r.conforming() ? 0 : 1;
+}
+
+int run_cases(cli::ArgReader& args) {
+    std::string decoder =
+        (self_dir() / "facecast-fba").string() + " decode {input} {output} --as-coded";
+    std::filesystem::path cases =
+        std::filesystem::path(FACECAST_SOURCE_DIR) / "conformance/testcases";
+    while (args.next()) {
+        if (args.is("--decoder"))
+            decoder = args.value();
+        else if (args.is_option())
+            args.unknown();
+        else
+            cases = args.arg();
+    }
+    if (!std::filesystem::is_directory(cases))
+        throw std::runtime_error(cases.string() + ": not a folder of cases");
+    const std::vector<CaseResult> results = run_suite(cases, decoder);
+    std::printf("%s", results_table(results).c_str());
+    for (const CaseResult& r : results)
+        if (!r.passed) return 1;
+    return results.empty() ? 1 : 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    using namespace facecast::conformance;
-    const std::vector<std::string> a(argv + 1, argv + argc);
-    try {
-        if (!a.empty() && a[0] == "check") {
-            std::string file;
-            bool json = false;
-            for (std::size_t i = 1; i < a.size(); ++i) {
-                if (a[i] == "--json")
-                    json = true;
-                else if (file.empty())
-                    file = a[i];
-                else
-                    throw std::invalid_argument("check takes one FILE");
-            }
-            if (file.empty()) throw std::invalid_argument("check needs a FILE");
-            if (!std::filesystem::exists(file)) throw std::runtime_error(file + ": no such file");
-            const CheckReport r = check_file(file);
-            if (json) {
-                std::printf("%s\n", r.json().c_str());
-            } else {
-                for (const Finding& f : r.findings) std::printf("%s\n", f.to_string().c_str());
-                std::printf("%s\n", r.summary().c_str());
-            }
-            return r.conforming() ? 0 : 1;
-        }
-        if (!a.empty() && a[0] == "run") {
-            std::string decoder =
-                (self_dir() / "facecast-fba").string() + " decode {input} {output} --as-coded";
-            std::filesystem::path cases =
-                std::filesystem::path(FACECAST_SOURCE_DIR) / "conformance/testcases";
-            for (std::size_t i = 1; i < a.size(); ++i) {
-                if (a[i] == "--decoder" && i + 1 < a.size())
-                    decoder = a[++i];
-                else
-                    cases = a[i];
-            }
-            if (!std::filesystem::is_directory(cases))
-                throw std::runtime_error(cases.string() + ": not a folder of cases");
-            const std::vector<CaseResult> results = run_suite(cases, decoder);
-            std::printf("%s", results_table(results).c_str());
-            for (const CaseResult& r : results)
-                if (!r.passed) return 1;
-            return results.empty() ? 1 : 0;
-        }
-        std::fprintf(stderr, "facecast-conform: %s\n%s",
-                     a.empty() ? "no command" : ("unknown command '" + a[0] + "'").c_str(), kUsage);
-        return 2;
-    } catch (const std::invalid_argument& e) {
-        std::fprintf(stderr, "facecast-conform: %s\n%s", e.what(), kUsage);
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "facecast-conform: error: %s\n", e.what());
-        return 1;
-    }
+    return cli::run_tool(kName, kUsage, [&] {
+        cli::ArgReader args(argc, argv);
+        if (!args.next()) throw UsageError("no command");
+        if (args.is("check")) return check(args);
+        if (args.is("run")) return run_cases(args);
+        throw UsageError("unknown command '" + args.arg() + "'");
+    });
 }

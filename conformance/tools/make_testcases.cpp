@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_decoder.hpp"
@@ -27,6 +28,10 @@ namespace {
 
 using namespace facecast;
 namespace fs = std::filesystem;
+using cli::UsageError;
+
+constexpr const char* kName = "facecast-make-testcases";
+constexpr const char* kUsage = "usage: facecast-make-testcases OUT_DIR\n";
 
 // Smooth, speech-like motion of the given FAPs (sums of slow sinusoids), deterministic.
 codec::FapTrack motion(std::uint32_t seed, int frames, const std::vector<int>& faps,
@@ -255,263 +260,265 @@ const codec::FbaField& first_field(const std::vector<codec::FbaField>& fs,
     throw std::runtime_error("no field " + name);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: facecast-make-testcases OUT_DIR\n");
-        return 2;
+std::string parse(int argc, char** argv) {
+    std::string out;
+    cli::ArgReader args(argc, argv);
+    while (args.next()) {
+        if (args.is_option())
+            args.unknown();
+        else if (out.empty())
+            out = args.arg();
+        else
+            throw UsageError("more than one OUT_DIR");
     }
-    try {
-        Suite s(argv[1]);
-        const auto lips = motion(1, 150, jaw_and_lips(), 200);
+    if (out.empty()) throw UsageError("no OUT_DIR");
+    return out;
+}
 
+int make_suite(const std::string& out) {
+    Suite s(out);
+    const auto lips = motion(1, 150, jaw_and_lips(), 200);
+
+    s.decode_case(
+        "intra_every_frame", "intra planes only: every FAP value quantised on its own", lips,
+        [&] {
+            auto o = fitted(lips, 1);
+            o.intra_interval = 1;
+            return o;
+        }(),
+        "every plane intra, fitted bounds");
+    s.decode_case("predictive",
+                  "one intra plane, then predictive planes (closed-loop DPCM, adaptive models)",
+                  lips, fitted(lips, 1), "intra at frame 0 only, fitted bounds");
+    s.decode_case(
+        "intra_interval", "intra planes every 25 frames among predictive ones", lips,
+        [&] {
+            auto o = fitted(lips, 2);
+            o.intra_interval = 25;
+            return o;
+        }(),
+        "intra every 25 frames, fap_quant 2");
+
+    // Mask types: group 2 all present (type 3), group 3 partly (1), group 8 partly (1), others
+    // absent (0).
+    std::vector<int> mixed = range(3, 18);
+    for (int f : {19, 20, 23, 24, 51, 52, 55}) mixed.push_back(f);
+    const auto masks = motion(2, 80, mixed, 150);
+    s.decode_case("mask_types", "fap_mask_type 0, 1 and 3 in one plane", masks, fitted(masks, 1),
+                  "groups 2 (type 3), 3 and 8 (type 1), the rest absent (type 0)");
+    s.decode_case("mask_type_2", "fap_mask_type 2, read exactly as type 1 (the reference lineage)",
+                  masks, fitted(masks, 1),
+                  "as mask_types, with the type-1 groups' mask type rewritten to 2",
+                  [](std::vector<std::uint8_t>& b) {
+                      for (const auto& f : fields_of(b))
+                          if (std::string(f.name) == "fap_mask_type" && f.value == 1)
+                              set_bits(b, f.bit_offset, 2, 2);
+                  });
+    codec::FapTrack changing;
+    changing.fps = 25;
+    {
+        const auto a = motion(3, 160, range(3, 68), 120);
+        for (std::size_t k = 0; k < a.frames.size(); ++k) {
+            codec::FapFrame f = a.frames[k].faps;
+            const int phase = static_cast<int>(k / 20) % 4;
+            for (int fap = 3; fap <= 68; ++fap)
+                if ((fap + phase) % 4 == 1) f.clear(fap);
+            changing.push_back(f);
+        }
+    }
+    s.decode_case("mask_changes", "masks changing every 20 frames, each change an intra plane",
+                  changing, fitted(changing, 1), "intra at every mask change");
+    s.decode_case(
+        "bounds_widest", "new I and P max/min of 31 (+-1860 symbols) for every FAP", lips,
+        [&] {
+            codec::FbaEncoderOptions o;
+            o.fap_quant = 1;
+            o.frame_rate_on_every_intra = false;
+            return o;
+        }(),
+        "the reference encoder's choices");
+    s.decode_case(
+        "bounds_default", "no new bounds: the lineage's default ranges",
+        motion(4, 100, jaw_and_lips(), 60),
+        [] {
+            codec::FbaEncoderOptions o;
+            o.bounds = codec::BoundsMode::Default;
+            return o;
+        }(),
+        "no new min/max sent");
+    s.decode_case("fap_quant_0", "fap_quant 0: values coded without scaling",
+                  motion(5, 100, range(3, 18), 300), fitted(motion(5, 100, range(3, 18), 300), 0),
+                  "fap_quant 0, fitted bounds");
+    s.decode_case("fap_quant_31", "fap_quant 31: the coarsest scaling",
+                  motion(6, 100, jaw_and_lips(), 400),
+                  fitted(motion(6, 100, jaw_and_lips(), 400), 31), "fap_quant 31, fitted bounds");
+    {
+        codec::FapTrack skipped = motion(7, 200, jaw_and_lips(), 200);
+        codec::FapTrack thin;
+        thin.fps = skipped.fps;
+        for (const auto& f : skipped.frames)
+            if (f.number % 3 != 1 && !(f.number > 100 && f.number < 140)) thin.frames.push_back(f);
+        s.decode_case("skip_frames", "skipped frames: number_of_frames_to_skip 1 and a run of 39",
+                      thin, fitted(thin, 1),
+                      "planes for frames not congruent 1 mod 3, none for frames 101-139");
+    }
+    {
+        codec::FapTrack t = motion(8, 200, range(3, 18), 150, 30000.0 / 1001.0);
+        auto o = fitted(t, 1);
+        o.time_code_on_intra = true;
+        o.intra_interval = 30;
+        s.decode_case("time_codes", "time codes on intra planes, 29.97 fps (frequency_offset)", t,
+                      o, "time code and frame rate on every intra plane, intra every 30");
+    }
+    {
+        codec::FapTrack vis;
+        vis.fps = 25;
+        std::mt19937 rng(9);
+        for (int k = 0; k < 150; ++k) {
+            codec::FapFrame f;
+            f.set_viseme({static_cast<int>(rng() % 15), static_cast<int>(rng() % 15),
+                          static_cast<int>(rng() % 64), k % 10 == 0});
+            vis.push_back(f);
+        }
+        s.decode_case("fap1_visemes", "FAP 1 alone: viseme select 1/2, blend, viseme_def", vis,
+                      fitted(vis, 1), "FAP 1 only");
+        codec::FapTrack both = lips;
+        for (std::size_t k = 0; k < both.frames.size(); ++k)
+            both.frames[k].faps.set_viseme(vis.frames[k].faps.viseme);
+        s.decode_case("fap1_with_lips", "FAP 1 together with jaw and lip FAPs, fap_quant 3", both,
+                      fitted(both, 3), "FAP 1 and FAPs 3-18, 51-60, fap_quant 3");
+        codec::FapTrack expr;
+        expr.fps = 25;
+        for (int k = 0; k < 120; ++k) {
+            codec::FapFrame f;
+            f.set_expression({static_cast<int>(rng() % 7), static_cast<int>(rng() % 64),
+                              static_cast<int>(rng() % 7), static_cast<int>(rng() % 64), k == 0,
+                              k % 17 == 0});
+            expr.push_back(f);
+        }
+        s.decode_case("fap2_expressions",
+                      "FAP 2 alone: expression select/intensity 1 and 2, init_face, def", expr,
+                      fitted(expr, 2), "FAP 2 only, fap_quant 2");
+    }
+    {
+        codec::FapTrack left = lips;
+        codec::drop_mirrored(left, 1000000);  // every right-side FAP goes
+        s.decode_case("symmetric_left_only",
+                      "left/right symmetry: right-side FAPs absent, decoders copy the left", left,
+                      fitted(left, 1), "right-side twins of FAPs 6-13, 53-60 not sent");
+    }
+    {
+        const auto all = motion(10, 60, range(3, 68), 250);
+        s.decode_case("all_faps", "every low-level FAP 3-68", all, fitted(all, 2),
+                      "all 66 low-level FAPs, fap_quant 2");
+    }
+    {
+        codec::FapTrack ext;
+        ext.fps = 25;
+        for (int k = 0; k < 12; ++k) {
+            codec::FapFrame f;
+            for (int fap = 3; fap <= 68; ++fap) {
+                const int lim = 1860 * codec::fap_info(fap).quant_step;
+                f.set(fap, (k % 2 ? 1 : -1) * (k < 6 ? lim : lim / 2));
+            }
+            ext.push_back(f);
+        }
         s.decode_case(
-            "intra_every_frame", "intra planes only: every FAP value quantised on its own", lips,
-            [&] {
-                auto o = fitted(lips, 1);
+            "extremes", "values at the edges of the widest ranges, steps of a whole range", ext,
+            [] {
+                codec::FbaEncoderOptions o;
                 o.intra_interval = 1;
                 return o;
             }(),
-            "every plane intra, fitted bounds");
-        s.decode_case("predictive",
-                      "one intra plane, then predictive planes (closed-loop DPCM, adaptive models)",
-                      lips, fitted(lips, 1), "intra at frame 0 only, fitted bounds");
-        s.decode_case(
-            "intra_interval", "intra planes every 25 frames among predictive ones", lips,
-            [&] {
-                auto o = fitted(lips, 2);
-                o.intra_interval = 25;
-                return o;
-            }(),
-            "intra every 25 frames, fap_quant 2");
-
-        // Mask types: group 2 all present (type 3), group 3 partly (1), group 8 partly (1), others
-        // absent (0).
-        std::vector<int> mixed = range(3, 18);
-        for (int f : {19, 20, 23, 24, 51, 52, 55}) mixed.push_back(f);
-        const auto masks = motion(2, 80, mixed, 150);
-        s.decode_case("mask_types", "fap_mask_type 0, 1 and 3 in one plane", masks,
-                      fitted(masks, 1),
-                      "groups 2 (type 3), 3 and 8 (type 1), the rest absent (type 0)");
-        s.decode_case(
-            "mask_type_2", "fap_mask_type 2, read exactly as type 1 (the reference lineage)", masks,
-            fitted(masks, 1), "as mask_types, with the type-1 groups' mask type rewritten to 2",
-            [](std::vector<std::uint8_t>& b) {
-                for (const auto& f : fields_of(b))
-                    if (std::string(f.name) == "fap_mask_type" && f.value == 1)
-                        set_bits(b, f.bit_offset, 2, 2);
-            });
-        codec::FapTrack changing;
-        changing.fps = 25;
-        {
-            const auto a = motion(3, 160, range(3, 68), 120);
-            for (std::size_t k = 0; k < a.frames.size(); ++k) {
-                codec::FapFrame f = a.frames[k].faps;
-                const int phase = static_cast<int>(k / 20) % 4;
-                for (int fap = 3; fap <= 68; ++fap)
-                    if ((fap + phase) % 4 == 1) f.clear(fap);
-                changing.push_back(f);
-            }
-        }
-        s.decode_case("mask_changes", "masks changing every 20 frames, each change an intra plane",
-                      changing, fitted(changing, 1), "intra at every mask change");
-        s.decode_case(
-            "bounds_widest", "new I and P max/min of 31 (+-1860 symbols) for every FAP", lips,
-            [&] {
-                codec::FbaEncoderOptions o;
-                o.fap_quant = 1;
-                o.frame_rate_on_every_intra = false;
-                return o;
-            }(),
-            "the reference encoder's choices");
-        s.decode_case(
-            "bounds_default", "no new bounds: the lineage's default ranges",
-            motion(4, 100, jaw_and_lips(), 60),
-            [] {
-                codec::FbaEncoderOptions o;
-                o.bounds = codec::BoundsMode::Default;
-                return o;
-            }(),
-            "no new min/max sent");
-        s.decode_case("fap_quant_0", "fap_quant 0: values coded without scaling",
-                      motion(5, 100, range(3, 18), 300),
-                      fitted(motion(5, 100, range(3, 18), 300), 0), "fap_quant 0, fitted bounds");
-        s.decode_case("fap_quant_31", "fap_quant 31: the coarsest scaling",
-                      motion(6, 100, jaw_and_lips(), 400),
-                      fitted(motion(6, 100, jaw_and_lips(), 400), 31),
-                      "fap_quant 31, fitted bounds");
-        {
-            codec::FapTrack skipped = motion(7, 200, jaw_and_lips(), 200);
-            codec::FapTrack thin;
-            thin.fps = skipped.fps;
-            for (const auto& f : skipped.frames)
-                if (f.number % 3 != 1 && !(f.number > 100 && f.number < 140))
-                    thin.frames.push_back(f);
-            s.decode_case("skip_frames",
-                          "skipped frames: number_of_frames_to_skip 1 and a run of 39", thin,
-                          fitted(thin, 1),
-                          "planes for frames not congruent 1 mod 3, none for frames 101-139");
-        }
-        {
-            codec::FapTrack t = motion(8, 200, range(3, 18), 150, 30000.0 / 1001.0);
-            auto o = fitted(t, 1);
-            o.time_code_on_intra = true;
-            o.intra_interval = 30;
-            s.decode_case("time_codes", "time codes on intra planes, 29.97 fps (frequency_offset)",
-                          t, o, "time code and frame rate on every intra plane, intra every 30");
-        }
-        {
-            codec::FapTrack vis;
-            vis.fps = 25;
-            std::mt19937 rng(9);
-            for (int k = 0; k < 150; ++k) {
-                codec::FapFrame f;
-                f.set_viseme({static_cast<int>(rng() % 15), static_cast<int>(rng() % 15),
-                              static_cast<int>(rng() % 64), k % 10 == 0});
-                vis.push_back(f);
-            }
-            s.decode_case("fap1_visemes", "FAP 1 alone: viseme select 1/2, blend, viseme_def", vis,
-                          fitted(vis, 1), "FAP 1 only");
-            codec::FapTrack both = lips;
-            for (std::size_t k = 0; k < both.frames.size(); ++k)
-                both.frames[k].faps.set_viseme(vis.frames[k].faps.viseme);
-            s.decode_case("fap1_with_lips", "FAP 1 together with jaw and lip FAPs, fap_quant 3",
-                          both, fitted(both, 3), "FAP 1 and FAPs 3-18, 51-60, fap_quant 3");
-            codec::FapTrack expr;
-            expr.fps = 25;
-            for (int k = 0; k < 120; ++k) {
-                codec::FapFrame f;
-                f.set_expression({static_cast<int>(rng() % 7), static_cast<int>(rng() % 64),
-                                  static_cast<int>(rng() % 7), static_cast<int>(rng() % 64), k == 0,
-                                  k % 17 == 0});
-                expr.push_back(f);
-            }
-            s.decode_case("fap2_expressions",
-                          "FAP 2 alone: expression select/intensity 1 and 2, init_face, def", expr,
-                          fitted(expr, 2), "FAP 2 only, fap_quant 2");
-        }
-        {
-            codec::FapTrack left = lips;
-            codec::drop_mirrored(left, 1000000);  // every right-side FAP goes
-            s.decode_case("symmetric_left_only",
-                          "left/right symmetry: right-side FAPs absent, decoders copy the left",
-                          left, fitted(left, 1), "right-side twins of FAPs 6-13, 53-60 not sent");
-        }
-        {
-            const auto all = motion(10, 60, range(3, 68), 250);
-            s.decode_case("all_faps", "every low-level FAP 3-68", all, fitted(all, 2),
-                          "all 66 low-level FAPs, fap_quant 2");
-        }
-        {
-            codec::FapTrack ext;
-            ext.fps = 25;
-            for (int k = 0; k < 12; ++k) {
-                codec::FapFrame f;
-                for (int fap = 3; fap <= 68; ++fap) {
-                    const int lim = 1860 * codec::fap_info(fap).quant_step;
-                    f.set(fap, (k % 2 ? 1 : -1) * (k < 6 ? lim : lim / 2));
-                }
-                ext.push_back(f);
-            }
-            s.decode_case(
-                "extremes", "values at the edges of the widest ranges, steps of a whole range", ext,
-                [] {
-                    codec::FbaEncoderOptions o;
-                    o.intra_interval = 1;
-                    return o;
-                }(),
-                "every plane intra, widest bounds");
-        }
-        {
-            const auto longer = motion(11, 6000, {3, 5, 6, 16}, 250);
-            s.decode_case("long_stream",
-                          "6000 frames (4 minutes): adaptive models halving many times", longer,
-                          fitted(longer, 1), "intra at frame 0 only");
-        }
-        {
-            auto o = fitted(lips, 1);
-            o.plane_start_codes = true;
-            s.decode_case("plane_start_codes", "a plane start code (0x000001BB) before every plane",
-                          lips, o, "plane start codes after next-start-code stuffing");
-        }
-        s.ogg_case("container_ogg", "Ogg with Opus audio and the FBA stream (facecast's mapping)",
-                   lips, [&] {
-                       auto o = fitted(lips, 2);
-                       o.intra_interval = 50;
-                       return o;
-                   }());
-
-        // Streams that must be rejected.
-        const Built good = encode(lips, fitted(lips, 1));
-        {
-            auto b = good.bytes;
-            b[3] = 0xB0;
-            s.reject_case("bad_start_code", "the stream does not start with 0x000001BA", b,
-                          "object-start-code");
-        }
-        {
-            auto b = good.bytes;
-            b.resize(b.size() / 2);
-            s.reject_case("truncated", "the stream stops inside a plane", b, "truncated");
-        }
-        {
-            auto b = good.bytes;
-            b.resize(b.size() - 4);
-            s.reject_case("no_end_code", "the end code 0x000001B1 is missing", b, "end-code");
-        }
-        {
-            auto b = good.bytes;
-            set_bits(b, first_field(fields_of(b), "marker_bit").bit_offset, 1, 0);
-            s.reject_case("marker_zero", "a marker bit before fap_mask_type is 0", b, "marker-bit");
-        }
-        {
-            auto b = good.bytes;
-            set_bits(b, first_field(fields_of(b), "coding_type").bit_offset, 1, 1);
-            s.reject_case("dct_coding", "coding_type 1 (DCT segments)", b, "coding-type");
-        }
-        {
-            auto b = good.bytes;
-            set_bits(b, first_field(fields_of(b), "fba_object_mask").bit_offset, 2, 2);
-            s.reject_case("bap_only", "fba_object_mask 2: body animation", b, "object-mask");
-        }
-        {
-            auto b = good.bytes;
-            set_bits(b, first_field(fields_of(b), "is_intra").bit_offset, 1, 0);
-            s.reject_case("predictive_first", "the first plane is not intra", b,
-                          "first-plane-intra");
-        }
-        {
-            auto b = good.bytes;
-            set_bits(b, first_field(fields_of(b), "frame_rate").bit_offset, 8, 0);
-            s.reject_case("frame_rate_zero", "frame_rate 0", b, "frame-rate");
-        }
-        {
-            auto o = fitted(lips, 1);
-            o.time_code_on_intra = true;
-            Built t = encode(lips, o);
-            set_bits(t.bytes, first_field(fields_of(t.bytes), "time_code_minutes").bit_offset, 6,
-                     61);
-            s.reject_case("time_code_range", "time code minutes 61", t.bytes, "time-code");
-        }
-        {
-            auto b = good.bytes;
-            // The stuffing before the end code must be a 0 and then 1s.
-            b[b.size() - 5] = 0x00;
-            s.reject_case("bad_stuffing", "next-start-code stuffing of zeros before the end code",
-                          b, "stuffing");
-        }
-        {
-            auto b = formats::read_binary_file(fs::path(argv[1]) / "container_ogg" / "stream.ogg");
-            b[b.size() / 2] ^= 0x55;
-            s.reject_case("ogg_bad_crc", "an Ogg page whose checksum is wrong", b, "ogg",
-                          "stream.ogg");
-        }
-        s.write_readme();
-        std::printf("wrote the suite to %s\n", argv[1]);
-        return 0;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "facecast-make-testcases: error: %s\n", e.what());
-        return 1;
+            "every plane intra, widest bounds");
     }
+    {
+        const auto longer = motion(11, 6000, {3, 5, 6, 16}, 250);
+        s.decode_case("long_stream", "6000 frames (4 minutes): adaptive models halving many times",
+                      longer, fitted(longer, 1), "intra at frame 0 only");
+    }
+    {
+        auto o = fitted(lips, 1);
+        o.plane_start_codes = true;
+        s.decode_case("plane_start_codes", "a plane start code (0x000001BB) before every plane",
+                      lips, o, "plane start codes after next-start-code stuffing");
+    }
+    s.ogg_case("container_ogg", "Ogg with Opus audio and the FBA stream (facecast's mapping)", lips,
+               [&] {
+                   auto o = fitted(lips, 2);
+                   o.intra_interval = 50;
+                   return o;
+               }());
+
+    // Streams that must be rejected.
+    const Built good = encode(lips, fitted(lips, 1));
+    {
+        auto b = good.bytes;
+        b[3] = 0xB0;
+        s.reject_case("bad_start_code", "the stream does not start with 0x000001BA", b,
+                      "object-start-code");
+    }
+    {
+        auto b = good.bytes;
+        b.resize(b.size() / 2);
+        s.reject_case("truncated", "the stream stops inside a plane", b, "truncated");
+    }
+    {
+        auto b = good.bytes;
+        b.resize(b.size() - 4);
+        s.reject_case("no_end_code", "the end code 0x000001B1 is missing", b, "end-code");
+    }
+    {
+        auto b = good.bytes;
+        set_bits(b, first_field(fields_of(b), "marker_bit").bit_offset, 1, 0);
+        s.reject_case("marker_zero", "a marker bit before fap_mask_type is 0", b, "marker-bit");
+    }
+    {
+        auto b = good.bytes;
+        set_bits(b, first_field(fields_of(b), "coding_type").bit_offset, 1, 1);
+        s.reject_case("dct_coding", "coding_type 1 (DCT segments)", b, "coding-type");
+    }
+    {
+        auto b = good.bytes;
+        set_bits(b, first_field(fields_of(b), "fba_object_mask").bit_offset, 2, 2);
+        s.reject_case("bap_only", "fba_object_mask 2: body animation", b, "object-mask");
+    }
+    {
+        auto b = good.bytes;
+        set_bits(b, first_field(fields_of(b), "is_intra").bit_offset, 1, 0);
+        s.reject_case("predictive_first", "the first plane is not intra", b, "first-plane-intra");
+    }
+    {
+        auto b = good.bytes;
+        set_bits(b, first_field(fields_of(b), "frame_rate").bit_offset, 8, 0);
+        s.reject_case("frame_rate_zero", "frame_rate 0", b, "frame-rate");
+    }
+    {
+        auto o = fitted(lips, 1);
+        o.time_code_on_intra = true;
+        Built t = encode(lips, o);
+        set_bits(t.bytes, first_field(fields_of(t.bytes), "time_code_minutes").bit_offset, 6, 61);
+        s.reject_case("time_code_range", "time code minutes 61", t.bytes, "time-code");
+    }
+    {
+        auto b = good.bytes;
+        // The stuffing before the end code must be a 0 and then 1s.
+        b[b.size() - 5] = 0x00;
+        s.reject_case("bad_stuffing", "next-start-code stuffing of zeros before the end code", b,
+                      "stuffing");
+    }
+    {
+        auto b = formats::read_binary_file(fs::path(out) / "container_ogg" / "stream.ogg");
+        b[b.size() / 2] ^= 0x55;
+        s.reject_case("ogg_bad_crc", "an Ogg page whose checksum is wrong", b, "ogg", "stream.ogg");
+    }
+    s.write_readme();
+    std::printf("wrote the suite to %s\n", out.c_str());
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    return cli::run_tool(kName, kUsage, [&] { return make_suite(parse(argc, argv)); });
 }

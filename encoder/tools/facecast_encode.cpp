@@ -5,13 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <fstream>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
@@ -27,7 +26,9 @@ namespace {
 
 using namespace facecast;
 using namespace facecast::encoder;
+using cli::UsageError;
 
+constexpr const char* kName = "facecast-encode";
 constexpr const char* kUsage =
     "usage:\n"
     "  facecast-encode IN.wav -o OUT.ogg [--text \"...\" | --text-file F] [--lang en|zh]\n"
@@ -40,10 +41,6 @@ constexpr const char* kUsage =
 
 constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
 
-struct UsageError : std::runtime_error {
-    using std::runtime_error::runtime_error;
-};
-
 struct Args {
     std::string input, out, say, text, fap, fba, visemes, plot, params;
     std::string model, dict, phone_lm, phone_map;
@@ -55,85 +52,56 @@ struct Args {
     bool quiet = false, visemes_only = false;
 };
 
-std::string read_text_file(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error(path + ": cannot open the text file");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
-
 Args parse(int argc, char** argv) {
     Args a;
-    for (int i = 1; i < argc; ++i) {
-        const std::string s = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) throw UsageError(s + " needs a value");
-            return argv[++i];
-        };
-        auto number = [&](double lo, double hi) {
-            const std::string v = value();
-            char* end = nullptr;
-            const double d = std::strtod(v.c_str(), &end);
-            if (end == v.c_str() || *end || d < lo || d > hi)
-                throw UsageError(s + " takes a number from " + std::to_string(lo) + " to " +
-                                 std::to_string(hi) + ", got '" + v + "'");
-            return d;
-        };
-        if (s == "-o")
-            a.out = value();
-        else if (s == "--say")
-            a.say = value();
-        else if (s == "--text")
-            a.text = value();
-        else if (s == "--text-file")
-            a.text = read_text_file(value());
-        else if (s == "--lang") {
-            a.lang = value();
-            if (a.lang != "en" && a.lang != "zh")
-                throw UsageError("--lang takes en or zh, got '" + a.lang + "'");
-        } else if (s == "--fps")
-            a.fps = number(1, 120);
-        else if (s == "--fap")
-            a.fap = value();
-        else if (s == "--fba")
-            a.fba = value();
-        else if (s == "--visemes")
-            a.visemes = value();
-        else if (s == "--plot")
-            a.plot = value();
-        else if (s == "--params")
-            a.params = value();
-        else if (s == "--viseme-set") {
-            const std::string v = value();
-            if (v == "mpeg4")
-                a.set = VisemeSet::Mpeg4;
-            else if (v == "zh")
-                a.set = VisemeSet::Mandarin;
-            else
-                throw UsageError("--viseme-set takes mpeg4 or zh, got '" + v + "'");
-        } else if (s == "--fap-quant")
-            a.fap_quant = static_cast<int>(number(0, 31));
-        else if (s == "--lookahead")
-            a.lookahead = number(0, 2);
-        else if (s == "--model")
-            a.model = value();
-        else if (s == "--dict")
-            a.dict = value();
-        else if (s == "--phone-lm")
-            a.phone_lm = value();
-        else if (s == "--phone-map")
-            a.phone_map = value();
-        else if (s == "--visemes-only")
+    cli::ArgReader args(argc, argv);
+    while (args.next()) {
+        if (args.is("-o"))
+            a.out = args.value();
+        else if (args.is("--say"))
+            a.say = args.value();
+        else if (args.is("--text"))
+            a.text = args.value();
+        else if (args.is("--text-file"))
+            a.text = cli::read_text_file(args.value(), "text file");
+        else if (args.is("--lang"))
+            a.lang = args.choice({"en", "zh"});
+        else if (args.is("--fps"))
+            a.fps = args.number(1, 120);
+        else if (args.is("--fap"))
+            a.fap = args.value();
+        else if (args.is("--fba"))
+            a.fba = args.value();
+        else if (args.is("--visemes"))
+            a.visemes = args.value();
+        else if (args.is("--plot"))
+            a.plot = args.value();
+        else if (args.is("--params"))
+            a.params = args.value();
+        else if (args.is("--viseme-set"))
+            a.set = args.choice({"mpeg4", "zh"}) == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4;
+        else if (args.is("--fap-quant"))
+            a.fap_quant = static_cast<int>(args.integer(0, 31));
+        else if (args.is("--lookahead"))
+            a.lookahead = args.number(0, 2);
+        else if (args.is("--model"))
+            a.model = args.value();
+        else if (args.is("--dict"))
+            a.dict = args.value();
+        else if (args.is("--phone-lm"))
+            a.phone_lm = args.value();
+        else if (args.is("--phone-map"))
+            a.phone_map = args.value();
+        else if (args.is("--visemes-only"))
             a.visemes_only = true;
-        else if (s == "--quiet")
+        else if (args.is("--quiet"))
             a.quiet = true;
-        else if (!s.empty() && s[0] == '-')
-            throw UsageError("unknown option '" + s + "'");
+        else if (args.is_option())
+            args.unknown();
         else if (a.input.empty())
-            a.input = s;
+            a.input = args.arg();
         else
-            throw UsageError("more than one input: '" + a.input + "' and '" + s + "'");
+            throw UsageError("more than one input: '" + a.input + "' and '" + args.arg() + "'");
     }
     if (a.out.empty()) throw UsageError("-o OUT.ogg is required");
     if (a.say.empty() == a.input.empty()) throw UsageError("give either IN.wav or --say \"text\"");
@@ -325,14 +293,8 @@ int encode_wav(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
+    return cli::run_tool(kName, kUsage, [&] {
         const Args a = parse(argc, argv);
         return a.say.empty() ? encode_wav(a) : encode_text(a);
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "facecast-encode: %s\n%s", e.what(), kUsage);
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "facecast-encode: error: %s\n", e.what());
-        return 1;
-    }
+    });
 }

@@ -5,12 +5,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/server.hpp"
 
@@ -19,7 +19,9 @@ namespace {
 using namespace facecast;
 using namespace facecast::encoder;
 namespace wire = formats::wire;
+using cli::UsageError;
 
+constexpr const char* kName = "facecast-publish";
 constexpr const char* kUsage =
     "usage: facecast-publish ws://HOST:PORT/room/NAME --token T IN.wav [--realtime]\n"
     "                        [--text \"words\"] [--lang en|zh] [--chunk-ms N] [--format "
@@ -29,10 +31,6 @@ constexpr const char* kUsage =
 
 constexpr int kRate = 16000;
 
-struct UsageError : std::runtime_error {
-    using std::runtime_error::runtime_error;
-};
-
 struct Args {
     std::string url, token, input, say, text, lang = "en", format = "auto";
     bool realtime = false, insecure = false, quiet = false;
@@ -41,42 +39,34 @@ struct Args {
 
 Args parse(int argc, char** argv) {
     Args a;
-    for (int i = 1; i < argc; ++i) {
-        const std::string s = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) throw UsageError(s + " needs a value");
-            return argv[++i];
-        };
-        if (s == "--token")
-            a.token = value();
-        else if (s == "--say")
-            a.say = value();
-        else if (s == "--text")
-            a.text = value();
-        else if (s == "--lang") {
-            a.lang = value();
-            if (a.lang != "en" && a.lang != "zh") throw UsageError("--lang takes en or zh");
-        } else if (s == "--realtime")
+    cli::ArgReader args(argc, argv);
+    while (args.next()) {
+        if (args.is("--token"))
+            a.token = args.value();
+        else if (args.is("--say"))
+            a.say = args.value();
+        else if (args.is("--text"))
+            a.text = args.value();
+        else if (args.is("--lang"))
+            a.lang = args.choice({"en", "zh"});
+        else if (args.is("--realtime"))
             a.realtime = true;
-        else if (s == "--insecure")
+        else if (args.is("--insecure"))
             a.insecure = true;
-        else if (s == "--quiet")
+        else if (args.is("--quiet"))
             a.quiet = true;
-        else if (s == "--chunk-ms") {
-            a.chunk_ms = std::atoi(value().c_str());
-            if (a.chunk_ms < 5 || a.chunk_ms > 1000) throw UsageError("--chunk-ms takes 5 to 1000");
-        } else if (s == "--format") {
-            a.format = value();
-            if (a.format != "auto" && a.format != "s16" && a.format != "f32")
-                throw UsageError("--format takes auto, s16 or f32");
-        } else if (!s.empty() && s[0] == '-')
-            throw UsageError("unknown option '" + s + "'");
+        else if (args.is("--chunk-ms"))
+            a.chunk_ms = static_cast<int>(args.integer(5, 1000));
+        else if (args.is("--format"))
+            a.format = args.choice({"auto", "s16", "f32"});
+        else if (args.is_option())
+            args.unknown();
         else if (a.url.empty())
-            a.url = s;
+            a.url = args.arg();
         else if (a.input.empty())
-            a.input = s;
+            a.input = args.arg();
         else
-            throw UsageError("unexpected argument '" + s + "'");
+            throw UsageError("unexpected argument '" + args.arg() + "'");
     }
     if (a.url.empty()) throw UsageError("the room's URL is required");
     if (a.token.empty()) throw UsageError("--token is required");
@@ -181,13 +171,5 @@ int publish(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    try {
-        return publish(parse(argc, argv));
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "facecast-publish: %s\n%s", e.what(), kUsage);
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "facecast-publish: error: %s\n", e.what());
-        return 1;
-    }
+    return cli::run_tool(kName, kUsage, [&] { return publish(parse(argc, argv)); });
 }

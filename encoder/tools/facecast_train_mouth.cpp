@@ -22,7 +22,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <iostream>
 #include <map>
 #include <mutex>
 #include <numeric>
@@ -34,6 +33,7 @@
 
 #include <espeak-ng/speak_lib.h>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/evaluation.hpp"
@@ -51,6 +51,7 @@ namespace {
 
 using namespace facecast;
 using namespace facecast::encoder;
+using cli::UsageError;
 
 // Voice variants used for training. The bench (bench/agreement_bench.cpp) speaks its held-out
 // sentences with other variants only: m2 m4 m7 f2 f4 klatt2 klatt4 Alicia Mike. Robotic and
@@ -96,6 +97,7 @@ std::vector<float> read_clip(const std::filesystem::path& path) {
     return x;
 }
 
+constexpr const char* kName = "facecast-train-mouth";
 constexpr const char* kUsage =
     "usage: facecast-train-mouth [--data DIR] [--out FILE] [--seed N] [--takes N] [--epochs N]\n"
     "                            [--hidden N,N] [--context A..B|LIST] [--validation-every N]\n"
@@ -123,10 +125,6 @@ struct Options {
     int real_copies = 16;
     float dropout = 0.1f;
     std::string command;  // as given, for "source"
-};
-
-struct UsageError : std::runtime_error {
-    using std::runtime_error::runtime_error;
 };
 
 std::vector<int> parse_list(const std::string& s) {
@@ -1094,69 +1092,70 @@ int run(const Options& o) {
     return 0;
 }
 
+// --hidden and --context: a list of whole numbers.
+std::vector<int> list_value(cli::ArgReader& args) {
+    const std::string v = args.value();
+    try {
+        return parse_list(v);
+    } catch (const std::logic_error&) {  // std::stoi's invalid_argument and out_of_range
+        throw UsageError(args.arg() + " takes N,N,... or A..B, got '" + v + "'");
+    }
+}
+
+Options parse(int argc, char** argv) {
+    Options o;
+    o.command = kName;
+    // The command as "source" records it: without --out and --cache, which do not change the
+    // result.
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if ((a == "--out" || a == "--cache") && i + 1 < argc) {
+            ++i;
+            continue;
+        }
+        o.command += " " + a;
+    }
+    cli::ArgReader args(argc, argv);
+    while (args.next()) {
+        if (args.is("--data"))
+            o.data = args.value();
+        else if (args.is("--out"))
+            o.out = args.value();
+        else if (args.is("--seed"))
+            o.seed = static_cast<unsigned>(args.integer(0, 4294967295));
+        else if (args.is("--takes"))
+            o.takes = static_cast<int>(args.integer(1, 1000));
+        else if (args.is("--epochs"))
+            o.epochs = static_cast<int>(args.integer(1, 10000));
+        else if (args.is("--hidden"))
+            o.hidden = list_value(args);
+        else if (args.is("--context"))
+            o.context = list_value(args);
+        else if (args.is("--validation-every"))
+            o.validation_every = static_cast<int>(args.integer(2, 1000000));
+        else if (args.is("--threads"))
+            o.threads = static_cast<int>(args.integer(1, 1024));
+        else if (args.is("--no-fusion"))
+            o.fusion = false;
+        else if (args.is("--cache"))
+            o.cache = args.value();
+        else if (args.is("--real"))
+            o.real = args.value();
+        else if (args.is("--real-copies"))
+            o.real_copies = static_cast<int>(args.integer(0, 1000));
+        else if (args.is("--dropout"))
+            o.dropout = static_cast<float>(args.number(0, 0.9));
+        else if (args.is_option())
+            args.unknown();
+        else
+            throw UsageError("unknown argument '" + args.arg() + "'");
+    }
+    std::sort(o.context.begin(), o.context.end());
+    return o;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    Options o;
-    try {
-        o.command = "facecast-train-mouth";
-        std::vector<std::string> args(argv + 1, argv + argc);
-        // The command as "source" records it: without --out and --cache, which do not change
-        // the result.
-        for (std::size_t i = 0; i < args.size(); ++i) {
-            if ((args[i] == "--out" || args[i] == "--cache") && i + 1 < args.size()) {
-                ++i;
-                continue;
-            }
-            o.command += " " + args[i];
-        }
-        for (std::size_t i = 0; i < args.size(); ++i) {
-            auto value = [&]() -> std::string {
-                if (i + 1 >= args.size()) throw UsageError(args[i] + " needs a value");
-                return args[++i];
-            };
-            const std::string& a = args[i];
-            if (a == "--data")
-                o.data = value();
-            else if (a == "--out")
-                o.out = value();
-            else if (a == "--seed")
-                o.seed = static_cast<unsigned>(std::stoul(value()));
-            else if (a == "--takes")
-                o.takes = std::stoi(value());
-            else if (a == "--epochs")
-                o.epochs = std::stoi(value());
-            else if (a == "--hidden")
-                o.hidden = parse_list(value());
-            else if (a == "--context")
-                o.context = parse_list(value());
-            else if (a == "--validation-every")
-                o.validation_every = std::max(2, std::stoi(value()));
-            else if (a == "--threads")
-                o.threads = std::stoi(value());
-            else if (a == "--no-fusion")
-                o.fusion = false;
-            else if (a == "--cache")
-                o.cache = value();
-            else if (a == "--real")
-                o.real = value();
-            else if (a == "--real-copies")
-                o.real_copies = std::stoi(value());
-            else if (a == "--dropout")
-                o.dropout = std::stof(value());
-            else if (a == "-h" || a == "--help") {
-                std::cout << kUsage;
-                return 0;
-            } else
-                throw UsageError("unknown argument '" + a + "'");
-        }
-        std::sort(o.context.begin(), o.context.end());
-        return run(o);
-    } catch (const UsageError& e) {
-        std::cerr << "facecast-train-mouth: " << e.what() << "\n" << kUsage;
-        return 2;
-    } catch (const std::exception& e) {
-        std::cerr << "facecast-train-mouth: " << e.what() << "\n";
-        return 1;
-    }
+    return cli::run_tool(kName, kUsage, [&] { return run(parse(argc, argv)); });
 }

@@ -1,6 +1,7 @@
 // facecast-fba: encode .fap to MPEG-4 FBA, decode it back, and describe streams.
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <optional>
@@ -8,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
@@ -17,7 +19,9 @@
 namespace {
 
 using namespace facecast;
+using cli::UsageError;
 
+constexpr const char* kName = "facecast-fba";
 constexpr const char* kUsage =
     "usage:\n"
     "  facecast-fba encode IN.fap OUT.fba [--fap-quant N] [--intra-every N]\n"
@@ -27,80 +31,56 @@ constexpr const char* kUsage =
     "  facecast-fba decode IN.fba|IN.ogg OUT.fap [--as-coded]\n"
     "  facecast-fba info FILE.fba|FILE.ogg|FILE.fap\n";
 
-struct UsageError : std::runtime_error {
-    using std::runtime_error::runtime_error;
-};
-
-int parse_int(std::string_view flag, const char* s, int lo, int hi) {
+// --error-percent and --thin-percent: above 0, up to 50.
+double percent(cli::ArgReader& args) {
+    const std::string v = args.value();
     char* end = nullptr;
-    errno = 0;
-    const long v = std::strtol(s, &end, 10);
-    if (errno || end == s || *end || v < lo || v > hi)
-        throw UsageError(std::string(flag) + " takes a whole number from " + std::to_string(lo) +
-                         " to " + std::to_string(hi) + ", got '" + s + "'");
-    return static_cast<int>(v);
+    const double d = std::strtod(v.c_str(), &end);
+    if (end == v.c_str() || *end || !(d > 0 && d <= 50))
+        throw UsageError(args.arg() + " takes a percentage above 0 and up to 50, got '" + v + "'");
+    return d;
 }
 
-double parse_percent(std::string_view flag, const char* s) {
-    char* end = nullptr;
-    const double v = std::strtod(s, &end);
-    if (end == s || *end || !(v > 0 && v <= 50))
-        throw UsageError(std::string(flag) + " takes a percentage above 0 and up to 50, got '" + s +
-                         "'");
-    return v;
-}
-
-int cmd_encode(const std::vector<std::string>& args) {
-    if (args.size() < 2) throw UsageError("encode needs IN.fap and OUT.fba");
+int cmd_encode(cli::ArgReader& reader) {
     codec::FbaEncoderOptions opt;
     opt.bounds = codec::BoundsMode::Fitted;
     bool symmetric = false, quiet = false, reference = false;
     double error_percent = 0, thin_percent = 0;
-    for (std::size_t i = 2; i < args.size(); ++i) {
-        const std::string& a = args[i];
-        auto value = [&]() -> const char* {
-            if (i + 1 >= args.size()) throw UsageError(a + " needs a value");
-            return args[++i].c_str();
-        };
-        if (a == "--fap-quant")
-            opt.fap_quant = parse_int(a, value(), 0, 31);
-        else if (a == "--intra-every")
-            opt.intra_interval = parse_int(a, value(), 0, 1'000'000);
-        else if (a == "--bounds") {
-            const std::string v = value();
-            if (v == "fitted")
-                opt.bounds = codec::BoundsMode::Fitted;
-            else if (v == "widest")
-                opt.bounds = codec::BoundsMode::Widest;
-            else if (v == "default")
-                opt.bounds = codec::BoundsMode::Default;
-            else
-                throw UsageError("--bounds takes fitted, widest or default, got '" + v + "'");
-        } else if (a == "--overflow") {
-            const std::string v = value();
-            if (v == "intra")
-                opt.overflow = codec::OverflowPolicy::Intra;
-            else if (v == "clip")
-                opt.overflow = codec::OverflowPolicy::Clip;
-            else
-                throw UsageError("--overflow takes intra or clip, got '" + v + "'");
-        } else if (a == "--error-percent") {
-            error_percent = parse_percent(a, value());
-        } else if (a == "--thin-percent") {
-            thin_percent = parse_percent(a, value());
-        } else if (a == "--symmetric")
+    std::vector<std::string> args;  // IN.fap and OUT.fba
+    while (reader.next()) {
+        if (reader.is("--fap-quant"))
+            opt.fap_quant = static_cast<int>(reader.integer(0, 31));
+        else if (reader.is("--intra-every"))
+            opt.intra_interval = static_cast<int>(reader.integer(0, 1'000'000));
+        else if (reader.is("--bounds")) {
+            const std::string v = reader.choice({"fitted", "widest", "default"});
+            opt.bounds = v == "widest"    ? codec::BoundsMode::Widest
+                         : v == "default" ? codec::BoundsMode::Default
+                                          : codec::BoundsMode::Fitted;
+        } else if (reader.is("--overflow"))
+            opt.overflow = reader.choice({"intra", "clip"}) == "clip"
+                               ? codec::OverflowPolicy::Clip
+                               : codec::OverflowPolicy::Intra;
+        else if (reader.is("--error-percent"))
+            error_percent = percent(reader);
+        else if (reader.is("--thin-percent"))
+            thin_percent = percent(reader);
+        else if (reader.is("--symmetric"))
             symmetric = true;
-        else if (a == "--time-codes")
+        else if (reader.is("--time-codes"))
             opt.time_code_on_intra = true;
-        else if (a == "--start-codes")
+        else if (reader.is("--start-codes"))
             opt.plane_start_codes = true;
-        else if (a == "--reference-choices")
+        else if (reader.is("--reference-choices"))
             reference = true;
-        else if (a == "--quiet")
+        else if (reader.is("--quiet"))
             quiet = true;
+        else if (reader.is_option())
+            reader.unknown();
         else
-            throw UsageError("unknown option '" + a + "'");
+            args.push_back(reader.arg());
     }
+    if (args.size() != 2) throw UsageError("encode needs IN.fap and OUT.fba");
     formats::FapFile in = formats::read_fap_file(args[0]);
     if (in.track.frames.empty()) throw std::runtime_error(args[0] + ": the file holds no frames");
     for (const codec::TrackFrame& t : in.track.frames)
@@ -157,15 +137,18 @@ int cmd_encode(const std::vector<std::string>& args) {
     return 0;
 }
 
-int cmd_decode(const std::vector<std::string>& args) {
-    if (args.size() < 2) throw UsageError("decode needs IN.fba and OUT.fap");
+int cmd_decode(cli::ArgReader& reader) {
     bool fill = true;
-    for (std::size_t i = 2; i < args.size(); ++i) {
-        if (args[i] == "--as-coded")
+    std::vector<std::string> args;  // IN.fba and OUT.fap
+    while (reader.next()) {
+        if (reader.is("--as-coded"))
             fill = false;
+        else if (reader.is_option())
+            reader.unknown();
         else
-            throw UsageError("unknown option '" + args[i] + "'");
+            args.push_back(reader.arg());
     }
+    if (args.size() != 2) throw UsageError("decode needs IN.fba and OUT.fap");
     codec::FapTrack track;
     try {
         track = formats::read_face_track(args[0]);
@@ -204,7 +187,12 @@ std::string fap_list(const codec::FapMask& used) {
     return out.empty() ? "none" : out;
 }
 
-int cmd_info(const std::vector<std::string>& args) {
+int cmd_info(cli::ArgReader& reader) {
+    std::vector<std::string> args;
+    while (reader.next()) {
+        if (reader.is_option()) reader.unknown();
+        args.push_back(reader.arg());
+    }
     if (args.size() != 1) throw UsageError("info needs one FILE");
     const std::string& path = args[0];
     if (ends_with(path, ".fap")) {
@@ -268,22 +256,12 @@ int cmd_info(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::vector<std::string> args(argv + std::min(argc, 2), argv + argc);
-    const std::string cmd = argc > 1 ? argv[1] : "";
-    try {
-        if (cmd == "encode") return cmd_encode(args);
-        if (cmd == "decode") return cmd_decode(args);
-        if (cmd == "info") return cmd_info(args);
-        if (cmd == "-h" || cmd == "--help") {
-            std::fputs(kUsage, stdout);
-            return 0;
-        }
-        throw UsageError(cmd.empty() ? "no command given" : "unknown command '" + cmd + "'");
-    } catch (const UsageError& e) {
-        std::fprintf(stderr, "facecast-fba: %s\n%s", e.what(), kUsage);
-        return 2;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "facecast-fba: error: %s\n", e.what());
-        return 1;
-    }
+    return cli::run_tool(kName, kUsage, [&] {
+        cli::ArgReader args(argc, argv);
+        if (!args.next()) throw UsageError("no command given");
+        if (args.is("encode")) return cmd_encode(args);
+        if (args.is("decode")) return cmd_decode(args);
+        if (args.is("info")) return cmd_info(args);
+        throw UsageError("unknown command '" + args.arg() + "'");
+    });
 }

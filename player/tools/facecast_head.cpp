@@ -11,12 +11,12 @@
 // Errors: one line on stderr, exit status 1 (2 for a bad command line).
 #include <cstdio>
 #include <filesystem>
-#include <iostream>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/formats/head.hpp"
 #include "facecast/player/head_builder.hpp"
 
@@ -24,11 +24,10 @@ using namespace facecast;
 
 namespace {
 
-struct Usage : std::runtime_error {
-    using std::runtime_error::runtime_error;
-};
+using cli::UsageError;
 
-const char* kUsage =
+constexpr const char* kName = "facecast-head";
+constexpr const char* kUsage =
     "usage: facecast-head default -o HEAD.glb [--detail D]\n"
     "       facecast-head ict DIR -o HEAD.glb\n"
     "       facecast-head gltf IN.glb|IN.gltf -o HEAD.glb\n"
@@ -37,16 +36,6 @@ const char* kUsage =
     "options for writing: --position-bits N (8-24) --normal-bits N (4-16) --displacement-bits N "
     "(8-16)\n"
     "                     --level L (0-10) --keep-order\n";
-
-int parse_int(const std::string& s, const std::string& what) {
-    try {
-        std::size_t used = 0;
-        const int v = std::stoi(s, &used);
-        if (used == s.size()) return v;
-    } catch (const std::exception&) {
-    }
-    throw Usage(what + ": '" + s + "' is not an integer");
-}
 
 std::string fap_list(const codec::FapMask& m) {
     std::string out;
@@ -98,53 +87,45 @@ void info(const std::filesystem::path& file) {
                 h.feature_points.size(), h.visemes.size());
 }
 
-int run(const std::vector<std::string>& args) {
-    if (args.empty()) throw Usage("no command");
-    const std::string cmd = args[0];
+int run(int argc, char** argv) {
+    cli::ArgReader args(argc, argv);
+    if (!args.next()) throw UsageError("no command");
+    const std::string cmd = args.arg();
     std::vector<std::string> pos;
     std::optional<std::filesystem::path> out;
     formats::HeadWriteOptions wo;
     double detail = 1.0;
-    for (std::size_t i = 1; i < args.size(); ++i) {
-        const std::string& a = args[i];
-        auto value = [&]() -> const std::string& {
-            if (i + 1 >= args.size()) throw Usage(a + " needs a value");
-            return args[++i];
-        };
-        if (a == "-o" || a == "--output") {
-            out = value();
-        } else if (a == "--detail") {
-            try {
-                detail = std::stod(value());
-            } catch (const std::exception&) {
-                throw Usage("--detail needs a number");
-            }
-        } else if (a == "--position-bits") {
-            wo.position_quantization_bits = parse_int(value(), a);
-        } else if (a == "--normal-bits") {
-            wo.normal_quantization_bits = parse_int(value(), a);
-        } else if (a == "--displacement-bits") {
-            wo.displacement_quantization_bits = parse_int(value(), a);
-        } else if (a == "--level") {
-            wo.compression_level = parse_int(value(), a);
-        } else if (a == "--keep-order") {
+    while (args.next()) {
+        if (args.is("-o") || args.is("--output"))
+            out = args.value();
+        else if (args.is("--detail"))
+            detail = args.number(0.2, 4);
+        else if (args.is("--position-bits"))
+            wo.position_quantization_bits = static_cast<int>(args.integer(8, 24));
+        else if (args.is("--normal-bits"))
+            wo.normal_quantization_bits = static_cast<int>(args.integer(4, 16));
+        else if (args.is("--displacement-bits"))
+            wo.displacement_quantization_bits = static_cast<int>(args.integer(8, 16));
+        else if (args.is("--level"))
+            wo.compression_level = static_cast<int>(args.integer(0, 10));
+        else if (args.is("--keep-order"))
             wo.preserve_vertex_order = true;
-        } else if (!a.empty() && a[0] == '-') {
-            throw Usage("unknown option " + a);
-        } else {
-            pos.push_back(a);
-        }
+        else if (args.is_option())
+            args.unknown();
+        else
+            pos.push_back(args.arg());
     }
     if (cmd == "info") {
-        if (pos.size() != 1 || out) throw Usage("info takes one file");
+        if (pos.size() != 1 || out) throw UsageError("info takes one file");
         info(pos[0]);
         return 0;
     }
     const std::size_t inputs = cmd == "default" ? 0 : 1;
     if (cmd != "default" && cmd != "ict" && cmd != "gltf" && cmd != "arkit")
-        throw Usage("unknown command " + cmd);
-    if (pos.size() != inputs) throw Usage(cmd + (inputs ? " takes one input" : " takes no input"));
-    if (!out) throw Usage(cmd + " needs -o FILE");
+        throw UsageError("unknown command " + cmd);
+    if (pos.size() != inputs)
+        throw UsageError(cmd + (inputs ? " takes one input" : " takes no input"));
+    if (!out) throw UsageError(cmd + " needs -o FILE");
     if (cmd == "arkit") {
         player::write_morph_target_glb(*out, player::ict_blendshapes(pos[0]), 0.01);
         std::printf("%s: ICT-FaceKit with ARKit morph targets, %llu bytes\n", out->string().c_str(),
@@ -169,20 +150,5 @@ int run(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::vector<std::string> args(argv + 1, argv + argc);
-    try {
-        return run(args);
-    } catch (const Usage& e) {
-        if (args.empty())
-            std::fprintf(stderr, "%s", kUsage);
-        else
-            std::fprintf(stderr, "facecast-head: %s (run without arguments for usage)\n", e.what());
-        return 2;
-    } catch (const std::exception& e) {
-        std::string what = e.what();
-        for (char& c : what)
-            if (c == '\n') c = ' ';
-        std::fprintf(stderr, "facecast-head: %s\n", what.c_str());
-        return 1;
-    }
+    return cli::run_tool(kName, kUsage, [&] { return run(argc, argv); });
 }

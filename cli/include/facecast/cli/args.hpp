@@ -12,8 +12,12 @@
 //       return cli::run_tool("facecast-x", kUsage, [&] { ...; return 0; });
 //   }
 //
+// A tool with commands (facecast-fba encode ...) reads the command with next() and arg() first,
+// then the command's options and files with the same loop.
+//
 // A bad command line is a UsageError: run_tool prints "NAME: what" and the usage on stderr and
-// returns 2; any other exception prints "NAME: what" and returns 1 (no tool crashes on bad input).
+// returns 2; any other exception prints "NAME: error: what" on one line and returns 1 (no tool
+// crashes on bad input).
 #pragma once
 
 #include <cstdio>
@@ -120,7 +124,12 @@ int run_tool(const char* name, const char* usage, Body&& body) {
         std::fprintf(stderr, "%s: %s\n%s", name, e.what(), usage);
         return 2;
     } catch (const std::exception& e) {
-        std::fprintf(stderr, "%s: error: %s\n", name, e.what());
+        // One line whatever the message holds: scripts read the first line, and a library's
+        // message can carry another tool's (a glTF loader's, Draco's) line breaks.
+        std::string what = e.what();
+        for (char& c : what)
+            if (c == '\n' || c == '\r') c = ' ';
+        std::fprintf(stderr, "%s: error: %s\n", name, what.c_str());
         return 1;
     }
 }
