@@ -24,6 +24,8 @@ PACKAGES=(
   # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
   libdraco-dev draco libtinygltf-dev libglm-dev zlib1g-dev
   libegl-dev libgl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
+  # the window player's test: an X server without a screen
+  xvfb xauth
   # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
 )

@@ -3,9 +3,7 @@
 // --realtime (a live source) or as fast as the server takes it; --say has the server speak text.
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <string>
 #include <thread>
 #include <vector>
@@ -133,20 +131,7 @@ int publish(const Args& a) {
     for (;;) {
         const std::vector<float> pcm = reader.read(chunk);
         if (pcm.empty()) break;
-        std::vector<std::uint8_t> payload;
-        if (s16) {
-            payload.resize(pcm.size() * 2);
-            for (std::size_t i = 0; i < pcm.size(); ++i) {
-                const long v =
-                    std::lround(std::clamp(pcm[i], -1.0f, 32767.0f / 32768.0f) * 32768.0f);
-                const auto u = static_cast<std::uint16_t>(static_cast<std::int16_t>(v));
-                payload[2 * i] = static_cast<std::uint8_t>(u);
-                payload[2 * i + 1] = static_cast<std::uint8_t>(u >> 8);
-            }
-        } else {
-            payload.resize(pcm.size() * 4);
-            std::memcpy(payload.data(), pcm.data(), payload.size());
-        }
+        const std::vector<std::uint8_t> payload = wire::encode_pcm(pcm, start.audio);
         if (a.realtime) {
             std::this_thread::sleep_until(t0 + std::chrono::microseconds(sent * 1000000 / kRate));
         } else {

@@ -42,7 +42,7 @@ struct AudioOutput::Impl {
     std::deque<float> queue;
     std::int64_t pushed = 0;                                             // frames
     mutable std::deque<std::pair<std::int64_t, std::int64_t>> silences;  // (start, length), frames
-    std::int64_t silence_total = 0;
+    mutable std::int64_t silence_total = 0;  // frames of silence played (or, silent, waited)
     mutable std::int64_t silence_heard = 0;  // of intervals pruned as wholly heard
     // Live without a device: the wall clock, held when the queue is empty.
     mutable std::int64_t virtual_heard = 0;
@@ -253,8 +253,10 @@ std::int64_t AudioOutput::position() const {
         if (!a.pcm) {  // the wall clock, never past what was pushed
             const double dt = std::chrono::duration<double>(now - a.virtual_at).count();
             a.virtual_at = now;
-            a.virtual_heard = std::min(
-                a.pushed, a.virtual_heard + static_cast<std::int64_t>(dt * a.clip.sample_rate));
+            const std::int64_t would =
+                a.virtual_heard + static_cast<std::int64_t>(dt * a.clip.sample_rate);
+            a.silence_total += std::max<std::int64_t>(0, would - a.pushed);  // ran dry meanwhile
+            a.virtual_heard = std::min(a.pushed, would);
             return a.to_clock(a.virtual_heard);
         }
         const double since = std::chrono::duration<double>(now - a.measured).count();

@@ -51,9 +51,10 @@ constexpr const char* kUsage =
     "  --token T       the room's view token, if it has one\n"
     "  --insecure      wss: accept a self-signed certificate\n"
     "  --jitter-ms N   the window's audio buffer before playing (default 150)\n"
-    "  --render/--frames record the room, then export; the recording stops after\n"
-    "  --sessions N    N publisher sessions ended (default 1; 0: never),\n"
-    "  --duration S    S seconds, or on Ctrl-C\n";
+    "  --render/--frames record the room, then export. Following the room stops after\n"
+    "  --sessions N    N publisher sessions ended (default: 1 when recording, 0 (never) in\n"
+    "                  the window),\n"
+    "  --duration S    S seconds, or on Ctrl-C / SIGTERM (the window: or when closed)\n";
 
 struct Args {
     std::string input;  // a file, or a ws:// / wss:// room
@@ -71,7 +72,7 @@ struct Args {
     std::string token;
     bool insecure = false;
     double duration = 0;  // 0: no limit
-    int sessions = 1;
+    int sessions = -1;    // -1: 1 when recording, 0 (no limit) in the window
     int jitter_ms = 150;
 
     bool live() const { return input.starts_with("ws://") || input.starts_with("wss://"); }
@@ -173,21 +174,44 @@ std::string room_summary(const player::LiveRoom& room) {
            " skip(s), " + std::to_string(s.decode_errors) + " decode error(s)";
 }
 
-// The room's media until the stop condition of --sessions / --duration / a signal.
+// When following a room ends: after --duration, after --sessions publisher sessions ended (one
+// that ends before anything was played or recorded, the one the room had when we came, does not
+// count), or on a signal.
+class LiveStop {
+  public:
+    explicit LiveStop(const Args& a)
+        : duration_(a.duration),
+          sessions_(a.sessions >= 0 ? a.sessions
+                    : a.exporting() ? 1
+                                    : 0) {}
+    bool due() const {
+        if (g_stop) return true;
+        return duration_ > 0 &&
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count() >=
+                   duration_;
+    }
+    // After each update; `anything` tells whether some media of the room were taken so far.
+    bool after(const player::LiveRoom::Update& u, bool anything) {
+        if (u.session_ended && anything && sessions_ > 0 && ++ended_ >= sessions_) return true;
+        return due();
+    }
+
+  private:
+    double duration_;
+    int sessions_;
+    int ended_ = 0;
+    std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+};
+
+// The room's media until LiveStop says so.
 player::Media record_room(const Args& a, player::LiveRoom& room) {
     player::LiveRecording recording(a.input);
-    const auto started = std::chrono::steady_clock::now();
-    int ended = 0;
-    while (!g_stop) {
-        const double elapsed =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-        if (a.duration > 0 && elapsed >= a.duration) break;
+    LiveStop stop(a);
+    while (!stop.due()) {
         const player::LiveRoom::Update u = room.poll(0.05);
         log_update(a, u);
         recording.add(u, room.fps());
-        // A session that ends before anything was recorded (the one the room had when we came)
-        // does not count.
-        if (u.session_ended && !recording.empty() && a.sessions > 0 && ++ended >= a.sessions) break;
+        if (stop.after(u, !recording.empty())) break;
     }
     say(a, room_summary(room));
     if (recording.empty()) throw std::runtime_error(a.input + ": nothing received from the room");
@@ -297,7 +321,12 @@ int play_live_window(const Args& a, const formats::HeadAsset& head, player::Live
         pushed_end = std::max(pushed_end, p.start + static_cast<std::int64_t>(p.pcm.size()));
     };
     bool described = false;
-    while (window.open()) {
+    // Sync as the viewer sees it: display frames whose audio instant had no face frame yet (the
+    // face arrived later than its audio), and by how much.
+    std::int64_t shown = 0, late = 0, worst_late = 0;
+    const std::int64_t frame_len = codec::frame_time(1, room.fps());
+    LiveStop stop(a);
+    while (window.open() && !stop.due()) {
         const player::LiveRoom::Update u = room.poll(0.002);
         log_update(a, u);
         for (const player::FaceFrame& f : u.frames) anim.append(window.rig(), f);
@@ -322,10 +351,20 @@ int play_live_window(const Args& a, const formats::HeadAsset& head, player::Live
         }
         // Without audio (yet) the face holds its last frame.
         const std::int64_t t = audio ? origin + audio->position() : anim.end();
+        if (audio) {
+            ++shown;
+            const std::int64_t behind = anim.empty() ? frame_len : t - (anim.end() + frame_len);
+            if (behind > 0) ++late, worst_late = std::max(worst_late, behind);
+        }
         anim.drop_before(t - max_gap);
         window.show(anim.sample(t));
+        if (stop.after(u, shown > 0)) break;
     }
     say(a, room_summary(room));
+    say(a, "played " + std::to_string(shown) + " display frames with audio; the face was late on " +
+               std::to_string(late) + " (by at most " +
+               std::to_string(worst_late * 1000 / codec::kClockRate) + " ms); audio underruns " +
+               std::to_string(audio ? audio->underruns() * 1000 / codec::kClockRate : 0) + " ms");
     return 0;
 }
 

@@ -416,6 +416,7 @@ TEST_CASE("a live audio output's clock holds when the audio runs dry", "[player]
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     CHECK(out->position() == 4800);  // held at what was pushed
     CHECK(out->queued() == 0);
+    CHECK(out->underruns() >= 48000 * 15 / 100);  // ~0.2 s ran dry
     out->push(tenth);
     CHECK(out->queued() > 0);
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
