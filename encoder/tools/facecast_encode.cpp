@@ -94,6 +94,8 @@ Args parse(int argc, char** argv) {
             a.phone_map = args.value();
         else if (args.is("--visemes-only"))
             a.visemes_only = true;
+        else if (args.is("--mouth-estimator"))
+            a.mouth = args.choice({"auto", "on", "off"});
         else if (args.is("--quiet"))
             a.quiet = true;
         else if (args.is_option())

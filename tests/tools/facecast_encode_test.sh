@@ -35,6 +35,9 @@ echo "not audio" > "$t/text.wav"
 one_line_error "$ENC" "$t/text.wav" -o "$t/x.ogg" && ok "a text file: one line" || bad "text file: $(cat "$t/err")"
 : > "$t/empty.wav"
 one_line_error "$ENC" "$t/empty.wav" -o "$t/x.ogg" && ok "an empty file: one line" || bad "empty file: $(cat "$t/err")"
+"$ENC" "$WAV" -o "$t/fused.ogg" --mouth-estimator on --quiet && [ -s "$t/fused.ogg" ] \
+  && ok "--mouth-estimator on" || bad "--mouth-estimator on"
+"$ENC" "$WAV" -o "$t/x.ogg" --mouth-estimator maybe 2> /dev/null; [ $? -eq 2 ] && ok "bad --mouth-estimator: usage" || bad "bad --mouth-estimator"
 "$ENC" --say hi --lang fr -o "$t/x.ogg" 2> /dev/null; [ $? -eq 2 ] && ok "bad --lang: usage" || bad "bad --lang"
 "$ENC" --say hi 2> /dev/null; [ $? -eq 2 ] && ok "no -o: usage" || bad "no -o"
 exit $fail
