@@ -19,7 +19,7 @@ target_link_libraries(facecast-bench-player PRIVATE facecast_bench_tracks faceca
 # Viseme agreement per voice, language and backend (held-out espeak-ng speech, librivox).
 find_package(Threads REQUIRED)
 add_executable(facecast-bench-agreement agreement_bench.cpp)
-target_link_libraries(facecast-bench-agreement PRIVATE facecast::encoder Threads::Threads)
+target_link_libraries(facecast-bench-agreement PRIVATE facecast::encoder facecast::cli Threads::Threads)
 target_compile_definitions(facecast-bench-agreement PRIVATE
   FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")
 

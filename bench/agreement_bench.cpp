@@ -24,6 +24,7 @@
 #include <thread>
 #include <vector>
 
+#include "facecast/cli/parallel.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/evaluation.hpp"
@@ -244,46 +245,35 @@ int run(const Options& o) {
         }
         std::vector<Tally> per_slot(slots.size());
         std::mutex mu;
-        std::atomic<std::size_t> next{0};
         std::atomic<int> mismatches{0}, checked{0};
-        std::string error;
-        auto worker = [&]() {
-            while (true) {
-                const std::size_t i = next++;
-                if (i >= jobs.size()) return;
-                const Job& j = jobs[i];
-                try {
-                    const SpeechSynthesis s = synthesize_speech(j.text, j.voice, j.rate);
-                    std::vector<float> x = to_16k(s.samples, s.sample_rate);
-                    if (o.noise_snr > 0) add_noise(x, o.noise_snr, static_cast<unsigned>(i));
-                    const auto frames = static_cast<std::int64_t>(
-                        (x.size() + kMouthFrameSamples - 1) / kMouthFrameSamples);
-                    const auto truth =
-                        mouth_timeline(s.phones, PhoneSet::Espeak, frames * kAgreementFrame);
-                    PhoneSequence fused;
-                    const Tally t = evaluate(x, truth, model, &fused);
-                    // The streaming decorator on the first sentence of every voice.
-                    bool check = false;
-                    {
-                        std::lock_guard<std::mutex> l(mu);
-                        check = i == 0 || jobs[i - 1].slot != j.slot;
-                    }
-                    if (check) {
-                        ++checked;
-                        if (!decorator_matches(x, model, fused)) ++mismatches;
-                    }
+        facecast::cli::parallel_for(jobs.size(), o.threads, [&](std::size_t i) {
+            const Job& j = jobs[i];
+            try {
+                const SpeechSynthesis s = synthesize_speech(j.text, j.voice, j.rate);
+                std::vector<float> x = to_16k(s.samples, s.sample_rate);
+                if (o.noise_snr > 0) add_noise(x, o.noise_snr, static_cast<unsigned>(i));
+                const auto frames = static_cast<std::int64_t>((x.size() + kMouthFrameSamples - 1) /
+                                                              kMouthFrameSamples);
+                const auto truth =
+                    mouth_timeline(s.phones, PhoneSet::Espeak, frames * kAgreementFrame);
+                PhoneSequence fused;
+                const Tally t = evaluate(x, truth, model, &fused);
+                // The streaming decorator on the first sentence of every voice.
+                bool check = false;
+                {
                     std::lock_guard<std::mutex> l(mu);
-                    per_slot[j.slot].add(t);
-                } catch (const std::exception& e) {
-                    std::lock_guard<std::mutex> l(mu);
-                    error = j.voice + " \"" + j.text + "\": " + e.what();
+                    check = i == 0 || jobs[i - 1].slot != j.slot;
                 }
+                if (check) {
+                    ++checked;
+                    if (!decorator_matches(x, model, fused)) ++mismatches;
+                }
+                std::lock_guard<std::mutex> l(mu);
+                per_slot[j.slot].add(t);
+            } catch (const std::exception& e) {
+                throw std::runtime_error(j.voice + " \"" + j.text + "\": " + e.what());
             }
-        };
-        std::vector<std::thread> pool;
-        for (int t = 0; t < std::max(1, o.threads); ++t) pool.emplace_back(worker);
-        for (auto& t : pool) t.join();
-        if (!error.empty()) throw std::runtime_error(error);
+        });
 
         std::printf("### espeak-ng speech, held-out sentences and voices%s\n\n",
                     o.noise_snr > 0 ? (" (white noise at " +

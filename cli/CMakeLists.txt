@@ -3,3 +3,5 @@
 add_library(facecast_cli INTERFACE)
 add_library(facecast::cli ALIAS facecast_cli)
 target_include_directories(facecast_cli INTERFACE include)
+find_package(Threads REQUIRED)
+target_link_libraries(facecast_cli INTERFACE Threads::Threads)  # parallel.hpp

@@ -15,6 +15,10 @@ function(facecast_test target)
   catch_discover_tests(${target} PROPERTIES LABELS unit)
 endfunction()
 
+facecast_test(facecast_cli_tests
+  SOURCES cli/cli_test.cpp
+  LIBS facecast::cli)
+
 facecast_test(facecast_codec_tests
   SOURCES
     codec/fap_table_test.cpp

@@ -34,6 +34,7 @@
 #include <espeak-ng/speak_lib.h>
 
 #include "facecast/cli/args.hpp"
+#include "facecast/cli/parallel.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/evaluation.hpp"
@@ -487,59 +488,46 @@ Corpus make_corpus(const Options& o) {
 #endif
     Corpus c;
     c.utterances.resize(jobs.size());
-    std::atomic<std::size_t> next{0};
-    std::mutex err_mutex;
-    std::string error;
-    auto worker = [&]() {
-        while (true) {
-            const std::size_t i = next++;
-            if (i >= jobs.size()) return;
-            const Job& j = jobs[i];
-            try {
-                SpeechSynthesis s;
-                PhoneSet set = PhoneSet::Espeak;
-                if (j.clip >= 0) {
-                    s.samples = clip_audio[static_cast<std::size_t>(j.clip)];
-                    s.sample_rate = kMouthSampleRate;
-                    s.phones = clip_phones[static_cast<std::size_t>(j.clip)];
-                    set = PhoneSet::Arpabet;
-                } else {
-                    s = synthesize_speech(j.text, j.voice, j.rate);
-                }
-                std::mt19937 r(j.seed);
-                // Vocal tract (and pitch) scaled by `warp`: the samples are read as if taken at
-                // warp times the rate, which shortens time by the same factor.
-                const double warp =
-                    j.augmented ? std::uniform_real_distribution<double>(0.88, 1.12)(r) : 1.0;
-                std::vector<float> x =
-                    to_16k(s.samples, static_cast<int>(std::lround(s.sample_rate * warp)));
-                for (PhoneSegment& p : s.phones) {
-                    p.start = static_cast<std::int64_t>(
-                        std::llround(static_cast<double>(p.start) / warp));
-                    p.end =
-                        static_cast<std::int64_t>(std::llround(static_cast<double>(p.end) / warp));
-                }
-                const std::size_t lead = j.augmented ? augment(x, r) : 0;
-                Utterance& u = c.utterances[i];
-                u.language = j.language;
-                u.voice = j.voice;
-                u.rate = j.rate;
-                u.sentence = j.sentence;
-                u.validation = j.validation;
-                u.features = mouth_features(x);
-                u.truth = truth_of(s.phones, set, lead, x.size());
-                u.truth.resize(u.features.size(), MouthClass::Silence);
-                if (u.validation) u.audio = std::move(x);
-            } catch (const std::exception& e) {
-                std::lock_guard<std::mutex> l(err_mutex);
-                error = j.voice + " \"" + j.text + "\": " + e.what();
+    cli::parallel_for(jobs.size(), o.threads, [&](std::size_t i) {
+        const Job& j = jobs[i];
+        try {
+            SpeechSynthesis s;
+            PhoneSet set = PhoneSet::Espeak;
+            if (j.clip >= 0) {
+                s.samples = clip_audio[static_cast<std::size_t>(j.clip)];
+                s.sample_rate = kMouthSampleRate;
+                s.phones = clip_phones[static_cast<std::size_t>(j.clip)];
+                set = PhoneSet::Arpabet;
+            } else {
+                s = synthesize_speech(j.text, j.voice, j.rate);
             }
+            std::mt19937 r(j.seed);
+            // Vocal tract (and pitch) scaled by `warp`: the samples are read as if taken at
+            // warp times the rate, which shortens time by the same factor.
+            const double warp =
+                j.augmented ? std::uniform_real_distribution<double>(0.88, 1.12)(r) : 1.0;
+            std::vector<float> x =
+                to_16k(s.samples, static_cast<int>(std::lround(s.sample_rate * warp)));
+            for (PhoneSegment& p : s.phones) {
+                p.start =
+                    static_cast<std::int64_t>(std::llround(static_cast<double>(p.start) / warp));
+                p.end = static_cast<std::int64_t>(std::llround(static_cast<double>(p.end) / warp));
+            }
+            const std::size_t lead = j.augmented ? augment(x, r) : 0;
+            Utterance& u = c.utterances[i];
+            u.language = j.language;
+            u.voice = j.voice;
+            u.rate = j.rate;
+            u.sentence = j.sentence;
+            u.validation = j.validation;
+            u.features = mouth_features(x);
+            u.truth = truth_of(s.phones, set, lead, x.size());
+            u.truth.resize(u.features.size(), MouthClass::Silence);
+            if (u.validation) u.audio = std::move(x);
+        } catch (const std::exception& e) {
+            throw std::runtime_error(j.voice + " \"" + j.text + "\": " + e.what());
         }
-    };
-    std::vector<std::thread> pool;
-    for (int t = 0; t < std::max(1, o.threads); ++t) pool.emplace_back(worker);
-    for (auto& t : pool) t.join();
-    if (!error.empty()) throw std::runtime_error(error);
+    });
     return c;
 }
 
@@ -959,22 +947,14 @@ int run(const Options& o) {
         std::fprintf(stderr, "decoding %zu validation utterances with PocketSphinx...\n",
                      val.size());
         std::vector<PhoneSequence> rec(val.size());
-        std::atomic<std::size_t> next{0};
-        auto worker = [&]() {
-            while (true) {
-                const std::size_t i = next++;
-                if (i >= val.size()) return;
-                auto r = make_pocketsphinx_recognizer(PocketSphinxOptions{});
-                r->push(val[i]->audio);
-                PhoneSequence p = r->take_final();
-                PhoneSequence rest = r->finish();
-                p.insert(p.end(), rest.begin(), rest.end());
-                rec[i] = std::move(p);
-            }
-        };
-        std::vector<std::thread> pool;
-        for (int t = 0; t < std::max(1, o.threads); ++t) pool.emplace_back(worker);
-        for (auto& t : pool) t.join();
+        cli::parallel_for(val.size(), o.threads, [&](std::size_t i) {
+            auto r = make_pocketsphinx_recognizer(PocketSphinxOptions{});
+            r->push(val[i]->audio);
+            PhoneSequence p = r->take_final();
+            PhoneSequence rest = r->finish();
+            p.insert(p.end(), rest.begin(), rest.end());
+            rec[i] = std::move(p);
+        });
         std::map<std::string, int> phone_index;
         std::vector<std::string> phones;
         std::vector<FusionFrame> frames;
