@@ -199,3 +199,38 @@ TEST_CASE("the player reconnects when the server goes and comes back; the next s
     CHECK(m.frames.size() >= f.frames.size());
     CHECK(std::abs(m.audio.duration() - (m.frames.back().time + kFrame)) <= kFrame);
 }
+
+TEST_CASE("a token-protected room: refused without the token, followed with it", "[live]") {
+    encoder::ServerOptions o = options();
+    o.view_tokens["t"] = "view-secret";
+    encoder::Server server(o);
+    server.start();
+    std::string refused;
+    try {
+        player::LiveRoom room(room_options(server.port()));
+    } catch (const player::LiveError& e) {
+        refused = e.what();
+    }
+    INFO(refused);
+    CHECK(refused.find("403") != std::string::npos);
+    // Nothing listening at all is an error at once too (no retrying forever at the start).
+    std::string unreachable;
+    try {
+        player::LiveRoom room(room_options(1));
+    } catch (const player::LiveError& e) {
+        unreachable = e.what();
+    }
+    CHECK(!unreachable.empty());
+
+    player::LiveRoomOptions with = room_options(server.port());
+    with.source.token = "view-secret";
+    player::LiveRoom room(with);
+    CHECK(room.connected());
+    auto pub = publisher(server.port());
+    pub->send(wire::Say{"Hello there.", "en"});
+    Followed f;
+    REQUIRE(f.until(room, [&] { return f.ended > 0; }));
+    CHECK(f.frames.size() > 10);
+    CHECK(!f.audio.empty());
+    CHECK(strictly_increasing(f.frames));
+}
