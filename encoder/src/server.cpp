@@ -436,6 +436,7 @@ class RoomWorker {
         first_plane_ = true;
         held_audio_.clear();
         release_before_ = 0;
+        intra_wanted_ = false;  // a session starts with an intra plane anyway
         emit(text_message(wire::PublisherMessage{wire::PublisherState::Live, session_}));
     }
     void end_session(wire::PublisherState state) {
@@ -459,8 +460,21 @@ class RoomWorker {
         if (speech_->opus_pre_skip() != pre_skip_)
             throw std::logic_error("the Opus pre-skip differs from the one announced");
     }
+    // Viewers ask for intra planes (joining, after a skip, request_intra); the room gets at most
+    // one every kIntraCooldown, so that a crowd joining at once costs a few intra planes, not one
+    // each. A request within the cooldown waits for its end.
+    static constexpr std::chrono::milliseconds kIntraCooldown{250};
+    void serve_intra_request() {
+        if (!intra_wanted_ || !speech_) return;
+        const auto now = SteadyClock::now();
+        if (now - last_requested_intra_ < kIntraCooldown) return;
+        if (ask_intra(speech_->face())) last_requested_intra_ = now;
+        intra_wanted_ = false;
+    }
+
     void push_audio(std::span<const float> pcm) {
         do {
+            serve_intra_request();
             // Pieces that end where the offline encoder's 200 ms pieces end.
             std::size_t n = pcm.size();
             if (aligned_)
@@ -544,7 +558,8 @@ class RoomWorker {
                 if (speech_) finish_audio(wire::PublisherState::Idle);
                 break;
             case K::Intra:
-                if (speech_) ask_intra(speech_->face());
+                intra_wanted_ = true;
+                serve_intra_request();
                 break;
             case K::End:
                 break;
@@ -666,6 +681,8 @@ class RoomWorker {
     std::int64_t release_before_ = 0;
     std::deque<Paced> paced_;
     bool text_session_ = false;
+    bool intra_wanted_ = false;
+    SteadyClock::time_point last_requested_intra_{};
 
     std::thread thread_;  // last: starts after everything else is set up
 };

@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -512,6 +513,53 @@ TEST_CASE("a late joiner starts at an intra plane", "[server]") {
     };
     CHECK(intras(e.face, [](const Stream::Face& f) { return f.intra; }) >
           intras(ref.planes, [](const FacePlane& p) { return p.coded.intra; }));
+}
+
+TEST_CASE("a crowd of late joiners costs a few intra planes, not one each", "[server]") {
+    ServerOptions o = test_options();
+    o.intra_seconds = 30;  // no scheduled intra plane during the test
+    o.viewer_queue_seconds = 60;
+    o.offline_take_samples = 0;  // planes as the phones come (every ~50 ms), not in 200 ms batches
+    Server server(o);
+    server.start();
+    auto early = connect(server, "view");
+    auto pub = connect(server, "publish");
+    std::vector<float> pcm = read_audio_file(kWav, 16000);
+    pcm.insert(pcm.end(), pcm.begin(), pcm.end());  // ~6 s: the joins all fall inside it
+    std::thread publisher([&] { publish_pcm(*pub, pcm, 1.0); });
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    std::vector<std::unique_ptr<LiveClient>> late;
+    const auto joins_start = Clock::now();
+    for (int i = 0; i < 20; ++i) {  // one every 100 ms: without a limit, each gets its own
+        late.push_back(connect(server, "view"));
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    const double joining = std::chrono::duration<double>(Clock::now() - joins_start).count();
+    publisher.join();
+    Stream e;
+    REQUIRE(e.until(*early, wire::PublisherState::Idle));
+    // The intra planes the encoder makes by itself (the first, and those a range overflow
+    // forces), from the offline encoder with the same settings; the rest were requested.
+    const Offline ref = offline(pcm, o);
+    std::set<std::uint32_t> own;
+    for (const FacePlane& p : ref.planes)
+        if (p.coded.intra) own.insert(static_cast<std::uint32_t>(p.frame.number));
+    std::string at;
+    int requested = 0;
+    for (const Stream::Face& f : e.face)
+        if (f.intra && !own.contains(f.frame)) ++requested, at += std::to_string(f.frame) + " ";
+    INFO(requested << " requested intra planes in " << joining << " s of joins, at frames " << at);
+    // At most one per 250 ms while the joins last, one at either edge, and a couple of range
+    // overflows that move when the requested planes change the reconstruction: about half of
+    // the 20 joins (without the limit, 20).
+    CHECK(requested >= 2);
+    CHECK(requested <= static_cast<int>(joining / 0.25) + 4);
+    for (auto& v : late) {
+        Stream s;
+        REQUIRE(s.until(*v, wire::PublisherState::Idle));
+        REQUIRE(!s.face.empty());
+        CHECK(s.face.front().intra);
+    }
 }
 
 TEST_CASE("tokens, URLs and roles are checked at the upgrade", "[server]") {
