@@ -14,7 +14,7 @@ JOBS="${JOBS:-$(nproc)}"
 PACKAGES=(
   cmake g++ ninja-build pkg-config
   catch2
-  gzip zstd
+  gzip zstd time
   # encoder: recognizer, text-to-speech, audio files, resampling, Opus, Ogg, JSON, PNG
   libpocketsphinx-dev pocketsphinx-en-us pocketsphinx-testdata
   libespeak-ng-dev espeak-ng-data

@@ -5,6 +5,7 @@
 #   bench/run.sh speech     the recognizer and the viseme agreement (issue 3)
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
+#   bench/run.sh hour       facecast-encode's peak memory on 25 s and on an hour of speech (~4 min)
 # Each program prints its own markdown tables; bench/RESULTS.md keeps them with the machine
 # and the date, and what they mean for the goals.
 set -euo pipefail
@@ -61,4 +62,24 @@ if [ "$what" = all ] || [ "$what" = live ]; then
   "$BIN/facecast-bench-live-load" --viewers 200 --seconds 60
   echo
 fi
-case "$what" in all|fba|speech|player|live) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live)" >&2; exit 2 ;; esac
+if [ "$what" = all ] || [ "$what" = hour ]; then
+  # The five librivox sentences (24.7 s), and the same looped to an hour: the peak memory of
+  # facecast-encode to Ogg must not grow with the length.
+  D=/usr/share/pocketsphinx/test/data/librivox
+  for f in "$D"/*.wav; do echo "file '$f'"; done > "$OUT/five.txt"
+  ffmpeg -v error -y -f concat -safe 0 -i "$OUT/five.txt" -c copy "$OUT/five.wav"
+  ffmpeg -v error -y -stream_loop 150 -i "$OUT/five.wav" -t 3600 -c copy "$OUT/hour.wav"
+  echo "# facecast-encode: peak memory against length"
+  echo
+  echo "| input | audio s | wall s | peak RSS MB |"
+  echo "|---|---:|---:|---:|"
+  for w in five hour; do
+    secs=$(ffprobe -v error -show_entries format=duration -of csv=p=0 "$OUT/$w.wav")
+    /usr/bin/time -f "%e %M" -o "$OUT/$w.time" "$BIN/facecast-encode" "$OUT/$w.wav" -o "$OUT/$w.ogg" --quiet
+    read -r wall rss < "$OUT/$w.time"
+    awk -v w="$w" -v s="$secs" -v t="$wall" -v m="$rss" 'BEGIN { printf "| %s.wav | %.1f | %s | %.1f |\n", w, s, t, m / 1024 }'
+  done
+  rm -f "$OUT/hour.wav" "$OUT/hour.ogg"
+  echo
+fi
+case "$what" in all|fba|speech|player|live|hour) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live, hour)" >&2; exit 2 ;; esac

@@ -123,12 +123,15 @@ class Outputs {
         track_.name = std::filesystem::path(a.out).stem().string();
     }
 
+    // The Ogg file is written as the planes come; only what --fba, --fap and --plot write at the
+    // end is kept, so that an hour of audio to Ogg alone runs in the memory of a minute.
     void add(const std::vector<OpusPacket>& audio, const std::vector<FacePlane>& face) {
         for (const OpusPacket& p : audio) ogg_.write_opus_packet(p.data, p.end_time);
         for (const FacePlane& p : face) {
             ogg_.write_fba_bits(p.bits, p.time);
-            codec::append_bits(fba_, p.bits);
-            track_.frames.push_back(p.frame);
+            if (!args_.fba.empty()) codec::append_bits(fba_, p.bits);
+            if (!args_.fap.empty() || !args_.plot.empty()) track_.frames.push_back(p.frame);
+            ++frames_;
             last_time_ = p.time;
             events_ += p.coded.events.size();
         }
@@ -170,7 +173,7 @@ class Outputs {
         }
     }
 
-    const codec::FapTrack& track() const { return track_; }
+    std::size_t frames() const { return frames_; }
     std::size_t events() const { return events_; }
 
   private:
@@ -179,6 +182,7 @@ class Outputs {
     codec::BitChunk fba_;
     codec::FapTrack track_;
     std::int64_t last_time_ = 0;
+    std::size_t frames_ = 0;
     std::size_t events_ = 0;
 };
 
@@ -220,8 +224,8 @@ void report(const Args& a, const Outputs& out, double seconds) {
     std::error_code ec;
     const auto bytes = std::filesystem::file_size(a.out, ec);
     std::fprintf(stderr, "%s: %.2f s, %zu frames, %.1f kbit/s (audio and face)%s\n", a.out.c_str(),
-                 seconds, out.track().frames.size(),
-                 seconds > 0 ? bytes * 8.0 / seconds / 1000 : 0.0, out.events() ? "" : "");
+                 seconds, out.frames(), seconds > 0 ? bytes * 8.0 / seconds / 1000 : 0.0,
+                 out.events() ? "" : "");
 }
 
 int encode_text(const Args& a) {
