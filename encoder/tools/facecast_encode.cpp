@@ -121,16 +121,22 @@ class Outputs {
         ogg_.add_fba_stream({face.fba_options().frame_rate});
         track_.fps = face.fps();
         track_.name = std::filesystem::path(a.out).stem().string();
+        if (!a.fap.empty()) {
+            formats::FapWriteOptions wo;
+            wo.comment = "facecast-encode: jaw and lip FAPs from the dominance model";
+            fap_.emplace(a.fap, track_.name, track_.fps, wo);
+        }
     }
 
-    // The Ogg file is written as the planes come; only what --fba, --fap and --plot write at the
-    // end is kept, so that an hour of audio to Ogg alone runs in the memory of a minute.
+    // The Ogg and .fap files are written as the planes come; only what --fba and --plot write at
+    // the end is kept, so that an hour of audio runs in the memory of a minute.
     void add(const std::vector<OpusPacket>& audio, const std::vector<FacePlane>& face) {
         for (const OpusPacket& p : audio) ogg_.write_opus_packet(p.data, p.end_time);
         for (const FacePlane& p : face) {
             ogg_.write_fba_bits(p.bits, p.time);
             if (!args_.fba.empty()) codec::append_bits(fba_, p.bits);
-            if (!args_.fap.empty() || !args_.plot.empty()) track_.frames.push_back(p.frame);
+            if (fap_) fap_->write(p.frame);
+            if (!args_.plot.empty()) track_.frames.push_back(p.frame);
             ++frames_;
             last_time_ = p.time;
             events_ += p.coded.events.size();
@@ -150,11 +156,7 @@ class Outputs {
             codec::append_bits(fba_, tail);
             formats::write_binary_file(args_.fba, fba_.bytes);
         }
-        if (!args_.fap.empty()) {
-            formats::FapWriteOptions wo;
-            wo.comment = "facecast-encode: jaw and lip FAPs from the dominance model";
-            formats::write_fap_file(args_.fap, track_, wo);
-        }
+        if (fap_) fap_->finish();
         if (!args_.visemes.empty()) {
             std::ofstream tsv(args_.visemes);
             if (!tsv) throw std::runtime_error(args_.visemes + ": cannot write");
@@ -180,7 +182,8 @@ class Outputs {
     const Args& args_;
     formats::OggWriter ogg_;
     codec::BitChunk fba_;
-    codec::FapTrack track_;
+    codec::FapTrack track_;  // for --plot
+    std::optional<formats::FapFileWriter> fap_;
     std::int64_t last_time_ = 0;
     std::size_t frames_ = 0;
     std::size_t events_ = 0;

@@ -304,46 +304,60 @@ FapFile read_fap_file(const std::filesystem::path& path, const FapReadOptions& o
     return parse_fap(ss.str(), o);
 }
 
-std::string format_fap(const codec::FapTrack& track, const FapWriteOptions& options) {
+namespace {
+
+// The comment and the header line "VERSION NAME FPS FRAMES".
+std::string fap_header(std::string name, double fps, std::size_t frames,
+                       const FapWriteOptions& options) {
     std::string out;
     if (!options.comment.empty()) out += "# " + options.comment + "\n";
-    std::string name = track.name.empty() ? "facecast" : track.name;
+    if (name.empty()) name = "facecast";
     for (char& c : name)
         if (c == ' ' || c == '\t' || c == '\r' || c == '\n') c = '_';
     // The shortest text that reads back as the same double (29.97002997002997, not 29.97).
-    char fps[64];
-    const auto fps_end = std::to_chars(fps, fps + sizeof fps, track.fps).ptr;
-    out += options.version + " " + name + " " + std::string(fps, fps_end) + " " +
-           std::to_string(track.frames.size()) + "\n";
-    for (const codec::TrackFrame& tf : track.frames) {
-        const FapFrame& f = tf.faps;
-        for (int k = 1; k <= kNumFaps; ++k) {
-            out += f.has(k) ? '1' : '0';
-            out += k == kNumFaps ? '\n' : ' ';
-        }
-        out += std::to_string(tf.number);
-        auto put = [&out](long v) {
-            out += ' ';
-            out += std::to_string(v);
-        };
-        if (f.has(1)) {
-            put(f.viseme.select1);
-            put(f.viseme.select2);
-            put(f.viseme.blend);
-            put(f.viseme.define);
-        }
-        if (f.has(2)) {
-            put(f.expression.select1);
-            put(f.expression.intensity1);
-            put(f.expression.select2);
-            put(f.expression.intensity2);
-            put(f.expression.init_face);
-            put(f.expression.define);
-        }
-        for (int k = codec::kFirstLowLevelFap; k <= kNumFaps; ++k)
-            if (f.has(k)) put(f.value(k));
-        out += '\n';
+    char text[64];
+    const auto end = std::to_chars(text, text + sizeof text, fps).ptr;
+    out += options.version + " " + name + " " + std::string(text, end) + " " +
+           std::to_string(frames) + "\n";
+    return out;
+}
+
+// One frame: the mask line, then the number and the values of what the mask holds.
+void append_fap_frame(std::string& out, const codec::TrackFrame& tf) {
+    const FapFrame& f = tf.faps;
+    for (int k = 1; k <= kNumFaps; ++k) {
+        out += f.has(k) ? '1' : '0';
+        out += k == kNumFaps ? '\n' : ' ';
     }
+    out += std::to_string(tf.number);
+    auto put = [&out](long v) {
+        out += ' ';
+        out += std::to_string(v);
+    };
+    if (f.has(1)) {
+        put(f.viseme.select1);
+        put(f.viseme.select2);
+        put(f.viseme.blend);
+        put(f.viseme.define);
+    }
+    if (f.has(2)) {
+        put(f.expression.select1);
+        put(f.expression.intensity1);
+        put(f.expression.select2);
+        put(f.expression.intensity2);
+        put(f.expression.init_face);
+        put(f.expression.define);
+    }
+    for (int k = codec::kFirstLowLevelFap; k <= kNumFaps; ++k)
+        if (f.has(k)) put(f.value(k));
+    out += '\n';
+}
+
+}  // namespace
+
+std::string format_fap(const codec::FapTrack& track, const FapWriteOptions& options) {
+    std::string out = fap_header(track.name, track.fps, track.frames.size(), options);
+    for (const codec::TrackFrame& tf : track.frames) append_fap_frame(out, tf);
     return out;
 }
 
@@ -355,6 +369,50 @@ void write_fap_file(const std::filesystem::path& path, const codec::FapTrack& tr
     out.write(text.data(), static_cast<std::streamsize>(text.size()));
     out.close();
     if (!out) throw std::runtime_error(path.string() + ": write error");
+}
+
+FapFileWriter::FapFileWriter(std::filesystem::path path, std::string name, double fps,
+                             FapWriteOptions options)
+    : path_(std::move(path)), name_(std::move(name)), fps_(fps), options_(std::move(options)) {
+    part_ = path_;
+    part_ += ".part";
+    body_.open(part_, std::ios::binary | std::ios::trunc);
+    if (!body_) throw std::runtime_error(part_.string() + ": cannot create the file");
+}
+
+FapFileWriter::~FapFileWriter() {
+    if (finished_) return;
+    body_.close();
+    std::error_code ec;
+    std::filesystem::remove(part_, ec);  // an unfinished file is not left behind as if whole
+}
+
+void FapFileWriter::write(const codec::TrackFrame& frame) {
+    if (finished_) throw std::logic_error("FapFileWriter::write after finish()");
+    line_.clear();
+    append_fap_frame(line_, frame);
+    body_.write(line_.data(), static_cast<std::streamsize>(line_.size()));
+    if (!body_) throw std::runtime_error(part_.string() + ": write error");
+    ++frames_;
+}
+
+void FapFileWriter::finish() {
+    if (finished_) return;
+    body_.close();
+    if (!body_) throw std::runtime_error(part_.string() + ": write error");
+    {
+        std::ofstream out(path_, std::ios::binary | std::ios::trunc);
+        if (!out) throw std::runtime_error(path_.string() + ": cannot create the file");
+        const std::string header = fap_header(name_, fps_, frames_, options_);
+        out.write(header.data(), static_cast<std::streamsize>(header.size()));
+        std::ifstream in(part_, std::ios::binary);
+        if (!in) throw std::runtime_error(part_.string() + ": cannot read it back");
+        if (frames_ > 0) out << in.rdbuf();  // (copying nothing would set failbit)
+        out.close();
+        if (!out) throw std::runtime_error(path_.string() + ": write error");
+    }
+    std::filesystem::remove(part_);
+    finished_ = true;
 }
 
 }  // namespace facecast::formats

@@ -24,10 +24,13 @@ namespace {
 
 using namespace facecast;
 using formats::FapFile;
+using formats::FapFileWriter;
 using formats::FapParseError;
 using formats::FapReadOptions;
+using formats::FapWriteOptions;
 using formats::format_fap;
 using formats::parse_fap;
+using formats::write_fap_file;
 
 std::filesystem::path sample_path(const std::string& file) {
     return test::shared_dir() / "fap-samples" / file;
@@ -736,6 +739,48 @@ TEST_CASE("format_fap then parse_fap gives the track back", "[fap]") {
             CHECK(format_fap(f.track) == text);
         }
     }
+}
+
+TEST_CASE("FapFileWriter writes frame by frame what write_fap_file writes at once", "[fap]") {
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "facecast_fapw";
+    std::filesystem::create_directories(dir);
+    FapWriteOptions wo;
+    wo.comment = "streamed";
+    for (std::uint32_t seed : {3u, 11u}) {
+        const codec::FapTrack t = random_track(seed, 40);
+        write_fap_file(dir / "whole.fap", t, wo);
+        std::filesystem::remove(dir / "streamed.fap");
+        {
+            FapFileWriter w(dir / "streamed.fap", t.name, t.fps, wo);
+            for (const codec::TrackFrame& f : t.frames) w.write(f);
+            CHECK(w.frames() == t.frames.size());
+            CHECK_FALSE(std::filesystem::exists(dir / "streamed.fap"));  // not before finish()
+            w.finish();
+        }
+        CHECK(test::read_text(dir / "streamed.fap") == test::read_text(dir / "whole.fap"));
+        CHECK_FALSE(std::filesystem::exists(dir / "streamed.fap.part"));
+    }
+    {  // no frames at all: a header alone, as write_fap_file writes it
+        codec::FapTrack empty;
+        empty.name = "nothing";
+        empty.fps = 25;
+        write_fap_file(dir / "whole.fap", empty);
+        FapFileWriter w(dir / "streamed.fap", empty.name, empty.fps);
+        w.finish();
+        CHECK(test::read_text(dir / "streamed.fap") == test::read_text(dir / "whole.fap"));
+    }
+    {  // given up on (an exception on the way): nothing is left that looks whole
+        std::filesystem::remove(dir / "abandoned.fap");
+        {
+            FapFileWriter w(dir / "abandoned.fap", "x", 25);
+            w.write(random_track(5, 2).frames.front());
+        }
+        CHECK_FALSE(std::filesystem::exists(dir / "abandoned.fap"));
+        CHECK_FALSE(std::filesystem::exists(dir / "abandoned.fap.part"));
+    }
+    CHECK_THROWS_WITH(FapFileWriter(dir / "no/such/dir/x.fap", "x", 25),
+                      Catch::Contains("cannot create"));
+    std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("format_fap writes the plain form, which strict mode accepts", "[fap]") {

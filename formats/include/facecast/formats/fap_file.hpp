@@ -9,6 +9,7 @@
 #pragma once
 
 #include <filesystem>
+#include <fstream>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -72,5 +73,33 @@ std::string format_fap(const codec::FapTrack& track, const FapWriteOptions& opti
 // Throws std::runtime_error naming the file when it cannot be written.
 void write_fap_file(const std::filesystem::path& path, const codec::FapTrack& track,
                     const FapWriteOptions& options = {});
+
+// The same file written frame by frame, for recordings too long to hold (an hour is 90 000
+// frames): the frames go to PATH.part as they come, and finish() writes PATH (the header, whose
+// frame count is known only then, and the frames) and removes PATH.part. The result is byte for
+// byte what write_fap_file() writes for the same frames. Without finish() (an error on the way)
+// the destructor removes PATH.part and leaves no PATH. Throws std::runtime_error naming the file.
+class FapFileWriter {
+  public:
+    FapFileWriter(std::filesystem::path path, std::string name, double fps,
+                  FapWriteOptions options = {});
+    ~FapFileWriter();
+    FapFileWriter(const FapFileWriter&) = delete;
+    FapFileWriter& operator=(const FapFileWriter&) = delete;
+
+    void write(const codec::TrackFrame& frame);
+    void finish();
+    std::size_t frames() const { return frames_; }
+
+  private:
+    std::filesystem::path path_, part_;
+    std::string name_;
+    double fps_;
+    FapWriteOptions options_;
+    std::ofstream body_;
+    std::string line_;
+    std::size_t frames_ = 0;
+    bool finished_ = false;
+};
 
 }  // namespace facecast::formats
