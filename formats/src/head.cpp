@@ -291,8 +291,64 @@ std::array<T, N> value_of(const draco::PointAttribute& a, std::uint32_t point,
     return v;
 }
 
+// What a Draco mesh declares before its data: the face count and the vertex (or point) count,
+// on which Draco sizes its tables before it decodes anything (a forged count would cost gigabytes
+// first, as with point clouds below). After the 11-byte header (see decode_draco_points) comes,
+// for bitstream 2.2 without metadata, the connectivity header: sequential: num_faces,
+// num_points (LEB128 varints); edgebreaker: the traversal type (1 byte), num_encoded_vertices,
+// num_faces (varints) (Draco bitstream specification, "Sequential Connectivity" and "EdgeBreaker
+// Connectivity"). Other versions, and metadata, are left to Draco's own checks.
+struct DracoMeshCounts {
+    std::uint64_t faces = 0;
+    std::uint64_t vertices = 0;
+};
+std::optional<DracoMeshCounts> draco_mesh_counts(std::span<const std::uint8_t> data,
+                                                 const std::string& where) {
+    constexpr std::size_t kHeader = 11;
+    if (data.size() < kHeader) bad(where + ": the Draco mesh is truncated");
+    const unsigned major = data[5], minor = data[6], method = data[8];
+    const unsigned flags = data[9] | (unsigned{data[10]} << 8);
+    if (major != 2 || minor != 2 || (flags & 0x8000u) || method > 1) return std::nullopt;
+    std::size_t at = kHeader;
+    auto varint = [&]() -> std::uint64_t {
+        std::uint64_t v = 0;
+        for (int shift = 0; shift < 64; shift += 7) {
+            if (at >= data.size()) bad(where + ": the Draco mesh header is truncated");
+            const std::uint8_t b = data[at++];
+            v |= std::uint64_t{b & 0x7Fu} << shift;
+            if (!(b & 0x80u)) return v;
+        }
+        bad(where + ": a Draco count does not end");
+    };
+    DracoMeshCounts c;
+    if (method == 0) {  // sequential
+        c.faces = varint();
+        c.vertices = varint();
+    } else {  // edgebreaker
+        if (at >= data.size()) bad(where + ": the Draco mesh header is truncated");
+        ++at;  // traversal type
+        c.vertices = varint();
+        c.faces = varint();
+    }
+    return c;
+}
+
+// `expected_faces`: what the indices accessor says, when it is known before decoding.
 std::unique_ptr<draco::Mesh> decode_draco_mesh(std::span<const std::uint8_t> data,
-                                               const std::string& where) {
+                                               const std::string& where,
+                                               std::optional<std::uint64_t> expected_faces = {}) {
+    if (const auto c = draco_mesh_counts(data, where)) {
+        if (expected_faces && c->faces != *expected_faces)
+            bad(where + ": the Draco mesh declares " + std::to_string(c->faces) +
+                " triangles, the indices accessor " + std::to_string(*expected_faces));
+        // Even the most regular mesh takes some bits per triangle and per vertex; a count far
+        // beyond what the bytes can hold is forged.
+        const std::uint64_t most = 64 * static_cast<std::uint64_t>(data.size()) + 64;
+        if (c->faces > most || c->vertices > most || c->vertices > 3 * c->faces + 3)
+            bad(where + ": the Draco mesh declares " + std::to_string(c->faces) +
+                " triangles and " + std::to_string(c->vertices) + " vertices in " +
+                std::to_string(data.size()) + " bytes");
+    }
     draco::DecoderBuffer buf;
     buf.Init(reinterpret_cast<const char*>(data.data()), data.size());
     auto type = draco::Decoder::GetEncodedGeometryType(&buf);
@@ -383,8 +439,9 @@ struct DecodedPart {
 
 DecodedPart decode_part(std::span<const std::uint8_t> data, std::int64_t pos_uid,
                         std::optional<std::int64_t> nrm_uid, std::optional<std::int64_t> id_uid,
-                        const std::string& where) {
-    const auto mesh = decode_draco_mesh(data, where);
+                        const std::string& where,
+                        std::optional<std::uint64_t> expected_faces = {}) {
+    const auto mesh = decode_draco_mesh(data, where, expected_faces);
     DecodedPart d;
     const std::uint32_t n = mesh->num_points();
     const auto& pa = checked_attribute(*mesh, pos_uid, 3, {draco::DT_FLOAT32}, where + " POSITION");
@@ -1153,9 +1210,19 @@ HeadAsset decode_impl(std::span<const std::uint8_t> bytes) {
         std::optional<std::int64_t> nrm_uid;
         if (const json* u = optional_member(datts, "NORMAL", dw + ".attributes"))
             nrm_uid = as_int(*u, dw + ".attributes.NORMAL", 0, 1 << 30);
+        // The triangle count the indices accessor declares, for Draco's header to agree with
+        // before anything is decoded (checked again against the decoded faces below).
+        std::optional<std::uint64_t> declared_faces;
+        if (const json* ia = optional_member(p, "indices", where)) {
+            const json& a = r.accessor(*ia, where + ".indices");
+            declared_faces =
+                static_cast<std::uint64_t>(as_int(member(a, "count", where + " indices"),
+                                                  where + " indices count", 0, 1LL << 40) /
+                                           3);
+        }
         const DecodedPart d =
             decode_part(r.view(member(*draco, "bufferView", dw), dw + ".bufferView"), pos_uid,
-                        nrm_uid, std::nullopt, where);
+                        nrm_uid, std::nullopt, where, declared_faces);
         if (d.faces.empty()) bad(where + " has no triangles");
         check_vec3_accessor(r.accessor(member(attributes, "POSITION", where + ".attributes"),
                                        where + ".attributes.POSITION"),

@@ -1,8 +1,10 @@
 // cli/: the tools' command-line reader and the job pool.
 #include <atomic>
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "facecast/cli/args.hpp"
@@ -97,11 +99,15 @@ TEST_CASE("parallel_for runs every job once and rethrows the first failure", "[c
     for (const auto& r : runs) CHECK(r == 1);
     cli::parallel_for(0, 4, [](std::size_t) { FAIL("no jobs"); });
     std::atomic<int> done{0};
-    CHECK_THROWS_WITH(cli::parallel_for(100, 3,
-                                        [&](std::size_t i) {
-                                            ++done;
-                                            if (i == 10) throw std::runtime_error("job 10");
-                                        }),
-                      "job 10");
+    CHECK_THROWS_WITH(
+        cli::parallel_for(100, 3,
+                          [&](std::size_t i) {
+                              ++done;
+                              if (i == 10) throw std::runtime_error("job 10");
+                              // Jobs that take a while, so that the others are
+                              // still being handed out when job 10 fails.
+                              std::this_thread::sleep_for(std::chrono::milliseconds(2));
+                          }),
+        "job 10");
     CHECK(done < 100);  // it stopped handing out jobs
 }

@@ -9,6 +9,7 @@
 #include <random>
 #include <string>
 
+#include "../../conformance/fuzz/head_entry.hpp"
 #include "facecast/formats/head.hpp"
 #include "test_tracks.hpp"
 
@@ -303,6 +304,35 @@ TEST_CASE("head: a Draco table declaring more entries than its accessor is refus
         test::source_dir() / "tests/fuzz_regressions/head_loader/draco_point_count_1gib.glb";
     CHECK_THROWS_WITH(formats::read_head(file),
                       Catch::Contains("declares 268435456 entries, count says"));
+}
+
+TEST_CASE(
+    "head: a Draco mesh whose header declares other triangles than its accessor is refused first",
+    "[head]") {
+    // A real head file with one Draco mesh's face count changed (its checksums made right again,
+    // as the fuzz target's mutator does): refused before Draco sizes anything by that count.
+    const auto glb = formats::encode_head(sphere_head(8, 10));
+    std::vector<std::uint8_t> bytes = glb;
+    const std::string magic = "DRACO";
+    auto at = std::search(bytes.begin(), bytes.end(), magic.begin(), magic.end());
+    bool changed = false;
+    for (; at != bytes.end() && !changed;
+         at = std::search(at + 1, bytes.end(), magic.begin(), magic.end())) {
+        const auto i = static_cast<std::size_t>(at - bytes.begin());
+        if (bytes[i + 7] != 1 || bytes[i + 5] != 2 || bytes[i + 6] != 2) continue;  // meshes, 2.2
+        std::size_t p = i + 11 + (bytes[i + 8] == 1 ? 1 : 0);  // edgebreaker: traversal type
+        if (bytes[i + 8] == 1)
+            while (bytes[p++] & 0x80u) {  // skip num_encoded_vertices
+            }
+        // num_faces: flip a low bit of its first byte (the varint keeps its length).
+        bytes[p] ^= 0x01;
+        changed = true;
+    }
+    REQUIRE(changed);
+    const auto fixed = fuzz::with_fixed_head_checksums(bytes);
+    REQUIRE(fixed);
+    CHECK_THROWS_WITH(formats::decode_head(*fixed, "forged.glb"),
+                      Catch::Contains("triangles, the indices accessor"));
 }
 
 TEST_CASE("head: edits of the JSON are checked", "[head]") {
