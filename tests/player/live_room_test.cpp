@@ -1,9 +1,12 @@
 // player::LiveRoom and LiveRecording (what facecast-play does with ws://) against a real
 // facecast server on 127.0.0.1: real libwebsockets, PocketSphinx and Opus. The server is stopped
 // and started again on the same port to drop the player's connection for real.
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <thread>
@@ -17,6 +20,11 @@
 
 using namespace facecast;
 namespace wire = formats::wire;
+
+// libwebsockets 4.1 does not free what OpenSSL loads for a TLS client context (the system's CA
+// store) when the context is destroyed; not ours to fix, so LeakSanitizer is told about it (as in
+// the server's tests).
+extern "C" const char* __lsan_default_suppressions() { return "leak:libcrypto.so\n"; }
 using Clock = std::chrono::steady_clock;
 
 namespace {
@@ -233,4 +241,42 @@ TEST_CASE("a token-protected room: refused without the token, followed with it",
     CHECK(f.frames.size() > 10);
     CHECK(!f.audio.empty());
     CHECK(strictly_increasing(f.frames));
+}
+
+TEST_CASE("a room over TLS: wss:// with a self-signed certificate needs --insecure", "[live]") {
+    if (std::system("command -v openssl > /dev/null 2>&1") != 0) {
+        WARN("openssl is not installed: TLS test skipped");
+        return;
+    }
+    const auto dir = std::filesystem::temp_directory_path() /
+                     ("facecast_live_tls_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    const std::string cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
+    const std::string cmd =
+        "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -keyout " + key +
+        " -out " + cert + " > /dev/null 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    encoder::ServerOptions o = options();
+    o.tls_cert = cert;
+    o.tls_key = key;
+    encoder::Server server(o);
+    server.start();
+    player::LiveRoomOptions ro = room_options(server.port());
+    ro.source.url = "wss://127.0.0.1:" + std::to_string(server.port()) + "/room/t";
+    ro.source.connect_timeout_seconds = 5;
+    CHECK_THROWS_AS(player::LiveRoom(ro), player::LiveError);  // the certificate is not trusted
+    ro.source.insecure_tls = true;
+    player::LiveRoom room(ro);
+    encoder::LiveClientOptions po;
+    po.url = ro.source.url;
+    po.role = "publish";
+    po.token = kToken;
+    po.insecure_tls = true;
+    encoder::LiveClient pub(po);
+    pub.send(wire::Say{"Hello over TLS.", "en"});
+    Followed f;
+    REQUIRE(f.until(room, [&] { return f.ended > 0; }));
+    CHECK(f.frames.size() > 10);
+    CHECK(!f.audio.empty());
+    std::filesystem::remove_all(dir);
 }
