@@ -819,22 +819,16 @@ TEST_CASE("fault: 10 000 connection attempts, bounded in time", "[server][fault]
 }
 
 TEST_CASE("TLS with a self-signed certificate", "[server]") {
-    if (std::system("command -v openssl > /dev/null 2>&1") != 0) {
-        WARN("openssl is not installed: TLS test skipped");
-        return;
-    }
     const auto dir = std::filesystem::temp_directory_path() /
                      ("facecast_tls_test_" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-    const std::string cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
-    const std::string cmd =
-        "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
-        "-keyout " +
-        key + " -out " + cert + " > /dev/null 2>&1";
-    REQUIRE(std::system(cmd.c_str()) == 0);
+    const auto tls = test::self_signed_certificate(dir);
+    if (!tls) {
+        WARN("openssl is not installed (or failed): TLS test skipped");
+        return;
+    }
     ServerOptions o = test_options();
-    o.tls_cert = cert;
-    o.tls_key = key;
+    o.tls_cert = tls->cert;
+    o.tls_key = tls->key;
     Server server(o);
     server.start();
     LiveClientOptions vo;

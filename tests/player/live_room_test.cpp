@@ -244,21 +244,16 @@ TEST_CASE("a token-protected room: refused without the token, followed with it",
 }
 
 TEST_CASE("a room over TLS: wss:// with a self-signed certificate needs --insecure", "[live]") {
-    if (std::system("command -v openssl > /dev/null 2>&1") != 0) {
-        WARN("openssl is not installed: TLS test skipped");
-        return;
-    }
     const auto dir = std::filesystem::temp_directory_path() /
                      ("facecast_live_tls_" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-    const std::string cert = (dir / "cert.pem").string(), key = (dir / "key.pem").string();
-    const std::string cmd =
-        "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -keyout " + key +
-        " -out " + cert + " > /dev/null 2>&1";
-    REQUIRE(std::system(cmd.c_str()) == 0);
+    const auto tls = test::self_signed_certificate(dir);
+    if (!tls) {
+        WARN("openssl is not installed (or failed): TLS test skipped");
+        return;
+    }
     encoder::ServerOptions o = options();
-    o.tls_cert = cert;
-    o.tls_key = key;
+    o.tls_cert = tls->cert;
+    o.tls_key = tls->key;
     encoder::Server server(o);
     server.start();
     player::LiveRoomOptions ro = room_options(server.port());

@@ -6,8 +6,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <filesystem>
 #include <optional>
 #include <span>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -71,6 +74,22 @@ inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
     out.planes = std::move(all.face);
     out.audio = std::move(all.audio);
     return out;
+}
+
+// A throw-away self-signed certificate for 127.0.0.1 TLS tests: {cert.pem, key.pem} in `dir`
+// (made by the openssl tool); nothing when openssl is not installed.
+struct TestCertificate {
+    std::string cert, key;
+};
+inline std::optional<TestCertificate> self_signed_certificate(const std::filesystem::path& dir) {
+    if (std::system("command -v openssl > /dev/null 2>&1") != 0) return std::nullopt;
+    std::filesystem::create_directories(dir);
+    TestCertificate c{(dir / "cert.pem").string(), (dir / "key.pem").string()};
+    const std::string cmd =
+        "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -keyout " + c.key +
+        " -out " + c.cert + " > /dev/null 2>&1";
+    if (std::system(cmd.c_str()) != 0) return std::nullopt;
+    return c;
 }
 
 }  // namespace facecast::test
