@@ -38,6 +38,7 @@
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/player/live_source.hpp"
+#include "live_publish_realtime.hpp"
 
 namespace {
 
@@ -146,25 +147,8 @@ Result run(const Config& c, const std::vector<float>& pcm) {
     LiveClient pub(po);
 
     // The publisher, at real-time pace, 20 ms a message.
-    constexpr std::size_t kChunk = 320;
-    std::vector<Clock::time_point> entered((pcm.size() + kChunk - 1) / kChunk);
-    std::thread publisher([&] {
-        wire::Start st;
-        st.sample_rate = 16000;
-        pub.send(st);
-        const auto t0 = Clock::now() + std::chrono::milliseconds(50);
-        for (std::size_t k = 0; k < entered.size(); ++k) {
-            const std::size_t at = k * kChunk, n = std::min(kChunk, pcm.size() - at);
-            // The piece is complete (captured) at its end.
-            std::this_thread::sleep_until(t0 +
-                                          std::chrono::microseconds((at + n) * 1000000 / 16000));
-            const std::vector<std::uint8_t> b =
-                wire::encode_pcm(std::span(pcm).subspan(at, n), wire::PublishAudio::PcmS16le);
-            entered[k] = Clock::now();
-            pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3, b));
-        }
-        pub.send(wire::Stop{});
-    });
+    std::vector<Clock::time_point> entered = bench::realtime_messages(pcm);
+    std::thread publisher([&] { bench::publish_realtime(pub, pcm, entered); });
 
     std::vector<player::LiveFrame> frames;
     std::vector<player::LiveAudio> audio;
@@ -193,7 +177,7 @@ Result run(const Config& c, const std::vector<float>& pcm) {
     r.packets = audio.size();
     auto entered_at = [&](std::int64_t t48) {  // when the sample at t48 entered the publisher
         const auto i = static_cast<std::size_t>(std::max<std::int64_t>(0, t48 / 3));
-        return entered[std::min(i / kChunk, entered.size() - 1)];
+        return entered[std::min(i / bench::kRealtimeChunk, entered.size() - 1)];
     };
     auto loud = [&](std::int64_t t48) {
         const std::int64_t c16 = t48 / 3, lo = std::max<std::int64_t>(0, c16 - 640),

@@ -32,6 +32,7 @@
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/player/live_source.hpp"
+#include "live_publish_realtime.hpp"
 
 namespace {
 
@@ -174,24 +175,10 @@ int main(int argc, char** argv) {
         po.role = "publish";
         po.token = "bench";
         LiveClient pub(po);
-        constexpr std::size_t kChunk = 320;
-        std::vector<Clock::time_point> entered((pcm.size() + kChunk - 1) / kChunk);
+        std::vector<Clock::time_point> entered = bench::realtime_messages(pcm);
         std::atomic<bool> published{false};
         std::thread publisher([&] {
-            wire::Start st;
-            st.sample_rate = 16000;
-            pub.send(st);
-            const auto start = Clock::now() + std::chrono::milliseconds(50);
-            for (std::size_t k = 0; k < entered.size(); ++k) {
-                const std::size_t at = k * kChunk, n = std::min(kChunk, pcm.size() - at);
-                std::this_thread::sleep_until(
-                    start + std::chrono::microseconds((at + n) * 1000000 / 16000));
-                const std::vector<std::uint8_t> b =
-                    wire::encode_pcm(std::span(pcm).subspan(at, n), wire::PublishAudio::PcmS16le);
-                entered[k] = Clock::now();
-                pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3, b));
-            }
-            pub.send(wire::Stop{});
+            bench::publish_realtime(pub, pcm, entered);
             published = true;
         });
 
@@ -230,8 +217,8 @@ int main(int argc, char** argv) {
             // Latency needs the publisher's times, written before the frame could exist.
             for (const auto& [n, t] : pending_latency) {
                 const std::int64_t t48 = codec::frame_time(n, 25);
-                const std::size_t k =
-                    std::min(static_cast<std::size_t>(t48 / 3) / kChunk, entered.size() - 1);
+                const std::size_t k = std::min(
+                    static_cast<std::size_t>(t48 / 3) / bench::kRealtimeChunk, entered.size() - 1);
                 if (static_cast<std::size_t>(t48 / 3) < pcm.size())
                     latency.push_back(
                         std::chrono::duration<double, std::milli>(t - entered[k]).count());
