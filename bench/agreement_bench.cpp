@@ -73,14 +73,6 @@ std::vector<std::string> read_sentences(const std::string& path) {
     return out;
 }
 
-std::vector<float> to_16k(const std::vector<float>& in, int rate) {
-    Resampler r(rate, kMouthSampleRate);
-    std::vector<float> out = r.process(in);
-    const std::vector<float> tail = r.flush();
-    out.insert(out.end(), tail.begin(), tail.end());
-    return out;
-}
-
 void add_noise(std::vector<float>& x, double snr_db, unsigned seed) {
     double sum = 0;
     std::size_t active = 0;
@@ -250,7 +242,7 @@ int run(const Options& o) {
             const Job& j = jobs[i];
             try {
                 const SpeechSynthesis s = synthesize_speech(j.text, j.voice, j.rate);
-                std::vector<float> x = to_16k(s.samples, s.sample_rate);
+                std::vector<float> x = resample(s.samples, s.sample_rate, kMouthSampleRate);
                 if (o.noise_snr > 0) add_noise(x, o.noise_snr, static_cast<unsigned>(i));
                 const auto frames = static_cast<std::int64_t>((x.size() + kMouthFrameSamples - 1) /
                                                               kMouthFrameSamples);

@@ -127,6 +127,15 @@ std::vector<float> Resampler::flush() {
     return out;
 }
 
+std::vector<float> resample(std::span<const float> in, int in_rate, int out_rate) {
+    if (in.empty()) return {};
+    Resampler r(in_rate, out_rate);
+    std::vector<float> out = r.process(in);
+    const std::vector<float> tail = r.flush();
+    out.insert(out.end(), tail.begin(), tail.end());
+    return out;
+}
+
 // ---------------------------------------------------------------------------------------------
 // AudioFileReader
 

@@ -511,13 +511,7 @@ class RoomWorker {
         begin_session();
         const std::string voice = s.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
         SpeechSynthesis syn = synthesize_speech(s.text, voice);
-        std::vector<float> pcm;
-        if (!syn.samples.empty()) {
-            Resampler rs(syn.sample_rate, kRecognizerRate);
-            pcm = rs.process(syn.samples);
-            const std::vector<float> tail = rs.flush();
-            pcm.insert(pcm.end(), tail.begin(), tail.end());
-        }
+        const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRecognizerRate);
         FaceEncoder face(PhoneSet::Espeak, live_face_options(opt_, s.lang));
         OpusAudioEncoder opus;
         face.push(syn.phones);

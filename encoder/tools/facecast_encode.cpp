@@ -234,10 +234,7 @@ void report(const Args& a, const Outputs& out, double seconds) {
 int encode_text(const Args& a) {
     const std::string voice = a.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
     SpeechSynthesis syn = synthesize_speech(a.say, voice);
-    Resampler rs(syn.sample_rate, kRate);
-    std::vector<float> pcm = rs.process(syn.samples);
-    const std::vector<float> tail = rs.flush();
-    pcm.insert(pcm.end(), tail.begin(), tail.end());
+    const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRate);
 
     FaceEncoder face(PhoneSet::Espeak, face_options(a));
     OpusAudioEncoder opus;

@@ -168,14 +168,6 @@ struct Utterance {
     std::vector<MouthClass> truth;
 };
 
-std::vector<float> to_16k(const std::vector<float>& in, int rate) {
-    Resampler r(rate, kMouthSampleRate);
-    std::vector<float> out = r.process(in);
-    const std::vector<float> tail = r.flush();
-    out.insert(out.end(), tail.begin(), tail.end());
-    return out;
-}
-
 // A biquad section (RBJ cookbook), run in place.
 struct Biquad {
     double b0 = 1, b1 = 0, b2 = 0, a1 = 0, a2 = 0;
@@ -506,8 +498,8 @@ Corpus make_corpus(const Options& o) {
             // warp times the rate, which shortens time by the same factor.
             const double warp =
                 j.augmented ? std::uniform_real_distribution<double>(0.88, 1.12)(r) : 1.0;
-            std::vector<float> x =
-                to_16k(s.samples, static_cast<int>(std::lround(s.sample_rate * warp)));
+            std::vector<float> x = resample(
+                s.samples, static_cast<int>(std::lround(s.sample_rate * warp)), kMouthSampleRate);
             for (PhoneSegment& p : s.phones) {
                 p.start =
                     static_cast<std::int64_t>(std::llround(static_cast<double>(p.start) / warp));

@@ -268,6 +268,9 @@ TEST_CASE("audio: the resampler streams and keeps frequency and length", "[audio
         const auto tail2 = r.flush();
         again.insert(again.end(), tail2.begin(), tail2.end());
         CHECK(std::abs(static_cast<int>(again.size()) - 16000) <= 1);
+        // resample(): the whole signal at once, the same samples.
+        CHECK(resample(in, 48000, 16000) == again);
+        CHECK(resample({}, 48000, 16000).empty());
     }
     SECTION("upsampling 8 kHz to 44.1 kHz") {
         std::vector<float> in(8000);

@@ -34,11 +34,8 @@ struct Speech16k {
 
 Speech16k speak16k(const std::string& text, const std::string& voice, int rate = 0) {
     SpeechSynthesis s = synthesize_speech(text, voice, rate);
-    Resampler r(s.sample_rate, kMouthSampleRate);
     Speech16k out;
-    out.samples = r.process(s.samples);
-    const std::vector<float> tail = r.flush();
-    out.samples.insert(out.samples.end(), tail.begin(), tail.end());
+    out.samples = resample(s.samples, s.sample_rate, kMouthSampleRate);
     out.phones = std::move(s.phones);
     return out;
 }

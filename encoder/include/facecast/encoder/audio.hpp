@@ -56,6 +56,10 @@ class Resampler {
     std::unique_ptr<Impl> impl_;  // null when the rates match
 };
 
+// A whole signal at once (process() then flush()), e.g. synthesised speech to the recognizer's
+// rate; empty in, empty out.
+std::vector<float> resample(std::span<const float> in, int in_rate, int out_rate);
+
 // Reads a sound file of any format libsndfile knows (WAV 16/24/32-bit int or float, FLAC, Ogg,
 // AIFF, ...) at any rate and channel count, as mono float samples in [-1, 1] at target_rate:
 // channels are averaged, the rate is converted with Resampler, non-finite samples become 0.
