@@ -61,18 +61,6 @@ struct Options {
     std::vector<std::string> languages = {"en", "zh"};
 };
 
-std::vector<std::string> read_sentences(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error(path + ": cannot open");
-    std::vector<std::string> out;
-    std::string line;
-    while (std::getline(in, line)) {
-        while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
-        if (!line.empty() && line[0] != '#') out.push_back(line);
-    }
-    return out;
-}
-
 void add_noise(std::vector<float>& x, double snr_db, unsigned seed) {
     double sum = 0;
     std::size_t active = 0;
@@ -225,7 +213,7 @@ int run(const Options& o) {
         std::vector<Job> jobs;
         std::vector<std::string> slots;  // "lang voice"
         for (const std::string& lang : o.languages) {
-            const auto sentences = read_sentences(o.data + "/mouth-test-" + lang + ".txt");
+            const auto sentences = read_sentence_list(o.data + "/mouth-test-" + lang + ".txt");
             const std::string base = lang == "en" ? "en-us" : "cmn-latn-pinyin";
             for (const std::string& v : o.variants) {
                 slots.push_back(lang + " " + base + v);

@@ -142,20 +142,6 @@ std::vector<int> parse_list(const std::string& s) {
     return out;
 }
 
-std::vector<std::string> read_sentences(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error(path + ": cannot open");
-    std::vector<std::string> out;
-    std::string line;
-    while (std::getline(in, line)) {
-        while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
-        if (line.empty() || line[0] == '#') continue;
-        out.push_back(line);
-    }
-    if (out.empty()) throw std::runtime_error(path + ": no sentences");
-    return out;
-}
-
 // One utterance of the corpus.
 struct Utterance {
     std::string language;  // "en" or "zh"
@@ -428,7 +414,7 @@ Corpus make_corpus(const Options& o) {
     std::vector<Job> jobs;
     std::mt19937 rng(o.seed);
     for (const std::string lang : {"en", "zh"}) {
-        const auto sentences = read_sentences(o.data + "/mouth-train-" + lang + ".txt");
+        const auto sentences = read_sentence_list(o.data + "/mouth-train-" + lang + ".txt");
         const std::string base = lang == "en" ? "en-us" : "cmn-latn-pinyin";
         for (std::size_t s = 0; s < sentences.size(); ++s) {
             std::vector<std::size_t> order(kTrainingVariants.size());
