@@ -178,6 +178,15 @@ void LiveRoom::adopt(LiveSource::Batch batch, Update& out) {
     while (sessions_.size() > 8) sessions_.erase(sessions_.begin());
 }
 
+AudioJoin join_audio(std::int64_t end, const LiveAudioPiece& piece) {
+    const auto n = static_cast<std::int64_t>(piece.pcm.size());
+    AudioJoin j;
+    j.silence = std::max<std::int64_t>(0, piece.start - end);
+    const std::int64_t overlap = std::clamp<std::int64_t>(end - piece.start, 0, n);
+    j.samples = std::span<const float>(piece.pcm).subspan(static_cast<std::size_t>(overlap));
+    return j;
+}
+
 // --- LiveRecording
 
 void LiveRecording::add(const LiveRoom::Update& update, double fps) {
@@ -209,16 +218,10 @@ void LiveRecording::add(const LiveRoom::Update& update, double fps) {
     }
     std::vector<float>& clip = media_.audio.samples;
     for (const LiveAudioPiece& p : update.audio) {
-        std::int64_t start = p.start - *origin_;
-        std::size_t skip = 0;
-        const auto have = static_cast<std::int64_t>(clip.size());
-        if (start < have) {  // overlaps what is there (or lies before the origin): keep the old
-            skip = static_cast<std::size_t>(
-                std::min<std::int64_t>(have - start, static_cast<std::int64_t>(p.pcm.size())));
-            start = have;
-        }
-        clip.resize(static_cast<std::size_t>(start), 0.0f);  // silence over a gap
-        clip.insert(clip.end(), p.pcm.begin() + static_cast<std::ptrdiff_t>(skip), p.pcm.end());
+        // (A piece before the origin overlaps "what is there" and is cut like an overlap.)
+        const AudioJoin j = join_audio(*origin_ + static_cast<std::int64_t>(clip.size()), p);
+        clip.resize(clip.size() + static_cast<std::size_t>(j.silence), 0.0f);
+        clip.insert(clip.end(), j.samples.begin(), j.samples.end());
     }
     media_.audio.sample_rate = codec::kClockRate;
     media_.audio.channels = 1;

@@ -306,19 +306,11 @@ int play_live_window(const Args& a, const formats::HeadAsset& head, player::Live
     const std::int64_t max_gap = codec::kClockRate;
 
     auto push = [&](const player::LiveAudioPiece& p) {
-        std::int64_t start = p.start;
-        std::size_t skip = 0;
-        if (start < pushed_end) {  // overlaps what was pushed: keep that
-            skip = static_cast<std::size_t>(std::min<std::int64_t>(
-                pushed_end - start, static_cast<std::int64_t>(p.pcm.size())));
-            start = pushed_end;
-        }
-        if (start > pushed_end) {
-            const std::vector<float> silence(static_cast<std::size_t>(start - pushed_end), 0.0f);
-            audio->push(silence);
-        }
-        audio->push(std::span<const float>(p.pcm).subspan(skip));
-        pushed_end = std::max(pushed_end, p.start + static_cast<std::int64_t>(p.pcm.size()));
+        const player::AudioJoin j = player::join_audio(pushed_end, p);
+        if (j.silence > 0)
+            audio->push(std::vector<float>(static_cast<std::size_t>(j.silence), 0.0f));
+        audio->push(j.samples);
+        pushed_end += j.silence + static_cast<std::int64_t>(j.samples.size());
     };
     bool described = false;
     // Sync as the viewer sees it: display frames whose audio instant had no face frame yet (the

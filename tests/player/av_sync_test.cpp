@@ -25,6 +25,7 @@
 #include "facecast/player/audio_output.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
+#include "facecast/player/live_room.hpp"
 #include "facecast/player/media_source.hpp"
 #include "facecast/player/video_export.hpp"
 
@@ -428,4 +429,23 @@ TEST_CASE("a live audio output's clock holds when the audio runs dry", "[player]
     st->start();
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     CHECK(st->position() == 4800);
+}
+
+TEST_CASE("live audio pieces join the timeline: silence over gaps, overlaps keep the old",
+          "[player][avsync]") {
+    player::LiveAudioPiece p;
+    p.start = 100;
+    p.pcm = {1, 2, 3, 4};
+    auto j = player::join_audio(90, p);  // a gap of 10
+    CHECK(j.silence == 10);
+    CHECK(std::vector<float>(j.samples.begin(), j.samples.end()) == p.pcm);
+    j = player::join_audio(102, p);  // overlaps 2: only samples 3, 4 are new
+    CHECK(j.silence == 0);
+    CHECK(std::vector<float>(j.samples.begin(), j.samples.end()) == std::vector<float>{3, 4});
+    j = player::join_audio(500, p);  // wholly before the end: nothing
+    CHECK(j.silence == 0);
+    CHECK(j.samples.empty());
+    j = player::join_audio(100, p);  // exactly after
+    CHECK(j.silence == 0);
+    CHECK(j.samples.size() == 4);
 }

@@ -25,6 +25,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,15 @@ struct LiveAudioPiece {
     std::int64_t start = 0;
     std::vector<float> pcm;
 };
+
+// How a piece joins audio that ends at `end` (timeline time), so that sample i still stands for
+// time start + i: silence first over a gap; where it overlaps what is there, the old is kept and
+// only the piece's samples after `end` are added.
+struct AudioJoin {
+    std::int64_t silence = 0;
+    std::span<const float> samples;
+};
+AudioJoin join_audio(std::int64_t end, const LiveAudioPiece& piece);
 
 struct LiveRoomStats {
     std::uint64_t connections = 0;  // successful ones, the first included
