@@ -87,22 +87,27 @@ void LiveRoom::try_reconnect(Update& out) {
 
 void LiveRoom::adopt(LiveSource::Batch batch, Update& out) {
     if (batch.empty()) return;
-    // Where each session's media end on the room's clock, this batch included, so that a new
-    // session's offset lands after everything of the sessions before it.
-    std::map<std::uint64_t, std::int64_t> room_end;
+    // What of each session's room clock this batch covers: where its media end, so that a new
+    // session's offset lands after everything of the sessions before it, and where they start,
+    // to tell a restarted server's session under an old number (below).
+    struct RoomSpan {
+        std::optional<std::int64_t> start;
+        std::int64_t end = 0;
+    };
+    std::map<std::uint64_t, RoomSpan> spans;
+    auto cover = [&](std::uint64_t session, std::int64_t from, std::int64_t to) {
+        RoomSpan& r = spans[session];
+        r.start = std::min(r.start.value_or(from), from);
+        r.end = std::max(r.end, to);
+    };
     const std::int64_t frame_len = codec::frame_time(1, fps_);
-    for (const LiveFrame& f : batch.frames) {
-        auto& e = room_end[f.session];
-        e = std::max(e, f.time + frame_len);
-    }
-    for (const LiveAudio& a : batch.audio) {
-        auto& e = room_end[a.session];
-        e = std::max(e, a.time);
-    }
+    for (const LiveFrame& f : batch.frames) cover(f.session, f.time, f.time + frame_len);
+    for (const LiveAudio& a : batch.audio)
+        cover(a.session, a.time - static_cast<std::int64_t>(a.pcm.size()), a.time);
     for (const LiveEvent& e : batch.events) {
         switch (e.kind) {
             case LiveEvent::Kind::Live:
-                room_end.try_emplace(e.session, 0);
+                spans.try_emplace(e.session);
                 break;
             case LiveEvent::Kind::Idle:
             case LiveEvent::Kind::Gone:
@@ -126,20 +131,10 @@ void LiveRoom::adopt(LiveSource::Batch batch, Update& out) {
     // Within one connection a session's media come in order, audio and face up to the live
     // latency apart; a clock that goes back further is a new session under an old number.
     const std::int64_t tolerance = 2 * codec::kClockRate;
-    std::map<std::uint64_t, std::int64_t> room_start;
-    for (const LiveFrame& f : batch.frames) {
-        auto [it, fresh] = room_start.try_emplace(f.session, f.time);
-        if (!fresh) it->second = std::min(it->second, f.time);
-    }
-    for (const LiveAudio& a : batch.audio) {
-        const std::int64_t start = a.time - static_cast<std::int64_t>(a.pcm.size());
-        auto [it, fresh] = room_start.try_emplace(a.session, start);
-        if (!fresh) it->second = std::min(it->second, start);
-    }
-    for (const auto& [session, end] : room_end) {
+    for (const auto& [session, span] : spans) {
         auto known = sessions_.find(session);
-        if (known != sessions_.end() && room_start.contains(session) &&
-            room_start[session] < known->second.room_end - tolerance) {
+        if (known != sessions_.end() && span.start &&
+            *span.start < known->second.room_end - tolerance) {
             sessions_.erase(known);
             known = sessions_.end();
         }
@@ -155,8 +150,8 @@ void LiveRoom::adopt(LiveSource::Batch batch, Update& out) {
                 out.log.push_back("a new session (" + std::to_string(session) + ")");
             }
         }
-        known->second.room_end = std::max(known->second.room_end, end);
-        timeline_end_ = std::max(timeline_end_, known->second.offset + end);
+        known->second.room_end = std::max(known->second.room_end, span.end);
+        timeline_end_ = std::max(timeline_end_, known->second.offset + span.end);
     }
     for (LiveFrame& f : batch.frames) {
         FaceFrame ff;
