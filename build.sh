@@ -91,7 +91,12 @@ run_tests() {
   node web/test/browser_test.mjs
   log "unit tests under AddressSanitizer + UndefinedBehaviorSanitizer"
   build_sanitized
-  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+  # intercept_tls_get_addr=0: Mesa's GL dispatch lives in dynamic TLS, and GCC 12's LeakSanitizer
+  # misreads glibc 2.36's dynamic TLS vector once a process has made a few GL contexts (a bogus
+  # "DTLS 13 at 0xf6a-0x1800002c6c" range, then "Tracer caught signal 11" at exit). Without the
+  # interception LSan still scans static TLS, stacks and globals.
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:intercept_tls_get_addr=0 \
+    UBSAN_OPTIONS=print_stacktrace=1 \
     ctest --test-dir build-asan --output-on-failure -j "$JOBS" -L unit
   run_fuzz
 }
