@@ -1,6 +1,7 @@
 #include "arith.hpp"
 
 #include <algorithm>
+#include <bit>
 
 namespace facecast::codec::detail {
 
@@ -15,7 +16,10 @@ void AdaptiveModel::reset(int n) {
 void AdaptiveModel::build() {
     // O(n) construction: each node passes its sum on to its parent.
     const std::size_t n = static_cast<std::size_t>(n_);
-    tree_.assign(n + 1, 0);
+    // Nodes past n up to twice the top bit hold a count no search can pass, so that find()'s
+    // descent needs no bounds checks.
+    tree_.assign(2 * static_cast<std::size_t>(top_bit_) + 1, kUnreachableCount);
+    std::fill(tree_.begin(), tree_.begin() + static_cast<std::ptrdiff_t>(n + 1), 0);
     for (std::size_t i = 1; i <= n; ++i) {
         tree_[i] += extra_[i - 1];
         const std::size_t parent = i + (i & (~i + 1));
@@ -23,30 +27,53 @@ void AdaptiveModel::build() {
     }
 }
 
-int AdaptiveModel::find(int cum) const {
+int AdaptiveModel::find(int cum, SymbolSpan& span) const {
     // The symbol s with cumul[s] > cum >= cumul[s+1]: the smallest s whose counts 0..s add up
-    // to at least total - cum.
-    int remaining = total_ - cum;
-    if (!built_) return std::min(remaining, n_) - 1;
-    int idx = 0;
-    for (int step = top_bit_; step > 0; step >>= 1) {
-        const int next = idx + step;
-        if (next <= n_) {
-            // A node covers `step` symbols: their base counts plus their extras.
-            const int counts = step + tree_[static_cast<std::size_t>(next)];
-            if (counts < remaining) {
-                idx = next;
-                remaining -= counts;
-            }
+    // to at least total - cum. The descent also adds up the counts below s, for its span.
+    const int wanted = total_ - cum;
+    int s = 0;
+    int below = 0;
+    if (!built_) {
+        s = std::min(wanted, n_) - 1;
+        below = s;
+    } else {
+        // Two levels per round: the node at idx + step and both its possible successors are
+        // loaded at once, which halves the chain of dependent loads (the decoder's longest).
+        // A node covers `step` symbols: their base counts plus their extras.
+        const int* tree = tree_.data();
+        int idx = 0;
+        int step = top_bit_;
+        for (; step >= 2; step >>= 2) {
+            const int half = step / 2;
+            const int whole = step + tree[idx + step];
+            const int left = half + tree[idx + half];
+            const int right = half + tree[idx + step + half];
+            const bool go = below + whole < wanted;
+            idx += go ? step : 0;
+            below += go ? whole : 0;
+            const int second = go ? right : left;
+            const bool go2 = below + second < wanted;
+            idx += go2 ? half : 0;
+            below += go2 ? second : 0;
         }
+        if (step == 1 && below + 1 + tree[idx + 1] < wanted) {
+            below += 1 + tree[idx + 1];
+            idx += 1;
+        }
+        if (idx >= n_) {  // only for cum outside [0, total): keep to the last symbol
+            span = span_of(n_ - 1);
+            return n_ - 1;
+        }
+        s = idx;
     }
-    return std::min(idx, n_ - 1);
+    span = {total_ - below, total_ - below - frequency(s), total_};
+    return s;
 }
 
 void AdaptiveModel::update(int s) {
     if (!built_) {
         extra_.assign(static_cast<std::size_t>(n_), 0);
-        tree_.assign(static_cast<std::size_t>(n_) + 1, 0);
+        build();
         built_ = true;
     }
     if (total_ == kMaxFrequency) {
@@ -136,36 +163,52 @@ void ArithDecoder::start() {
     coded_bits_ = 16;
 }
 
-void ArithDecoder::consume(const SymbolSpan& span) {
-    // Locals rather than members in the loop: it runs once per bit of the stream.
-    int low = low_;
-    int high = high_;
-    int code = code_;
-    const int length = high - low + 1;
-    high = low - 1 + exact_div(length * span.cum_high, span.total);
-    low += exact_div(length * span.cum_low, span.total);
-    if (code < low || code > high) lost_sync_ = true;
-    for (;;) {
-        if (high < kQ2) {
-            // nothing to subtract
-        } else if (low >= kQ2) {
-            code -= kQ2;
-            low -= kQ2;
-            high -= kQ2;
-        } else if (low >= kQ1 && high < kQ3) {
-            code -= kQ1;
-            low -= kQ1;
-            high -= kQ1;
-        } else {
-            break;
-        }
-        low *= 2;
-        high = 2 * high + 1;
-        code = 2 * code + static_cast<int>(next_bit());
+std::uint32_t ArithDecoder::next_bits(int n) {
+    if (n == 0) return 0;
+    // A stuffing bit sits before bit j of these n when the zero run reaches 22 there, which
+    // can only happen within the leading zeros: bit-by-bit then (rare), all at once otherwise.
+    const std::uint32_t v = in_->peek_at(in_->position(), n);
+    const int leading_zeros = v == 0 ? n : std::countl_zero(v) - (32 - n);
+    const int stuffing_before = kMaxZeroRun - zero_run_;  // the bit a stuffing bit precedes
+    if (stuffing_before == 0 || (stuffing_before < n && leading_zeros >= stuffing_before)) {
+        std::uint32_t bits = 0;
+        for (int i = 0; i < n; ++i) bits = (bits << 1) | next_bit();
+        return bits;
     }
+    in_->advance(n);
+    zero_run_ = v == 0 ? zero_run_ + n : std::countr_zero(v);
+    coded_bits_ += static_cast<std::uint64_t>(n);
+    return v;
+}
+
+void ArithDecoder::consume(const SymbolSpan& span) {
+    const int length = high_ - low_ + 1;
+    int high = low_ - 1 + exact_div(length * span.cum_high, span.total);
+    int low = low_ + exact_div(length * span.cum_low, span.total);
+    // Out of [low, high] the code stays out for the rest of the block (the steps below map
+    // code, low and high alike), and target() clamps it to the first or last symbol however far
+    // out it is; so it is held just outside, which keeps the arithmetic from overflowing.
+    int offset = code_ - low;
+    if (code_ < low || code_ > high) {
+        lost_sync_ = true;
+        offset = code_ < low ? -1 : high - low + 1;
+    }
+    // The renormalisation of section 4, done in two strides rather than bit by bit (it ran once
+    // per stream bit and was the decoder's hot loop). First the leading bits that low and high
+    // share are shifted out (the "below half" and "above half" steps); then, while low is 01...
+    // and high 10..., the second bit goes (the "middle half" step), the first bit staying put.
+    // No step of the first kind can follow one of the second. Each step doubles code - low and
+    // appends a stream bit, whichever kind it is.
+    const int shared = std::countl_zero(static_cast<std::uint16_t>(low ^ high));
+    low = (low << shared) & 0xFFFF;
+    high = ((high << shared) | ((1 << shared) - 1)) & 0xFFFF;
+    const int middle = std::countl_one(static_cast<std::uint16_t>(((low & ~high) & 0x7FFF) << 1));
+    low = (low & 0x8000) | ((low << middle) & 0x7FFF);
+    high = (high & 0x8000) | ((high << middle) & 0x7FFF) | ((1 << middle) - 1);
+    const int shifts = shared + middle;
     low_ = low;
     high_ = high;
-    code_ = code;
+    code_ = low + offset * (1 << shifts) + static_cast<int>(next_bits(shifts));
 }
 
 bool ArithDecoder::finish() {

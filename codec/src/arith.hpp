@@ -43,7 +43,12 @@ class UniformModel {
     explicit UniformModel(int n = 1) : n_(n) {}
     int size() const { return n_; }
     SymbolSpan span_of(int s) const { return {n_ - s, n_ - s - 1, n_}; }
-    // The symbol whose span holds cum (0 <= cum < total).
+    // The symbol whose span holds cum (0 <= cum < total), and that span.
+    int find(int cum, SymbolSpan& span) const {
+        const int s = n_ - 1 - cum;
+        span = span_of(s);
+        return s;
+    }
     int find(int cum) const { return n_ - 1 - cum; }
 
   private:
@@ -65,7 +70,13 @@ class AdaptiveModel {
         const int f = 1 + (built_ ? extra_[static_cast<std::size_t>(s)] : 0);
         return {total_ - below, total_ - below - f, total_};
     }
-    int find(int cum) const;
+    // The symbol whose span holds cum (0 <= cum < total), and that span: one descent of the
+    // tree gives both.
+    int find(int cum, SymbolSpan& span) const;
+    int find(int cum) const {
+        SymbolSpan span{};
+        return find(cum, span);
+    }
     void update(int s);
     int frequency(int s) const { return 1 + (built_ ? extra_[static_cast<std::size_t>(s)] : 0); }
 
@@ -77,6 +88,7 @@ class AdaptiveModel {
         return sum;
     }
     void build();
+    static constexpr int kUnreachableCount = 1 << 24;  // above any total (at most 16383)
 
     int n_ = 1;
     int total_ = 1;
@@ -128,8 +140,7 @@ class ArithDecoder {
 
     template <class Model>
     int decode(const Model& model, SymbolSpan& span) {
-        const int s = model.find(target(model_total(model)));
-        span = model.span_of(s);
+        const int s = model.find(target(model_total(model)), span);
         consume(span);
         return s;
     }
@@ -144,6 +155,8 @@ class ArithDecoder {
         ++coded_bits_;
         return bit;
     }
+    // The next n coded bits (n <= 31), most significant first, stuffing bits skipped.
+    std::uint32_t next_bits(int n);
     void skip_stuffing();
 
     BitReader* in_;

@@ -63,13 +63,25 @@ class BitReader {
         pos_ += static_cast<std::uint64_t>(nbits);
         return v;
     }
+    // Moves on by n bits as get() would, without looking at them.
+    void advance(int nbits) {
+        pos_ += static_cast<std::uint64_t>(nbits);
+        if (pos_ > limit_) overran_ = true;
+    }
     // Looks at up to 32 bits without consuming them (zeros past the end, without marking an
     // overrun).
     std::uint32_t peek_at(std::uint64_t at, int nbits) const {
         if (nbits == 0) return 0;
+        const std::uint64_t first = at >> 3;
+        if (at + 64 <= limit_ && first + 8 <= data_.size()) {
+            // Away from the end: one 8-byte load holds the 32 bits wherever they start.
+            std::uint64_t word = 0;
+            for (std::size_t b = 0; b < 8; ++b)
+                word = (word << 8) | data_[static_cast<std::size_t>(first) + b];
+            return static_cast<std::uint32_t>((word << (at & 7u)) >> (64 - nbits));
+        }
         // Gather the 5 bytes that can hold 32 bits starting anywhere in the first one.
         std::uint64_t window = 0;
-        const std::uint64_t first = at >> 3;
         for (std::uint64_t b = 0; b < 5; ++b) {
             const std::uint64_t byte = first + b;
             std::uint64_t v = 0;
