@@ -122,12 +122,19 @@ double median(std::vector<double> v) {
     return v[v.size() / 2];
 }
 
-// Frames per second of encode and decode, median of `runs` runs.
-std::pair<double, double> speed(const codec::FapTrack& source, const Config& c, int runs) {
+struct Speed {
+    double encode_planes = 0;       // planes coded per second, median
+    double decode_planes = 0;       // planes decoded per second, median
+    double decode_planes_best = 0;  // the fastest run (the least disturbed on a shared machine)
+    double frames_per_plane = 1;    // frames of the track per coded plane (skipped frames)
+};
+
+// Planes per second of encode and decode over `runs` runs.
+Speed speed(const codec::FapTrack& source, const Config& c, int runs) {
     const codec::FapTrack coded = prepare(source, c);
     const codec::FbaEncoderOptions o = options_for(c, source, coded);
     const auto bytes = codec::encode_track(coded, o);
-    // Repeat the track so each timing covers at least ~0.2 s of work.
+    // Repeat the track so each timing covers at least ~0.05 s of work.
     const int reps = 40;
     std::vector<double> enc, dec;
     for (int r = 0; r < runs; ++r) {
@@ -138,11 +145,17 @@ std::pair<double, double> speed(const codec::FapTrack& source, const Config& c, 
         for (int i = 0; i < reps; ++i) sink += codec::decode_stream(bytes).size();
         auto t2 = Clock::now();
         if (sink == 0) std::puts("");
-        const double frames = static_cast<double>(reps) * coded.frames.size();  // planes coded
-        enc.push_back(frames / std::chrono::duration<double>(t1 - t0).count());
-        dec.push_back(frames / std::chrono::duration<double>(t2 - t1).count());
+        const double planes = static_cast<double>(reps) * coded.frames.size();
+        enc.push_back(planes / std::chrono::duration<double>(t1 - t0).count());
+        dec.push_back(planes / std::chrono::duration<double>(t2 - t1).count());
     }
-    return {median(enc), median(dec)};
+    Speed out;
+    out.encode_planes = median(enc);
+    out.decode_planes = median(dec);
+    out.decode_planes_best = *std::max_element(dec.begin(), dec.end());
+    out.frames_per_plane =
+        static_cast<double>(source.frames.size()) / static_cast<double>(coded.frames.size());
+    return out;
 }
 
 std::size_t compressed_size(const std::string& cmd, const std::filesystem::path& file) {
@@ -166,7 +179,7 @@ const char* interval_name(int i) {
 
 int main(int argc, char** argv) {
     double seconds = 60;
-    int runs = 5;
+    int runs = 11;
     std::filesystem::path out = "bench/out";
     std::filesystem::path track_file;
     std::filesystem::path write_track;  // only write the generated track there, and stop
@@ -260,19 +273,23 @@ int main(int argc, char** argv) {
                     r.worst_mean_percent);
     }
 
-    std::printf("\n## Speed (one core, planes coded or decoded per second, median of %d runs)\n\n",
-                runs);
-    std::printf("| configuration | encode frames/s | decode frames/s |\n|---|---:|---:|\n");
+    std::printf(
+        "\n## Speed (one core, median of %d runs; a plane is one coded frame, and the frames a "
+        "plane skips are decoded with it)\n\n",
+        runs);
+    std::printf(
+        "| configuration | frames per plane | encode planes/s | decode planes/s | decode "
+        "planes/s, fastest run | decode frames/s |\n|---|---:|---:|---:|---:|---:|\n");
     const Config best{1, 0, true, codec::BoundsMode::Fitted, 0.95, 3.0};
     const Config widest{1, 0, false, codec::BoundsMode::Widest};
-    const auto [e1, d1] = speed(track, best, runs);
-    std::printf(
-        "| fitted, symmetric, 0.95%% error steps, 3%% thinning (the demo's choices) | %.0f | %.0f "
-        "|\n",
-        e1, d1);
-    const auto [e2, d2] = speed(track, widest, runs);
-    std::printf("| widest bounds, fap_quant 1, all 26 FAPs (reference choices) | %.0f | %.0f |\n",
-                e2, d2);
+    const auto row = [&](const char* name, const Config& c) {
+        const Speed v = speed(track, c, runs);
+        std::printf("| %s | %.2f | %.0f | %.0f | %.0f | %.0f |\n", name, v.frames_per_plane,
+                    v.encode_planes, v.decode_planes, v.decode_planes_best,
+                    v.decode_planes * v.frames_per_plane);
+    };
+    row("fitted, symmetric, 0.95% error steps, 3% thinning (the demo's choices)", best);
+    row("widest bounds, fap_quant 1, all 26 FAPs (reference choices)", widest);
 
     const std::filesystem::path fap = out / "speech_like.fap";
     formats::write_fap_file(fap, track);

@@ -224,6 +224,12 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     auto abs_bit = [&](std::uint64_t rel) { return rel + base_bit; };
 
     std::vector<FbaField>* trace = opt.trace ? &out.fields : nullptr;
+    // A plane's models move on only once the whole plane has arrived, since a plane cut short
+    // is decoded again when more input comes. Once no more input can come, a plane that does
+    // not complete is an error that ends decoding, so the models can move on symbol by symbol:
+    // the updates then run in the shadow of the next symbol's arithmetic, which waits on
+    // divisions and loads.
+    const bool eager_update = finished;
     PlaneHeader ph;
     problem = read_plane_header(r, ph, opt.strict_markers, trace);
     if (!problem && !ph.intra && !st.have_intra)
@@ -251,9 +257,11 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     }
     const Ranges& ranges = ph.intra ? *after : st.ranges;
 
-    std::array<int, kNumVeFields> ve_sym{};
-    std::array<int, kNumVeFields> ve_val{};
-    std::array<int, kNumFaps + 1> sym{};
+    // Only the entries of the fields and FAPs this plane codes are written and read, so they
+    // are left uninitialised (clearing them showed up in the decoder's profile).
+    std::array<int, kNumVeFields> ve_sym;
+    std::array<int, kNumVeFields> ve_val;
+    std::array<int, kNumFaps + 1> sym;
     FapFrame& faps = out.faps;
     faps.mask = mask;
 
@@ -283,6 +291,7 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
                 ve_val[i] = reconstruct_intra(ve_sym[i], ve_step(f), range);
             } else {
                 ve_sym[i] = ad.decode(st.ve_models[i], span);
+                if (eager_update) st.ve_models[i].update(ve_sym[i]);
                 const std::optional<int> v =
                     checked_pred(ve_sym[i], st.ve_prev[i], ve_step(f), range);
                 if (!v && !problem)
@@ -308,9 +317,9 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
         faps.expression.init_face = read_field(r, 1, "init_face", trace, 2) != 0;
         faps.expression.define = read_field(r, 1, "expression_def", trace, 2) != 0;
     }
-    PlaneLayout intra_layout;
-    if (ph.intra) intra_layout = PlaneLayout(mask, q);
-    const PlaneLayout& layout = ph.intra ? intra_layout : st.layout;
+    std::optional<PlaneLayout> intra_layout;
+    if (ph.intra) intra_layout.emplace(mask, q);
+    const PlaneLayout& layout = ph.intra ? *intra_layout : st.layout;
     {
         ArithDecoder ad(r);
         const std::uint64_t at = r.position();
@@ -325,6 +334,7 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
                 trace_symbol("fap_value", at, sym[i], ranges.intra[i], f);
             } else {
                 sym[i] = ad.decode(st.models[i], span);
+                if (eager_update) st.models[i].update(sym[i]);
                 const std::optional<int> v = checked_pred(sym[i], st.prev[i], step, ranges.pred[i]);
                 if (!v && !problem)
                     problem = SyntaxProblem{at, "FAP " + std::to_string(f) +
@@ -352,18 +362,18 @@ bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
 
     // Commit: the plane is complete, so the coding state moves on.
     if (ph.intra) {
-        st.begin_intra(*ih, *after, std::move(intra_layout));
+        st.begin_intra(*ih, *after, std::move(*intra_layout));
     }
     for (int f = 0; f < kNumVeFields; ++f) {
         const bool present = f <= kVisemeBlend ? mask.test(1) : mask.test(2);
         if (!present) continue;
         const auto i = static_cast<std::size_t>(f);
-        if (!ph.intra) st.ve_models[i].update(ve_sym[i]);
+        if (!ph.intra && !eager_update) st.ve_models[i].update(ve_sym[i]);
         st.ve_prev[i] = ve_val[i];
     }
     for (const int f : st.layout.faps) {
         const auto i = static_cast<std::size_t>(f);
-        if (!ph.intra) st.models[i].update(sym[i]);
+        if (!ph.intra && !eager_update) st.models[i].update(sym[i]);
         st.prev[i] = faps.values[i];
     }
     if (ph.frame_rate) rate = ph.frame_rate;
