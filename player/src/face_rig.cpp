@@ -70,34 +70,31 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
                                             std::to_string(v) + " of " + std::to_string(n));
     };
 
-    for (const formats::FapDisplacement& d : head_.displacements) {
+    for (formats::FapDisplacement& d : head_.displacements) {
         check(d.fap, d.vertices, "displacement field");
         if (d.positive.size() != d.vertices.size() ||
             (!d.negative.empty() && d.negative.size() != d.vertices.size()))
             throw std::invalid_argument("head " + head_.name + ": displacement field of FAP " +
                                         std::to_string(d.fap) +
                                         " has vectors for a different number of vertices");
+        // v < 0 moves by -v * negative; without a negative field, v * positive holds on both
+        // sides, i.e. negative = -positive (left empty, apply() flips the sign).
         Field f;
         f.fap = d.fap;
-        f.vertices = d.vertices;
-        f.positive = d.positive;
-        // v < 0 moves by -v * negative; without a negative field, v * positive holds on both
-        // sides, i.e. negative = -positive.
-        if (d.negative.empty()) {
-            f.negative.resize(d.positive.size());
-            for (std::size_t i = 0; i < d.positive.size(); ++i)
-                f.negative[i] = d.positive[i] * -1.0f;
-        } else {
-            f.negative = d.negative;
-        }
+        f.vertices = std::move(d.vertices);
+        f.positive = std::move(d.positive);
+        f.negative = std::move(d.negative);
         by_fap_[static_cast<std::size_t>(d.fap)].push_back(static_cast<int>(fields_.size()));
         covered_.set(static_cast<std::size_t>(d.fap));
         fields_.push_back(std::move(f));
     }
-    std::vector<formats::FapRotation> rots = head_.rotations;
+    head_.displacements.clear();
+    head_.displacements.shrink_to_fit();
+    std::vector<formats::FapRotation> rots = std::move(head_.rotations);
+    head_.rotations.clear();
     std::stable_sort(rots.begin(), rots.end(),
                      [](const auto& a, const auto& b) { return a.fap < b.fap; });
-    for (const formats::FapRotation& r : rots) {
+    for (formats::FapRotation& r : rots) {
         check(r.fap, r.vertices, "rotation");
         if (!r.weights.empty() && r.weights.size() != r.vertices.size())
             throw std::invalid_argument("head " + head_.name + ": rotation of FAP " +
@@ -109,8 +106,9 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
         q.pivot = r.pivot;
         q.axis = normalized(r.axis);
         q.radians_per_unit = r.radians_per_unit;
-        q.vertices = r.vertices;
-        q.weights = r.weights.empty() ? std::vector<float>(r.vertices.size(), 1.0f) : r.weights;
+        q.weights =
+            r.weights.empty() ? std::vector<float>(r.vertices.size(), 1.0f) : std::move(r.weights);
+        q.vertices = std::move(r.vertices);
         by_fap_[static_cast<std::size_t>(r.fap)].push_back(~static_cast<int>(rotations_.size()));
         covered_.set(static_cast<std::size_t>(r.fap));
         rotations_.push_back(std::move(q));
@@ -132,9 +130,12 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
         for (std::size_t i = 0; i < f.vertices.size(); ++i) {
             std::uint64_t& h = motion[f.vertices[i]];
             h = mix(h, static_cast<std::uint64_t>(f.fap));
+            bool flip = false;
+            const formats::Vec3& neg = f.toward_negative(i, flip);
             for (int c = 0; c < 3; ++c) {
-                h = mix(h, quantize(f.positive[i][static_cast<std::size_t>(c)], 1e-9f));
-                h = mix(h, quantize(f.negative[i][static_cast<std::size_t>(c)], 1e-9f));
+                const auto k = static_cast<std::size_t>(c);
+                h = mix(h, quantize(f.positive[i][k], 1e-9f));
+                h = mix(h, quantize(flip ? -neg[k] : neg[k], 1e-9f));
             }
         }
     for (const Rotation& r : rotations_)
@@ -262,8 +263,10 @@ DirtyRange FaceRig::apply(const FapValues& values) {
     for (const Field& f : fields_) {
         const float x = values[static_cast<std::size_t>(f.fap)];
         if (x == 0) continue;
-        const std::vector<Vec3>& field = x > 0 ? f.positive : f.negative;
-        const float s = std::abs(x);
+        // x > 0 moves by x * positive; x < 0 by -x * negative, or by x * positive without one.
+        const bool use_positive = x > 0 || f.negative.empty();
+        const std::vector<Vec3>& field = use_positive ? f.positive : f.negative;
+        const float s = use_positive ? x : -x;
         for (std::size_t i = 0; i < f.vertices.size(); ++i) {
             Vec3& p = positions_[f.vertices[i]];
             p[0] += s * field[i][0];

@@ -41,6 +41,8 @@ class FaceRig {
     // Throws std::invalid_argument when the head's FAP data point at vertices it does not have.
     explicit FaceRig(formats::HeadAsset head);
 
+    // The head as given, less its displacement fields and rotations: the rig takes those over
+    // (a realistic head's fields are megabytes, and were held twice).
     const formats::HeadAsset& head() const { return head_; }
     // The FAPs this head moves (displacement fields and rotations).
     const codec::FapMask& covered() const { return covered_; }
@@ -70,8 +72,11 @@ class FaceRig {
         int fap = 0;
         std::vector<std::uint32_t> vertices;
         std::vector<formats::Vec3> positive;
-        std::vector<formats::Vec3>
-            negative;  // already filled in (= positive when the head has none)
+        std::vector<formats::Vec3> negative;  // empty: -positive (the head had none)
+        const formats::Vec3& toward_negative(std::size_t i, bool& flip) const {
+            flip = negative.empty();
+            return flip ? positive[i] : negative[i];
+        }
     };
     struct Rotation {
         int fap = 0;
