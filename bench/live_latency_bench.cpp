@@ -16,6 +16,7 @@
 // lag costs. Prints markdown.
 //
 // Usage: facecast-bench-live-latency [--quick] [--data DIR]
+//        [--only LOOKAHEAD LAG DECISION_INTERVAL yes|no]   (one setting, offline batches or not)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -25,6 +26,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -53,6 +55,7 @@ struct Config {
     std::string name;
     double lookahead, lag;
     bool align;
+    double interval = encoder::ServerOptions{}.decision_interval_seconds;
 };
 
 std::string num(double v) {
@@ -134,6 +137,7 @@ Result run(const Config& c, const std::vector<float>& pcm) {
     o.lookahead_seconds = c.lookahead;
     o.stability_lag_seconds = c.lag;
     o.offline_take_samples = c.align ? 3200 : 0;
+    o.decision_interval_seconds = c.interval;
     Server server(o);
     server.start();
     const std::string url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/bench";
@@ -245,14 +249,28 @@ double agreement_at(double lag) {
 
 int main(int argc, char** argv) {
     bool quick = false;
+    std::optional<Config> only;  // --only LOOKAHEAD LAG INTERVAL yes|no: just these settings
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--quick")
             quick = true;
         else if (a == "--data" && i + 1 < argc)
             g_data = argv[++i];
-        else {
-            std::fprintf(stderr, "usage: facecast-bench-live-latency [--quick] [--data DIR]\n");
+        else if (a == "--only" && i + 4 < argc) {
+            Config c;
+            c.lookahead = std::atof(argv[i + 1]);
+            c.lag = std::atof(argv[i + 2]);
+            c.interval = std::atof(argv[i + 3]);
+            c.align = std::string(argv[i + 4]) == "yes";
+            c.name = "look-ahead " + num(c.lookahead) + " s, lag " + num(c.lag) +
+                     " s, decisions every " + num(c.interval) + " s, " +
+                     (c.align ? "offline batches" : "phones as they come");
+            only = c;
+            i += 4;
+        } else {
+            std::fprintf(stderr,
+                         "usage: facecast-bench-live-latency [--quick] [--data DIR]\n"
+                         "       [--only LOOKAHEAD LAG DECISION_INTERVAL yes|no]\n");
             return 2;
         }
     }
@@ -265,15 +283,25 @@ int main(int argc, char** argv) {
         const ServerOptions defaults;
         std::vector<Config> configs = {
             {"default: look-ahead " + num(defaults.lookahead_seconds) + " s, lag " +
-                 num(defaults.stability_lag_seconds) + " s, offline batches",
-             defaults.lookahead_seconds, defaults.stability_lag_seconds, true},
-            {"the same, phones as they come", defaults.lookahead_seconds,
-             defaults.stability_lag_seconds, false},
-            {"look-ahead 0.06 s, lag 0.02 s, phones as they come", 0.06, 0.02, false},
-            {"look-ahead 0.10 s, lag 0.05 s, offline batches", 0.10, 0.05, true},
-            {"facecast-encode's: look-ahead 0.3 s, lag 0.5 s", 0.30, 0.50, true},
+                 num(defaults.stability_lag_seconds) + " s, decisions every " +
+                 num(defaults.decision_interval_seconds) + " s, phones as they come",
+             defaults.lookahead_seconds, defaults.stability_lag_seconds, false,
+             defaults.decision_interval_seconds},
+            {"the same in offline batches (exactly facecast-encode's face for these settings)",
+             defaults.lookahead_seconds, defaults.stability_lag_seconds, true,
+             defaults.decision_interval_seconds},
+            {"look-ahead 0.08 s, lag 0.02 s, decisions every 0.05 s, offline batches (the "
+             "first session's defaults)",
+             0.08, 0.02, true, 0.05},
+            {"look-ahead 0.08 s, lag 0.02 s, decisions every 0.01 s, phones as they come", 0.08,
+             0.02, false, 0.01},
+            {"look-ahead 0.10 s, lag 0.05 s, decisions every 0.05 s, offline batches", 0.10, 0.05,
+             true, 0.05},
+            {"facecast-encode's: look-ahead 0.3 s, lag 0.5 s, decisions every 0.05 s", 0.30, 0.50,
+             true, 0.05},
         };
         if (quick) configs.resize(1);
+        if (only) configs = {*only};
         std::printf(
             "| settings | frames | face latency p50 / p90 / p99 / max (ms) | in speech p50 / p99 | "
             "in pauses p50 / p99 | audio latency p50 / p99 | sync (audio - face) p1 / p99 / max "
@@ -304,7 +332,7 @@ int main(int argc, char** argv) {
         }
         std::printf("\n(The jaw, FAP 3, spans %.0f to %.0f FAPU in facecast-encode's track.)\n",
                     jaw_lo, jaw_hi);
-        if (!quick) {
+        if (!quick && !only) {
             std::printf(
                 "\nWhat the stability lag costs: mouth-class agreement with PocketSphinx's "
                 "alignment "

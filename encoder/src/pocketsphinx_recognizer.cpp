@@ -564,7 +564,6 @@ bool further(const std::vector<Seg>& a, const std::vector<Seg>& b) {
 constexpr int kOnsetFrames = 3;          // speech frames in a row that start an utterance
 constexpr int kPrerollFrames = 25;       // audio kept before the onset
 constexpr int kFloorWindowFrames = 300;  // the noise floor is the minimum of the last 3 s
-constexpr int kCheckEveryFrames = 5;     // how often the partial hypothesis is read
 
 class PocketSphinxRecognizer final : public PhoneRecognizer {
   public:
@@ -646,6 +645,7 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
     std::int64_t utt_start_ = 0;
     std::int64_t utt_fed_ = 0;
     int since_check_ = 0;
+    int check_every_frames_ = 5;  // decision_interval_seconds in frames
     std::int64_t max_utt_samples_ = 0;
     int end_silence_frames_ = 0;
     std::int64_t lag_samples_ = 0;
@@ -659,6 +659,10 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
     }
     if (!(options_.utterance_silence_seconds > 0)) {
         throw std::invalid_argument("PocketSphinx: utterance_silence_seconds must be positive");
+    }
+    if (!(options_.decision_interval_seconds > 0 && options_.decision_interval_seconds <= 10)) {
+        throw std::invalid_argument(
+            "PocketSphinx: decision_interval_seconds must be positive (and at most 10)");
     }
     if (!std::isfinite(options_.stability_lag_seconds) ||
         !std::isfinite(options_.vad_threshold_db) || !std::isfinite(options_.vad_min_level_dbfs)) {
@@ -742,6 +746,8 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         static_cast<std::int64_t>(options_.max_utterance_seconds * rate_ / shift_) * shift_;
     end_silence_frames_ = std::max(
         1, static_cast<int>(std::lround(options_.utterance_silence_seconds * rate_ / shift_)));
+    check_every_frames_ = std::max(
+        1, static_cast<int>(std::lround(options_.decision_interval_seconds * rate_ / shift_)));
     lag_samples_ = options_.stability_lag_seconds > 0
                        ? static_cast<std::int64_t>(options_.stability_lag_seconds * rate_)
                        : -1;
@@ -903,7 +909,7 @@ void PocketSphinxRecognizer::process_frame(const std::int16_t* frame) {
         end_utterance(false);
     } else if (utt_fed_ >= max_utt_samples_) {
         end_utterance(true);
-    } else if (lag_samples_ >= 0 && ++since_check_ >= kCheckEveryFrames) {
+    } else if (lag_samples_ >= 0 && ++since_check_ >= check_every_frames_) {
         since_check_ = 0;
         commit_partial();
     }

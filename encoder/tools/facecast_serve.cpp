@@ -20,6 +20,7 @@ constexpr const char* kUsage =
     "                      [--bind ADDR] [--tls-cert CERT.pem --tls-key KEY.pem]\n"
     "                      [--view-token ROOM=TOKEN]... [--web-root DIR]\n"
     "                      [--intra-seconds S] [--lookahead S] [--stability-lag S]\n"
+    "                      [--decision-interval S]\n"
     "                      [--max-message BYTES] [--viewer-queue S] [--viewer-timeout S]\n"
     "                      [--max-connections N] [--offline-batches yes|no] [--model DIR]\n"
     "                      [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n";
@@ -70,6 +71,8 @@ ServerOptions parse(int argc, char** argv) {
             o.lookahead_seconds = args.number(0, 2);
         else if (args.is("--stability-lag"))
             o.stability_lag_seconds = args.number(0.01, 5);
+        else if (args.is("--decision-interval"))
+            o.decision_interval_seconds = args.number(0.01, 1);
         else if (args.is("--max-message"))
             o.max_message = static_cast<std::size_t>(args.integer(4096, 64 * 1024 * 1024));
         else if (args.is("--viewer-queue"))

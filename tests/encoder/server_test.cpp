@@ -57,6 +57,9 @@ ServerOptions test_options() {
     o.bind = "127.0.0.1";
     o.port = 0;
     o.publish_token = kToken;
+    // The offline encoder's batches, so that a room carries exactly what it makes from the same
+    // audio (the tests compare bit for bit); the default hands phones on as they come.
+    o.offline_take_samples = 3200;
     if (std::getenv("FACECAST_TEST_LOG"))
         o.log = [](const std::string& line) { std::fprintf(stderr, "server: %s\n", line.c_str()); };
     return o;

@@ -21,13 +21,14 @@
 // audio between utterances is not decoded and comes out as silence, as soon as it is known to be
 // outside an utterance. Every segment of an ended utterance is final. Inside an utterance, the
 // phones of the current best hypothesis that ended more than stability_lag_seconds before the
-// newest audio are made final as well (the hypothesis is read every 50 ms), so a phone reaches
-// take_final() about stability_lag_seconds + 0.1 s after its end even in speech that never
-// pauses. On pocketsphinx-testdata the phones made final this way are the ones the decoder would
-// have kept to the end of the utterance from a lag of 0.3 s on (phonetic) and 0.1 s (aligned);
-// see bench/recognizer_bench.cpp. Decisions are taken on the 10 ms frame grid of the stream, so
-// the result does not depend on how the audio is cut into push() calls. Long silences may come
-// out as several adjacent "SIL" segments (each take_final() returns the silence known so far).
+// newest audio are made final as well (the hypothesis is read every decision_interval_seconds), so
+// a phone reaches take_final() about stability_lag_seconds + 0.1 s after its end (with the default
+// interval) even in speech that never pauses. On pocketsphinx-testdata the phones made final this
+// way are the ones the decoder would have kept to the end of the utterance from a lag of 0.3 s on
+// (phonetic) and 0.1 s (aligned); see bench/recognizer_bench.cpp. Decisions are taken on the 10 ms
+// frame grid of the stream, so the result does not depend on how the audio is cut into push()
+// calls. Long silences may come out as several adjacent "SIL" segments (each take_final() returns
+// the silence known so far).
 //
 // Alignment of a stream: each utterance is aligned to the words that follow those already
 // aligned (a window of them) and may end after any word; the words it does not reach carry over
@@ -120,6 +121,9 @@ struct PocketSphinxOptions {
     double utterance_silence_seconds = 0.3;
     double max_utterance_seconds = 10.0;
     double stability_lag_seconds = 0.3;
+    // How often the current hypothesis is read for phones to make final (rounded to 10 ms
+    // frames): each read costs a backtrace, and a phone may wait this long after its lag.
+    double decision_interval_seconds = 0.05;
     double vad_threshold_db = 15.0;   // speech: frame energy this far above the noise floor
     double vad_min_level_dbfs = -55;  // ... and above this absolute level
 

@@ -41,18 +41,22 @@ struct ServerOptions {
     std::filesystem::path tls_cert, tls_key;         // both or neither (PEM)
 
     // Live settings. The face waits for the dominance model's look-ahead and the recognizer's
-    // stability lag; the audio is held back as long, so both leave in sync.
-    double lookahead_seconds = 0.08;
+    // stability lag and decision interval; the audio is held back as long, so both leave in
+    // sync. The defaults keep the face within 200 ms of the speech (bench/RESULTS.md); a longer
+    // look-ahead gives a smoother mouth and facecast-encode's own settings its exact face.
+    double lookahead_seconds = 0.07;
     double stability_lag_seconds = 0.02;
+    double decision_interval_seconds = 0.01;  // how often the recognizer reads its hypothesis
     double intra_seconds = 2.0;
     double fps = 25;
     // The recognizer (model paths, tuning); its transcript and stability lag are set per session.
     PocketSphinxOptions recognizer;
-    // The recognizer's phones are taken as facecast-encode takes them (every 200 ms of audio), so
-    // that however the publisher cuts its audio the room gets what the offline encoder writes
-    // (PocketSphinx cuts runs of silence where it is asked for phones). Speech is not delayed by
-    // it; the end of a pause may be, by up to this much. 0: take them as they come.
-    std::int64_t offline_take_samples = 3200;  // 16 kHz samples
+    // 3200 (16 kHz samples): the recognizer's phones are handed on as facecast-encode takes them,
+    // every 200 ms of audio, so that however the publisher cuts its audio the room gets exactly
+    // what the offline encoder writes with these settings (PocketSphinx cuts runs of silence
+    // where it is asked for phones, and the face encoder joins equal visemes only within one
+    // batch). That costs about 80 ms of latency in speech. 0 (the default): as they come.
+    std::int64_t offline_take_samples = 0;
 
     std::size_t max_message = formats::wire::kDefaultMaxMessage;
     double viewer_queue_seconds = 2.0;     // media queued for one viewer before it skips ahead
@@ -71,7 +75,7 @@ FaceEncoderOptions live_face_options(const ServerOptions& options, const std::st
 PocketSphinxOptions live_recognizer_options(const ServerOptions& options,
                                             const std::optional<std::string>& transcript);
 // The delay the server nominally adds (hello's latency_ms): look-ahead, stability lag, the
-// recognizer's 50 ms decision interval and one frame.
+// recognizer's decision interval and one frame.
 int live_latency_ms(const ServerOptions& options);
 
 struct ServerStats {
