@@ -103,6 +103,7 @@ std::vector<codec::FapFrame> reference_face(const std::vector<float>& pcm) {
     ServerOptions o;
     o.lookahead_seconds = 0.3;
     o.stability_lag_seconds = 0.5;
+    o.decision_interval_seconds = PocketSphinxOptions{}.decision_interval_seconds;
     SpeechEncoder enc(make_pocketsphinx_recognizer(live_recognizer_options(o, std::nullopt)),
                       live_speech_options(o, "en"));
     std::vector<codec::FapFrame> out;
@@ -210,7 +211,7 @@ Result run(const Config& c, const std::vector<float>& pcm) {
 }
 
 // Agreement of the phones at a stability lag, streamed as a live source would push them.
-double agreement_at(double lag) {
+double agreement_at(double lag, double interval) {
     std::ifstream tr(g_data / "transcription");
     std::map<std::string, std::string> words;
     for (std::string line; std::getline(tr, line);) {
@@ -236,6 +237,7 @@ double agreement_at(double lag) {
         truth_o.stability_lag_seconds = 0;
         PocketSphinxOptions hyp_o;
         hyp_o.stability_lag_seconds = lag;
+        hyp_o.decision_interval_seconds = interval;
         const std::int64_t duration = static_cast<std::int64_t>(pcm.size()) * 3;
         const Agreement a = agreement(decode(truth_o), PhoneSet::Arpabet, decode(hyp_o),
                                       PhoneSet::Arpabet, duration);
@@ -337,11 +339,16 @@ int main(int argc, char** argv) {
                 "\nWhat the stability lag costs: mouth-class agreement with PocketSphinx's "
                 "alignment "
                 "to the transcription (phonetic decoding, 20 ms pushes).\n\n");
-            std::printf("| stability lag (s) | agreement |\n|---:|---:|\n");
-            for (double lag : {0.01, 0.02, 0.05, 0.1, 0.5, 0.0}) {
-                std::printf("| %s | %.1f %% |\n",
+            std::printf(
+                "| stability lag (s) | decisions every (s) | agreement |\n|---:|---:|---:|\n");
+            const double usual = PocketSphinxOptions{}.decision_interval_seconds;
+            const std::pair<double, double> rows[] = {{0.01, usual}, {0.02, usual}, {0.02, 0.01},
+                                                      {0.05, usual}, {0.1, usual},  {0.5, usual},
+                                                      {0.0, usual}};
+            for (const auto& [lag, interval] : rows) {
+                std::printf("| %s | %s | %.1f %% |\n",
                             lag > 0 ? std::to_string(lag).substr(0, 4).c_str() : "utterance end",
-                            100 * agreement_at(lag));
+                            num(interval).c_str(), 100 * agreement_at(lag, interval));
                 std::fflush(stdout);
             }
         }
