@@ -94,7 +94,8 @@ run_tests() {
   # intercept_tls_get_addr=0: Mesa's GL dispatch lives in dynamic TLS, and GCC 12's LeakSanitizer
   # misreads glibc 2.36's dynamic TLS vector once a process has made a few GL contexts (a bogus
   # "DTLS 13 at 0xf6a-0x1800002c6c" range, then "Tracer caught signal 11" at exit). Without the
-  # interception LSan still scans static TLS, stacks and globals.
+  # interception LSan still scans static TLS, stacks and globals. (The test executables default
+  # to it too, tests/support/sanitizer_defaults.cpp; this covers the tools the CLI tests run.)
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:intercept_tls_get_addr=0 \
     UBSAN_OPTIONS=print_stacktrace=1 \
     ctest --test-dir build-asan --output-on-failure -j "$JOBS" -L unit
