@@ -44,12 +44,12 @@ class UniformModel {
     int size() const { return n_; }
     SymbolSpan span_of(int s) const { return {n_ - s, n_ - s - 1, n_}; }
     // The symbol whose span holds cum (0 <= cum < total), and that span.
+    int find(int cum) const { return n_ - 1 - cum; }
     int find(int cum, SymbolSpan& span) const {
-        const int s = n_ - 1 - cum;
+        const int s = find(cum);
         span = span_of(s);
         return s;
     }
-    int find(int cum) const { return n_ - 1 - cum; }
 
   private:
     int n_;
@@ -67,8 +67,7 @@ class AdaptiveModel {
     int total() const { return total_; }
     SymbolSpan span_of(int s) const {
         const int below = s + extra_prefix(s);  // counts of symbols 0..s-1
-        const int f = 1 + (built_ ? extra_[static_cast<std::size_t>(s)] : 0);
-        return {total_ - below, total_ - below - f, total_};
+        return {total_ - below, total_ - below - frequency(s), total_};
     }
     // The symbol whose span holds cum (0 <= cum < total), and that span: one descent of the
     // tree gives both.

@@ -59,11 +59,10 @@ class BitReader {
     // Up to 32 bits at once.
     std::uint32_t get(int nbits) {
         const std::uint32_t v = peek_at(pos_, nbits);
-        if (pos_ + static_cast<std::uint64_t>(nbits) > limit_) overran_ = true;
-        pos_ += static_cast<std::uint64_t>(nbits);
+        advance(nbits);
         return v;
     }
-    // Moves on by n bits as get() would, without looking at them.
+    // Moves on by n bits as get() does, without looking at them.
     void advance(int nbits) {
         pos_ += static_cast<std::uint64_t>(nbits);
         if (pos_ > limit_) overran_ = true;

@@ -260,6 +260,13 @@ const codec::FbaField& first_field(const std::vector<codec::FbaField>& fs,
     throw std::runtime_error("no field " + name);
 }
 
+// A copy of a stream with the first field of this name set to `value` (width bits).
+std::vector<std::uint8_t> with_first_field(std::vector<std::uint8_t> b, const std::string& name,
+                                           int width, std::uint32_t value) {
+    set_bits(b, first_field(fields_of(b), name).bit_offset, width, value);
+    return b;
+}
+
 std::string parse(int argc, char** argv) {
     std::string out;
     cli::ArgReader args(argc, argv);
@@ -468,37 +475,22 @@ int make_suite(const std::string& out) {
         b.resize(b.size() - 4);
         s.reject_case("no_end_code", "the end code 0x000001B1 is missing", b, "end-code");
     }
-    {
-        auto b = good.bytes;
-        set_bits(b, first_field(fields_of(b), "marker_bit").bit_offset, 1, 0);
-        s.reject_case("marker_zero", "a marker bit before fap_mask_type is 0", b, "marker-bit");
-    }
-    {
-        auto b = good.bytes;
-        set_bits(b, first_field(fields_of(b), "coding_type").bit_offset, 1, 1);
-        s.reject_case("dct_coding", "coding_type 1 (DCT segments)", b, "coding-type");
-    }
-    {
-        auto b = good.bytes;
-        set_bits(b, first_field(fields_of(b), "fba_object_mask").bit_offset, 2, 2);
-        s.reject_case("bap_only", "fba_object_mask 2: body animation", b, "object-mask");
-    }
-    {
-        auto b = good.bytes;
-        set_bits(b, first_field(fields_of(b), "is_intra").bit_offset, 1, 0);
-        s.reject_case("predictive_first", "the first plane is not intra", b, "first-plane-intra");
-    }
-    {
-        auto b = good.bytes;
-        set_bits(b, first_field(fields_of(b), "frame_rate").bit_offset, 8, 0);
-        s.reject_case("frame_rate_zero", "frame_rate 0", b, "frame-rate");
-    }
+    s.reject_case("marker_zero", "a marker bit before fap_mask_type is 0",
+                  with_first_field(good.bytes, "marker_bit", 1, 0), "marker-bit");
+    s.reject_case("dct_coding", "coding_type 1 (DCT segments)",
+                  with_first_field(good.bytes, "coding_type", 1, 1), "coding-type");
+    s.reject_case("bap_only", "fba_object_mask 2: body animation",
+                  with_first_field(good.bytes, "fba_object_mask", 2, 2), "object-mask");
+    s.reject_case("predictive_first", "the first plane is not intra",
+                  with_first_field(good.bytes, "is_intra", 1, 0), "first-plane-intra");
+    s.reject_case("frame_rate_zero", "frame_rate 0",
+                  with_first_field(good.bytes, "frame_rate", 8, 0), "frame-rate");
     {
         auto o = fitted(lips, 1);
         o.time_code_on_intra = true;
-        Built t = encode(lips, o);
-        set_bits(t.bytes, first_field(fields_of(t.bytes), "time_code_minutes").bit_offset, 6, 61);
-        s.reject_case("time_code_range", "time code minutes 61", t.bytes, "time-code");
+        s.reject_case("time_code_range", "time code minutes 61",
+                      with_first_field(encode(lips, o).bytes, "time_code_minutes", 6, 61),
+                      "time-code");
     }
     {
         auto b = good.bytes;

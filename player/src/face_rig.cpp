@@ -130,12 +130,11 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
         for (std::size_t i = 0; i < f.vertices.size(); ++i) {
             std::uint64_t& h = motion[f.vertices[i]];
             h = mix(h, static_cast<std::uint64_t>(f.fap));
-            bool flip = false;
-            const formats::Vec3& neg = f.toward_negative(i, flip);
+            const formats::Vec3 neg = f.negative.empty() ? f.positive[i] * -1.0f : f.negative[i];
             for (int c = 0; c < 3; ++c) {
                 const auto k = static_cast<std::size_t>(c);
                 h = mix(h, quantize(f.positive[i][k], 1e-9f));
-                h = mix(h, quantize(flip ? -neg[k] : neg[k], 1e-9f));
+                h = mix(h, quantize(neg[k], 1e-9f));
             }
         }
     for (const Rotation& r : rotations_)

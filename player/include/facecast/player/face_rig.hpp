@@ -73,10 +73,6 @@ class FaceRig {
         std::vector<std::uint32_t> vertices;
         std::vector<formats::Vec3> positive;
         std::vector<formats::Vec3> negative;  // empty: -positive (the head had none)
-        const formats::Vec3& toward_negative(std::size_t i, bool& flip) const {
-            flip = negative.empty();
-            return flip ? positive[i] : negative[i];
-        }
     };
     struct Rotation {
         int fap = 0;
