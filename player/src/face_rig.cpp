@@ -235,15 +235,12 @@ void FaceRig::mark(std::span<const std::uint32_t> vertices) {
         }
 }
 
-DirtyRange FaceRig::apply(const FapValues& values) {
+void FaceRig::collect(const codec::FapMask& touch) {
     ++frame_;
     marked_.clear();
-    codec::FapMask moved;
-    for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
-        const auto i = static_cast<std::size_t>(f);
-        if (values[i] != 0 && covered_.test(i)) moved.set(i);
-    }
-    const codec::FapMask touch = moved | moved_last_;
+    triangles_.clear();
+    groups_.clear();
+    touched_ = touch;
     for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
         if (!touch.test(static_cast<std::size_t>(f))) continue;
         for (int k : by_fap_[static_cast<std::size_t>(f)])
@@ -252,6 +249,46 @@ DirtyRange FaceRig::apply(const FapValues& values) {
                      : std::span<const std::uint32_t>(
                            rotations_[static_cast<std::size_t>(~k)].vertices));
     }
+    const auto& idx = head_.mesh.indices;
+    for (std::uint32_t v : marked_) {
+        const std::uint32_t g = group_of_[v];
+        for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k) {
+            const std::uint32_t t = tris_of_group_[k];
+            if (tri_stamp_[t] == frame_) continue;
+            tri_stamp_[t] = frame_;
+            triangles_.push_back(t);
+        }
+    }
+    for (std::uint32_t t : triangles_)
+        for (int c = 0; c < 3; ++c) {
+            const std::uint32_t g = group_of_[idx[3 * t + static_cast<std::size_t>(c)]];
+            if (norm_stamp_[g] == frame_) continue;
+            norm_stamp_[g] = frame_;
+            groups_.push_back(g);
+        }
+    std::uint32_t lo = UINT32_MAX, hi = 0;
+    auto widen = [&](std::uint32_t v) {
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    };
+    for (std::uint32_t v : marked_) widen(v);
+    touched_members_ = 0;
+    for (std::uint32_t g : groups_)
+        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k) {
+            widen(members_[k]);
+            ++touched_members_;
+        }
+    touched_range_ = marked_.empty() ? DirtyRange{} : DirtyRange{lo, hi - lo + 1};
+}
+
+DirtyRange FaceRig::apply(const FapValues& values) {
+    codec::FapMask moved;
+    for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
+        const auto i = static_cast<std::size_t>(f);
+        if (values[i] != 0 && covered_.test(i)) moved.set(i);
+    }
+    const codec::FapMask touch = moved | moved_last_;
+    if (touch != touched_ || frame_ == 0) collect(touch);
     current_ = values;
     moved_last_ = moved;
     last_deformed_ = marked_.size();
@@ -288,46 +325,20 @@ DirtyRange FaceRig::apply(const FapValues& values) {
 
     // Face normals of the triangles around what moved, then the vertex normals of their corners.
     const auto& idx = head_.mesh.indices;
-    triangles_.clear();
-    groups_.clear();
-    for (std::uint32_t v : marked_) {
-        const std::uint32_t g = group_of_[v];
-        for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k) {
-            const std::uint32_t t = tris_of_group_[k];
-            if (tri_stamp_[t] == frame_) continue;
-            tri_stamp_[t] = frame_;
-            triangles_.push_back(t);
-        }
-    }
     for (std::uint32_t t : triangles_) {
         const Vec3& a = positions_[idx[3 * t]];
         face_normals_[t] = cross(positions_[idx[3 * t + 1]] - a, positions_[idx[3 * t + 2]] - a);
-        for (int c = 0; c < 3; ++c) {
-            const std::uint32_t g = group_of_[idx[3 * t + static_cast<std::size_t>(c)]];
-            if (norm_stamp_[g] == frame_) continue;
-            norm_stamp_[g] = frame_;
-            groups_.push_back(g);
-        }
-    }
-    std::uint32_t lo = UINT32_MAX, hi = 0;
-    for (std::uint32_t v : marked_) {
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
     }
     for (std::uint32_t g : groups_) {
         Vec3 s{0, 0, 0};
         for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k)
             s = s + face_normals_[tris_of_group_[k]];
         const Vec3 nn = normalized(s);
-        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k) {
-            const std::uint32_t v = members_[k];
-            normals_[v] = nn;
-            lo = std::min(lo, v);
-            hi = std::max(hi, v);
-            ++last_renormalized_;
-        }
+        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k)
+            normals_[members_[k]] = nn;
     }
-    return {lo, hi - lo + 1};
+    last_renormalized_ = touched_members_;
+    return touched_range_;
 }
 
 FaceAnimation::FaceAnimation(const FaceRig& rig, std::span<const FaceFrame> frames) {

@@ -335,7 +335,7 @@ out float v_y;
 void main() {
     vec2 p = vec2(float((gl_VertexID & 1) * 4 - 1), float((gl_VertexID & 2) * 2 - 1));
     v_y = p.y * 0.5 + 0.5;
-    gl_Position = vec4(p, 0.999, 1.0);
+    gl_Position = vec4(p, 1.0, 1.0);  // on the far plane: depth 1, the cleared depth
 }
 )";
 const char* kBackgroundFragment = R"(#version 330 core
@@ -619,15 +619,7 @@ void Renderer::render() {
     gl.DepthMask(GL_TRUE);
     gl.Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
 
-    // Background gradient (sRGB values, written as they are).
-    gl.Disable(GL_DEPTH_TEST);
     gl.Disable(GL_BLEND);
-    gl.UseProgram(r.background);
-    gl.Uniform3fv(r.u_top, 1, r.options.background_top.data());
-    gl.Uniform3fv(r.u_bottom, 1, r.options.background_bottom.data());
-    gl.BindVertexArray(r.empty_vao);
-    gl.DrawArrays(GL_TRIANGLES, 0, 3);
-
     gl.Enable(GL_DEPTH_TEST);
     gl.DepthFunc(GL_LESS);
     gl.CullFace(GL_BACK);
@@ -645,6 +637,19 @@ void Renderer::render() {
     gl.BindVertexArray(r.vao);
     for (int pass = 0; pass < 2; ++pass) {  // opaque parts, then translucent ones
         if (pass == 1) {
+            // The background gradient (sRGB values, written as they are) after the opaque parts
+            // and before the translucent ones, only where the depth is still the cleared 1: so
+            // llvmpipe shades just the pixels the head leaves uncovered.
+            gl.Disable(GL_CULL_FACE);
+            gl.DepthMask(GL_FALSE);
+            gl.DepthFunc(GL_LEQUAL);
+            gl.UseProgram(r.background);
+            gl.Uniform3fv(r.u_top, 1, r.options.background_top.data());
+            gl.Uniform3fv(r.u_bottom, 1, r.options.background_bottom.data());
+            gl.BindVertexArray(r.empty_vao);
+            gl.DrawArrays(GL_TRIANGLES, 0, 3);
+            gl.BindVertexArray(r.vao);
+            gl.DepthFunc(GL_LESS);
             gl.Enable(GL_BLEND);
             gl.BlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
             gl.DepthMask(GL_FALSE);

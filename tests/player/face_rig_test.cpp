@@ -3,6 +3,8 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <random>
+#include <vector>
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/player/face_rig.hpp"
@@ -215,6 +217,39 @@ TEST_CASE("the sample head opens its jaw and stretches its lips", "[player][rig]
 
     rig.apply(codec::FapFrame{});
     CHECK(rig.positions() == rig.head().mesh.positions);
+}
+
+TEST_CASE("a rig deformed frame after frame equals a fresh rig given the last frame",
+          "[player][rig]") {
+    // The rig re-deforms only what moved and keeps the lists of what a set of FAPs touches
+    // between frames: whatever came before, a frame must leave the same mesh as on a fresh rig.
+    const formats::HeadAsset head = player::make_sample_head(32);
+    player::FaceRig rig(head);
+    std::mt19937 rng(7);
+    const std::vector<int> faps{3, 4, 5, 6, 7, 12, 13, 16, 17, 23, 48, 51, 52, 53, 59, 60};
+    std::size_t set_changes = 0;
+    codec::FapMask last;
+    for (int frame = 0; frame < 60; ++frame) {
+        player::FapValues v{};
+        codec::FapMask mask;
+        // Runs of frames that move the same FAPs, then another set; now and then none.
+        const bool quiet = frame % 17 == 16;
+        std::uniform_int_distribution<int> value(-300, 300);
+        for (int fap : faps)
+            if (!quiet && (frame / 5 + fap) % 3 != 0) {
+                v[static_cast<std::size_t>(fap)] = static_cast<float>(value(rng));
+                mask.set(static_cast<std::size_t>(fap));
+            }
+        set_changes += mask != last;
+        last = mask;
+        rig.apply(v);
+        player::FaceRig fresh(head);
+        fresh.apply(v);
+        INFO("frame " << frame);
+        REQUIRE(rig.positions() == fresh.positions());
+        REQUIRE(rig.normals() == fresh.normals());
+    }
+    CHECK(set_changes >= 10);
 }
 
 TEST_CASE("FaceAnimation interpolates decoded frames linearly by time", "[player][rig]") {

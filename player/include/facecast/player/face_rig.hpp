@@ -103,13 +103,19 @@ class FaceRig {
     std::vector<std::uint32_t> members_;
     std::vector<std::uint32_t> tri_offsets_;
     std::vector<std::uint32_t> tris_of_group_;
-    // Per-frame bookkeeping.
+    // Per-frame bookkeeping. What a frame touches depends only on which FAPs it and the frame
+    // before move, and in speech that set rarely changes: the lists below are kept for the
+    // FAPs in touched_ and rebuilt only when another set moves.
+    void collect(const codec::FapMask& touch);
     std::vector<std::uint32_t> stamp_;       // vertex marked in frame stamp_ == frame_
     std::vector<std::uint32_t> tri_stamp_;   // triangle recomputed
     std::vector<std::uint32_t> norm_stamp_;  // group renormalised
-    std::vector<std::uint32_t> marked_;      // the vertices to reset and deform this frame
-    std::vector<std::uint32_t> triangles_;
-    std::vector<std::uint32_t> groups_;
+    std::vector<std::uint32_t> marked_;      // the vertices to reset and deform
+    std::vector<std::uint32_t> triangles_;   // the triangles around them
+    std::vector<std::uint32_t> groups_;      // the normal groups of those triangles' corners
+    codec::FapMask touched_;                 // the FAPs the three lists are for
+    DirtyRange touched_range_;               // marked_ and the members of groups_
+    std::size_t touched_members_ = 0;        // the members of groups_
     std::uint32_t frame_ = 0;
     codec::FapMask moved_last_;  // FAPs that were non-zero in the previous frame
     FapValues current_{};
