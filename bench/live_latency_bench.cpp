@@ -16,11 +16,13 @@
 // lag costs. Prints markdown.
 //
 // Usage: facecast-bench-live-latency [--quick] [--data DIR]
-//        [--only LOOKAHEAD LAG DECISION_INTERVAL yes|no]   (one setting, offline batches or not)
+//        [--only LOOKAHEAD LAG DECISION_INTERVAL HEARD MAX_WAIT]   (one setting; HEARD yes|no:
+//        settle frames on the phone the recognizer hears; MAX_WAIT in seconds, 0 = none)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -54,8 +56,9 @@ std::filesystem::path g_data = "/usr/share/pocketsphinx/test/data/librivox";
 struct Config {
     std::string name;
     double lookahead, lag;
-    bool align;
+    bool heard;
     double interval = encoder::ServerOptions{}.decision_interval_seconds;
+    double max_wait = encoder::ServerOptions{}.max_wait_seconds;
 };
 
 std::string num(double v) {
@@ -104,6 +107,8 @@ std::vector<codec::FapFrame> reference_face(const std::vector<float>& pcm) {
     o.lookahead_seconds = 0.3;
     o.stability_lag_seconds = 0.5;
     o.decision_interval_seconds = PocketSphinxOptions{}.decision_interval_seconds;
+    o.settle_on_heard = false;
+    o.max_wait_seconds = 0;
     SpeechEncoder enc(make_pocketsphinx_recognizer(live_recognizer_options(o, std::nullopt)),
                       live_speech_options(o, "en"));
     std::vector<codec::FapFrame> out;
@@ -137,7 +142,8 @@ Result run(const Config& c, const std::vector<float>& pcm) {
     o.publish_token = "bench";
     o.lookahead_seconds = c.lookahead;
     o.stability_lag_seconds = c.lag;
-    o.offline_take_samples = c.align ? 3200 : 0;
+    o.settle_on_heard = c.heard;
+    o.max_wait_seconds = c.max_wait;
     o.decision_interval_seconds = c.interval;
     Server server(o);
     server.start();
@@ -251,28 +257,30 @@ double agreement_at(double lag, double interval) {
 
 int main(int argc, char** argv) {
     bool quick = false;
-    std::optional<Config> only;  // --only LOOKAHEAD LAG INTERVAL yes|no: just these settings
+    std::optional<Config> only;  // --only LOOKAHEAD LAG INTERVAL HEARD MAX_WAIT: just these
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--quick")
             quick = true;
         else if (a == "--data" && i + 1 < argc)
             g_data = argv[++i];
-        else if (a == "--only" && i + 4 < argc) {
+        else if (a == "--only" && i + 5 < argc) {
             Config c;
             c.lookahead = std::atof(argv[i + 1]);
             c.lag = std::atof(argv[i + 2]);
             c.interval = std::atof(argv[i + 3]);
-            c.align = std::string(argv[i + 4]) == "yes";
+            c.heard = std::string(argv[i + 4]) == "yes";
+            c.max_wait = std::atof(argv[i + 5]);
             c.name = "look-ahead " + num(c.lookahead) + " s, lag " + num(c.lag) +
                      " s, decisions every " + num(c.interval) + " s, " +
-                     (c.align ? "offline batches" : "phones as they come");
+                     (c.heard ? "settling on the heard phone" : "decided phones only") +
+                     (c.max_wait > 0 ? ", frames wait at most " + num(c.max_wait) + " s" : "");
             only = c;
-            i += 4;
+            i += 5;
         } else {
             std::fprintf(stderr,
                          "usage: facecast-bench-live-latency [--quick] [--data DIR]\n"
-                         "       [--only LOOKAHEAD LAG DECISION_INTERVAL yes|no]\n");
+                         "       [--only LOOKAHEAD LAG DECISION_INTERVAL HEARD MAX_WAIT]\n");
             return 2;
         }
     }
@@ -283,24 +291,31 @@ int main(int argc, char** argv) {
             "messages; one native viewer; loopback.\n\n",
             file_ids().size(), static_cast<double>(pcm.size()) / 16000);
         const ServerOptions defaults;
+        const auto settings = [](double lookahead, double lag, double interval) {
+            return "look-ahead " + num(lookahead) + " s, lag " + num(lag) + " s, decisions every " +
+                   num(interval) + " s";
+        };
+        const std::string usual =
+            settings(defaults.lookahead_seconds, defaults.stability_lag_seconds,
+                     defaults.decision_interval_seconds);
         std::vector<Config> configs = {
-            {"default: look-ahead " + num(defaults.lookahead_seconds) + " s, lag " +
-                 num(defaults.stability_lag_seconds) + " s, decisions every " +
-                 num(defaults.decision_interval_seconds) + " s, phones as they come",
+            {"default: " + usual + ", settling on the heard phone" +
+                 (defaults.max_wait_seconds > 0
+                      ? ", frames wait at most " + num(defaults.max_wait_seconds) + " s"
+                      : ""),
+             defaults.lookahead_seconds, defaults.stability_lag_seconds, defaults.settle_on_heard,
+             defaults.decision_interval_seconds, defaults.max_wait_seconds},
+            {"the same on the decided phones only (exactly facecast-encode's face for these "
+             "settings)",
              defaults.lookahead_seconds, defaults.stability_lag_seconds, false,
-             defaults.decision_interval_seconds},
-            {"the same in offline batches (exactly facecast-encode's face for these settings)",
+             defaults.decision_interval_seconds, 0},
+            {usual + ", settling on the heard phone, no bound on waiting",
              defaults.lookahead_seconds, defaults.stability_lag_seconds, true,
-             defaults.decision_interval_seconds},
-            {"look-ahead 0.08 s, lag 0.02 s, decisions every 0.05 s, offline batches (the "
-             "first session's defaults)",
-             0.08, 0.02, true, 0.05},
-            {"look-ahead 0.08 s, lag 0.02 s, decisions every 0.01 s, phones as they come", 0.08,
-             0.02, false, 0.01},
-            {"look-ahead 0.10 s, lag 0.05 s, decisions every 0.05 s, offline batches", 0.10, 0.05,
-             true, 0.05},
-            {"facecast-encode's: look-ahead 0.3 s, lag 0.5 s, decisions every 0.05 s", 0.30, 0.50,
-             true, 0.05},
+             defaults.decision_interval_seconds, 0},
+            {usual + ", settling on the heard phone, frames wait at most 0.15 s",
+             defaults.lookahead_seconds, defaults.stability_lag_seconds, true,
+             defaults.decision_interval_seconds, 0.15},
+            {"facecast-encode's: " + settings(0.3, 0.5, 0.05), 0.30, 0.50, false, 0.05, 0},
         };
         if (quick) configs.resize(1);
         if (only) configs = {*only};

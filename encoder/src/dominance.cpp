@@ -46,15 +46,19 @@ DominanceParams load_dominance_params(const std::filesystem::path& path) {
         return std::runtime_error(path.string() + ": " + what);
     };
     try {
-        if (j.value("format", "") != kFormat) throw fail("not a facecast-dominance file (\"format\" missing)");
+        if (j.value("format", "") != kFormat)
+            throw fail("not a facecast-dominance file (\"format\" missing)");
         DominanceParams p;
         p.version = j.at("version").get<int>();
         if (p.version != kFormatVersion)
             throw fail("version " + std::to_string(p.version) + " is not supported (expected 1)");
         const std::string set = j.at("viseme_set").get<std::string>();
-        if (set == "mpeg4") p.set = VisemeSet::Mpeg4;
-        else if (set == "zh") p.set = VisemeSet::Mandarin;
-        else throw fail("viseme_set must be \"mpeg4\" or \"zh\", got \"" + set + "\"");
+        if (set == "mpeg4")
+            p.set = VisemeSet::Mpeg4;
+        else if (set == "zh")
+            p.set = VisemeSet::Mandarin;
+        else
+            throw fail("viseme_set must be \"mpeg4\" or \"zh\", got \"" + set + "\"");
         p.faps = j.at("faps").get<std::vector<int>>();
         for (int f : p.faps)
             if (f < codec::kFirstLowLevelFap || f > codec::kNumFaps)
@@ -69,8 +73,8 @@ DominanceParams load_dominance_params(const std::filesystem::path& path) {
             f.theta_after = fj.at("theta_after").get<std::vector<double>>();
             for (const auto* v : {&f.target, &f.theta_before, &f.theta_after})
                 if (v->size() != p.faps.size())
-                    throw fail("function \"" + f.name + "\": " + std::to_string(v->size()) + " values for " +
-                               std::to_string(p.faps.size()) + " FAPs");
+                    throw fail("function \"" + f.name + "\": " + std::to_string(v->size()) +
+                               " values for " + std::to_string(p.faps.size()) + " FAPs");
             for (std::size_t k = 0; k < p.faps.size(); ++k)
                 if (!(f.theta_before[k] > 0) || !(f.theta_after[k] > 0))
                     throw fail("function \"" + f.name + "\": decay rates must be positive");
@@ -117,7 +121,9 @@ std::filesystem::path default_dominance_params_path(VisemeSet set) {
            (std::string("dominance-") + std::string(to_string(set)) + ".json");
 }
 
-DominanceParams default_dominance_params(VisemeSet set) { return load_dominance_params(default_dominance_params_path(set)); }
+DominanceParams default_dominance_params(VisemeSet set) {
+    return load_dominance_params(default_dominance_params_path(set));
+}
 
 void place_segment(const VisemeSegment& v, bool speech_before, VisemeSet set,
                    std::vector<DominanceInstance>& out) {
@@ -130,11 +136,13 @@ void place_segment(const VisemeSegment& v, bool speech_before, VisemeSet set,
     // whatever follows (left silence) near its end. Neither depends on what comes later, so a
     // live stream places them as soon as the pause is known.
     const std::int64_t inset = std::min(secs(kSilenceOffsetSeconds), (v.end - v.start) / 2);
-    if (speech_before) out.push_back({right_silence_function(set), v.start + inset, v.start, v.end});
+    if (speech_before)
+        out.push_back({right_silence_function(set), v.start + inset, v.start, v.end});
     out.push_back({left_silence_function(), v.end - inset, v.start, v.end});
 }
 
-std::vector<DominanceInstance> place_dominance(const std::vector<VisemeSegment>& visemes, VisemeSet set) {
+std::vector<DominanceInstance> place_dominance(const std::vector<VisemeSegment>& visemes,
+                                               VisemeSet set) {
     std::vector<DominanceInstance> out;
     bool speech_before = false;
     for (const VisemeSegment& v : visemes) {
@@ -153,8 +161,8 @@ namespace {
 
 // Weighted sums at t over the instances, with the look-ahead window on the before side.
 void accumulate(const DominanceParams& params, const std::vector<DominanceInstance>& instances,
-                std::int64_t t, std::int64_t lookahead, std::vector<double>& num, std::vector<double>& den,
-                std::vector<double>* viseme_weight) {
+                std::int64_t t, std::int64_t lookahead, std::vector<double>& num,
+                std::vector<double>& den, std::vector<double>* viseme_weight) {
     const std::size_t n = params.faps.size();
     num.assign(n, 0.0);
     den.assign(n, 0.0);
@@ -172,14 +180,16 @@ void accumulate(const DominanceParams& params, const std::vector<DominanceInstan
             mean += d;
         }
         if (viseme_weight) {
-            const int v = params.set == VisemeSet::Mpeg4 ? f.viseme : mpeg4_viseme_for_mandarin(f.viseme);
+            const int v =
+                params.set == VisemeSet::Mpeg4 ? f.viseme : mpeg4_viseme_for_mandarin(f.viseme);
             (*viseme_weight)[static_cast<std::size_t>(v)] += mean / static_cast<double>(n);
         }
     }
 }
 
-codec::FapFrame make_frame(const DominanceParams& params, const std::vector<DominanceInstance>& instances,
-                           std::int64_t t, std::int64_t lookahead, bool with_fap1) {
+codec::FapFrame make_frame(const DominanceParams& params,
+                           const std::vector<DominanceInstance>& instances, std::int64_t t,
+                           std::int64_t lookahead, bool with_fap1) {
     std::vector<double> num, den, vw(kNumMpeg4Visemes, 0.0);
     accumulate(params, instances, t, lookahead, num, den, with_fap1 ? &vw : nullptr);
     codec::FapFrame f;
@@ -194,7 +204,9 @@ codec::FapFrame make_frame(const DominanceParams& params, const std::vector<Domi
         for (int v = 0; v < kNumMpeg4Visemes; ++v)
             if (v != a && vw[static_cast<std::size_t>(v)] > vw[static_cast<std::size_t>(b)]) b = v;
         const double wa = vw[static_cast<std::size_t>(a)], wb = vw[static_cast<std::size_t>(b)];
-        const int blend = wa + wb > 0 ? static_cast<int>(std::lround(codec::kMaxBlend * wa / (wa + wb))) : codec::kMaxBlend;
+        const int blend = wa + wb > 0
+                              ? static_cast<int>(std::lround(codec::kMaxBlend * wa / (wa + wb)))
+                              : codec::kMaxBlend;
         f.set_viseme({a, b, blend, false});
     }
     return f;
@@ -202,8 +214,8 @@ codec::FapFrame make_frame(const DominanceParams& params, const std::vector<Domi
 
 }  // namespace
 
-std::vector<double> blend(const DominanceParams& params, const std::vector<DominanceInstance>& instances,
-                          std::int64_t t) {
+std::vector<double> blend(const DominanceParams& params,
+                          const std::vector<DominanceInstance>& instances, std::int64_t t) {
     std::vector<double> num, den;
     accumulate(params, instances, t, 0, num, den, nullptr);
     for (std::size_t k = 0; k < num.size(); ++k) num[k] = den[k] > 0 ? num[k] / den[k] : 0.0;
@@ -214,7 +226,8 @@ DominanceModel::DominanceModel(DominanceParams params, DominanceOptions options)
     : params_(std::move(params)), options_(options), lookahead_(secs(options.lookahead_seconds)) {
     if (!(options_.fps > 0)) throw std::invalid_argument("DominanceModel: fps must be positive");
     if (static_cast<int>(params_.functions.size()) != dominance_function_count(params_.set))
-        throw std::invalid_argument("DominanceModel: parameters have the wrong number of functions");
+        throw std::invalid_argument(
+            "DominanceModel: parameters have the wrong number of functions");
 }
 
 void DominanceModel::push(const VisemeSegment& s) {
@@ -223,9 +236,55 @@ void DominanceModel::push(const VisemeSegment& s) {
     place_segment(s, had_speech_, params_.set, instances_);
     had_speech_ = had_speech_ || (s.viseme != 0 && s.end > s.start);
     known_until_ = std::max(known_until_, s.end);
+    set_open({});
 }
 
-void DominanceModel::finish() { finished_ = true; }
+void DominanceModel::set_open(std::span<const VisemeSegment> open, std::int64_t heard_until) {
+    open_instances_.clear();
+    guessed_instances_.clear();
+    has_open_ = !open.empty();
+    if (!has_open_) return;
+    std::int64_t at = known_until_;
+    for (const VisemeSegment& v : open) {
+        if (v.start < at || v.end < v.start)
+            throw std::invalid_argument(
+                "DominanceModel::set_open: open segments must follow the pushed ones in order");
+        at = v.end;
+    }
+    bool speech = had_speech_;
+    for (std::size_t i = 0; i + 1 < open.size(); ++i) {
+        place_segment(open[i], speech, params_.set, open_instances_);
+        speech = speech || (open[i].viseme != 0 && open[i].end > open[i].start);
+    }
+    // The last one ends at its end or later. Its functions (place_segment) then sit at its middle
+    // or later; a pause's left silence at max(end - inset, middle) or later, and its right one,
+    // after speech, at start + inset once the pause is twice the inset long, at its middle or
+    // later before that. Whatever follows starts at its end or later.
+    const VisemeSegment& last = open.back();
+    place_segment(last, speech, params_.set, guessed_instances_);
+    const std::int64_t middle = last.start + (last.end - last.start) / 2;
+    open_bound_ = middle;
+    if (last.viseme == 0) {
+        const std::int64_t inset = secs(kSilenceOffsetSeconds);
+        open_bound_ = std::max(last.end - inset, middle);
+        if (speech && last.end > last.start) {
+            if (last.end - last.start >= 2 * inset) {
+                open_instances_.push_back({right_silence_function(params_.set), last.start + inset,
+                                           last.start, last.end});
+                std::erase_if(guessed_instances_, [&](const DominanceInstance& in) {
+                    return in.function == right_silence_function(params_.set);
+                });
+            } else
+                open_bound_ = std::min(open_bound_, middle);
+        }
+    }
+    heard_until_ = std::max(last.end, heard_until);
+}
+
+void DominanceModel::finish() {
+    finished_ = true;
+    set_open({});
+}
 
 codec::FapFrame DominanceModel::frame_at(std::int64_t t) const {
     return make_frame(params_, instances_, t, lookahead_, options_.with_fap1);
@@ -233,12 +292,31 @@ codec::FapFrame DominanceModel::frame_at(std::int64_t t) const {
 
 std::vector<codec::TrackFrame> DominanceModel::take_frames() {
     std::vector<codec::TrackFrame> out;
-    // A frame is settled once no segment still to come can reach it: later segments start at
-    // known_until_ or after, and reach back at most the look-ahead window.
+    // A frame is settled once no function still to come can reach it: they reach back at most
+    // the look-ahead window, and sit at known_until_ or after (or, with open segments, at
+    // open_bound_ or after).
+    const std::int64_t settled_until = has_open_ ? open_bound_ : known_until_;
+    const std::int64_t max_wait = secs(options_.max_wait_seconds);
+    std::vector<DominanceInstance> with_open;
     for (;;) {
         const std::int64_t t = codec::frame_time(next_frame_, options_.fps);
-        if (finished_ ? t >= known_until_ : t + lookahead_ > known_until_) break;
-        out.push_back({next_frame_, frame_at(t)});
+        const bool settled = finished_ ? t < known_until_ : t + lookahead_ <= settled_until;
+        const bool overdue =
+            !finished_ && has_open_ && max_wait > 0 && t + max_wait <= heard_until_;
+        if (!settled && !overdue) break;
+        if (has_open_) {
+            // Settled frames see the open segments' functions that are placed as they will be;
+            // an overdue one also the last open segment's, as if it ended where it is heard.
+            with_open = instances_;
+            with_open.insert(with_open.end(), open_instances_.begin(), open_instances_.end());
+            if (!settled)
+                with_open.insert(with_open.end(), guessed_instances_.begin(),
+                                 guessed_instances_.end());
+            out.push_back(
+                {next_frame_, make_frame(params_, with_open, t, lookahead_, options_.with_fap1)});
+        } else {
+            out.push_back({next_frame_, frame_at(t)});
+        }
         ++next_frame_;
         prune(t);
     }
@@ -256,11 +334,12 @@ void DominanceModel::prune(std::int64_t now) {
     };
     // Keep the last instance always, so that a long pause never leaves the face undefined.
     if (instances_.size() > 1)
-        instances_.erase(std::remove_if(instances_.begin(), instances_.end() - 1, spent), instances_.end() - 1);
+        instances_.erase(std::remove_if(instances_.begin(), instances_.end() - 1, spent),
+                         instances_.end() - 1);
 }
 
-codec::FapTrack render_visemes(const std::vector<VisemeSegment>& visemes, const DominanceParams& params,
-                               const DominanceOptions& options) {
+codec::FapTrack render_visemes(const std::vector<VisemeSegment>& visemes,
+                               const DominanceParams& params, const DominanceOptions& options) {
     DominanceModel model(params, options);
     for (const VisemeSegment& v : visemes) model.push(v);
     model.finish();

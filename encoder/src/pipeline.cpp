@@ -51,6 +51,7 @@ struct FaceEncoder::Impl {
     FaceEncoderOptions opt;
     DominanceParams params;
     DominanceModel model;
+    VisemeMapper mapper;
     codec::FbaEncoderOptions fba_opt;
     codec::FbaEncoder fba;
     std::vector<VisemeSegment> visemes;
@@ -62,8 +63,39 @@ struct FaceEncoder::Impl {
           opt(o),
           params(std::move(p)),
           model(params, o.model),
+          mapper(ps, o.viseme_set),
           fba_opt(face_fba_options(params, o)),
           fba(fba_opt) {}
+
+    // The model's open segments: the viseme the mapper holds back (it may still grow), and
+    // with settle_on_heard the one the recognizer hears after it (or, with nothing heard, the
+    // held one as it is).
+    void open_segments(const std::optional<PhoneSegment>& heard) {
+        std::vector<VisemeSegment> open;
+        std::int64_t heard_until = 0;
+        if (mapper.held()) open.push_back(*mapper.held());
+        if (heard && opt.settle_on_heard && heard->end > heard->start &&
+            (open.empty() ? heard->start >= 0 : heard->start == open.back().end)) {
+            // A phone of several visemes: its first part, which lasts at least its share.
+            std::vector<VisemePart> parts = visemes_of(heard->phone, phone_set, opt.viseme_set);
+            if (parts.empty()) parts = {{mapper.current_viseme(), 1.0}};
+            const double share = parts.size() == 1 ? 1.0 : parts.front().share;
+            const VisemeSegment v{
+                parts.front().viseme, heard->start,
+                heard->start + static_cast<std::int64_t>(
+                                   static_cast<double>(heard->end - heard->start) * share)};
+            if (!open.empty() && open.back().viseme == v.viseme)
+                open.back().end = std::max(open.back().end, v.end);
+            else if (v.end > v.start)
+                open.push_back(v);
+            heard_until = heard->end;
+        } else if (opt.settle_on_heard && !open.empty()) {
+            // Nothing heard to go by: take the held segment as it is, as if the next phone had
+            // another viseme (an empty segment after it ends it for the model).
+            open.push_back({0, open.back().end, open.back().end});
+        }
+        model.set_open(open, heard_until);
+    }
 
     void code_frames() {
         for (codec::TrackFrame& tf : model.take_frames()) {
@@ -101,13 +133,16 @@ FaceEncoder::~FaceEncoder() = default;
 FaceEncoder::FaceEncoder(FaceEncoder&&) noexcept = default;
 FaceEncoder& FaceEncoder::operator=(FaceEncoder&&) noexcept = default;
 
-void FaceEncoder::push(const PhoneSequence& phones) {
+void FaceEncoder::push(const PhoneSequence& phones, const std::optional<PhoneSegment>& heard) {
     Impl& m = *impl_;
     if (m.finished) throw std::logic_error("FaceEncoder::push after finish()");
-    for (const VisemeSegment& v : map_to_visemes(phones, m.phone_set, m.opt.viseme_set)) {
+    // The mapper holds the last segment back until the next viseme begins: the face does not
+    // depend on how the phones come in pieces.
+    for (const VisemeSegment& v : m.mapper.push(phones)) {
         m.visemes.push_back(v);
         m.model.push(v);
     }
+    m.open_segments(heard);
     m.code_frames();
 }
 
@@ -115,6 +150,10 @@ void FaceEncoder::finish() {
     Impl& m = *impl_;
     if (m.finished) return;
     m.finished = true;
+    for (const VisemeSegment& v : m.mapper.finish()) {
+        m.visemes.push_back(v);
+        m.model.push(v);
+    }
     m.model.finish();
     m.code_frames();
 }
@@ -142,9 +181,8 @@ struct SpeechEncoder::Impl {
     Impl(std::unique_ptr<PhoneRecognizer> r, const SpeechEncoderOptions& o)
         : recognizer(std::move(r)), face(recognizer->phone_set(), o.face), opus(o.opus) {}
 
-    void feed(PhoneSequence phones) {
-        if (phones.empty()) return;
-        face.push(phones);
+    void feed(PhoneSequence phones, const std::optional<PhoneSegment>& heard = std::nullopt) {
+        face.push(phones, heard);
         out.phones.insert(out.phones.end(), phones.begin(), phones.end());
     }
 };
@@ -168,7 +206,8 @@ void SpeechEncoder::push(std::span<const float> pcm) {
     Impl& m = *impl_;
     m.recognizer->push(pcm);
     for (OpusPacket& p : m.opus.push(pcm)) m.out.audio.push_back(std::move(p));
-    m.feed(m.recognizer->take_final());
+    PhoneSequence phones = m.recognizer->take_final();
+    m.feed(std::move(phones), m.recognizer->heard());
 }
 
 void SpeechEncoder::finish() {

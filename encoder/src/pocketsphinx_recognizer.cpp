@@ -586,6 +586,7 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
     PhoneSet phone_set() const override { return options_.phone_set; }
     void push(std::span<const float> pcm) override;
     PhoneSequence take_final() override;
+    std::optional<PhoneSegment> heard() const override;
     PhoneSequence finish() override;
 
   private:
@@ -637,6 +638,7 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
     int speech_run_ = 0;
     int silence_run_ = 0;
     std::vector<Seg> out_;
+    std::optional<Seg> heard_;  // what heard() reports, at rate_
     std::int64_t committed_end_ = 0;
     std::optional<PhoneKey> committed_key_;
 
@@ -900,6 +902,13 @@ void PocketSphinxRecognizer::process_frame(const std::int16_t* frame) {
             preroll_.clear();
         } else {
             silence_until(preroll_start);  // never decoded
+            // The pre-roll is silence as far as the level tells, up to the speech frames that
+            // may begin an utterance, less the stability lag for where its phones may start.
+            if (lag_samples_ >= 0)
+                heard_ =
+                    Seg{silence_, committed_end_,
+                        std::max(committed_end_, stream_pos_ - speech_run_ * shift_ - lag_samples_),
+                        std::nullopt};
         }
         return;
     }
@@ -948,6 +957,7 @@ void PocketSphinxRecognizer::end_utterance(bool cut) {
     check(run_guarded(log_, [&] { result = ps_end_utt(ps_.get()); }) && result >= 0,
           "cannot end an utterance");
     in_utt_ = false;
+    heard_.reset();
     const std::int64_t utt_end = utt_start_ + utt_fed_;
     std::vector<Seg> segs;
     if (cut) {
@@ -1009,12 +1019,23 @@ std::vector<Seg> PocketSphinxRecognizer::hypothesis() {
 }
 
 void PocketSphinxRecognizer::commit_partial() {
-    std::vector<Seg> segs = hypothesis();
-    if (segs.size() < 2) return;
+    const std::vector<Seg> segs = hypothesis();
+    if (segs.empty()) return;
+    // Final: every segment but the growing last one that ended a stability lag ago.
     const std::int64_t limit = segs.back().end - lag_samples_;
-    segs.pop_back();  // still growing
-    while (!segs.empty() && segs.back().end > limit) segs.pop_back();
-    if (!segs.empty()) emit(segs, false, 0);
+    std::size_t decided = segs.size() - 1;
+    while (decided > 0 && segs[decided - 1].end > limit) --decided;
+    if (decided > 0) emit(std::vector<Seg>(segs.begin(), segs.begin() + decided), false, 0);
+    // Heard: the first segment after them, which by the same rule lasts until the limit.
+    const Seg& next = segs[decided];
+    heard_ = Seg{next.phone, committed_end_, std::max(committed_end_, std::min(next.end, limit)),
+                 std::nullopt};
+}
+
+std::optional<PhoneSegment> PocketSphinxRecognizer::heard() const {
+    if (!heard_ || heard_->start != committed_end_) return std::nullopt;
+    auto clock = [this](std::int64_t t) { return (t * codec::kClockRate + rate_ / 2) / rate_; };
+    return PhoneSegment{heard_->phone, clock(heard_->start), clock(heard_->end), 1.0f};
 }
 
 // Makes `segs` final: what the earlier commits of this utterance already cover is skipped, the
@@ -1189,6 +1210,7 @@ void PocketSphinxRecognizer::reset_stream() {
     speech_run_ = 0;
     silence_run_ = 0;
     out_.clear();
+    heard_.reset();
     committed_end_ = 0;
     committed_key_.reset();
     cursor_ = PhoneKey{0, -1, 0};

@@ -44,6 +44,10 @@ FaceEncoderOptions live_face_options(const ServerOptions& o, const std::string& 
     f.viseme_set = viseme_set_for(lang);
     f.model.fps = o.fps;
     f.model.lookahead_seconds = o.lookahead_seconds;
+    // Waiting is bounded only where the face goes by what is heard; the decided phones alone
+    // give exactly the offline face.
+    f.model.max_wait_seconds = o.settle_on_heard ? o.max_wait_seconds : 0;
+    f.settle_on_heard = o.settle_on_heard;
     f.intra_seconds = o.intra_seconds;
     return f;
 }
@@ -133,105 +137,6 @@ struct Incoming {
     wire::Say say;
     std::vector<std::uint8_t> audio;
     std::size_t samples = 0;  // per channel, at the session's rate (for the backlog)
-};
-
-// The offline encoder (facecast-encode) pushes 200 ms of audio at a time, and what its face
-// encoder makes depends on how the phones come in batches, not only on the phones: PocketSphinx's
-// take_final() cuts a run of silence wherever it is called, and map_to_visemes() joins equal
-// neighbours (and lets an unknown phone take its neighbour's viseme) only within one batch. A
-// live stream, whose audio arrives in other pieces, would get another face. This recognizer
-// hands on the phones in the offline encoder's batches: it takes the inner recognizer's phones
-// as often as it likes, joins the silences the offline encoder would have had in one piece, and
-// passes on a part of a batch early only where cutting the batch there changes no viseme
-// segment; the rest goes at the batch's end (every `period` samples, and at an empty push(),
-// which marks the end of the audio). So speech goes on as soon as the next phone is known.
-// Each push() must not cross a batch end.
-class OfflineAlignedRecognizer final : public PhoneRecognizer {
-  public:
-    OfflineAlignedRecognizer(std::unique_ptr<PhoneRecognizer> inner, std::int64_t period,
-                             VisemeSet visemes)
-        : inner_(std::move(inner)), period_(period), visemes_(visemes) {}
-    int sample_rate() const override { return inner_->sample_rate(); }
-    PhoneSet phone_set() const override { return inner_->phone_set(); }
-    std::int64_t to_batch_end() const { return period_ - pushed_ % period_; }
-
-    void push(std::span<const float> pcm) override {
-        if (pcm.empty()) {  // the end of the audio: the offline encoder's last take
-            absorb(inner_->take_final());
-            end_batch();
-            return;
-        }
-        if (static_cast<std::int64_t>(pcm.size()) > to_batch_end())
-            throw std::logic_error("OfflineAlignedRecognizer: a push crosses a batch end");
-        inner_->push(pcm);
-        pushed_ += static_cast<std::int64_t>(pcm.size());
-        absorb(inner_->take_final());
-        if (pushed_ % period_ == 0)
-            end_batch();
-        else if (!batch_ended_)
-            pass_safe_part();
-    }
-    PhoneSequence take_final() override {
-        batch_ended_ = false;
-        return std::exchange(ready_, {});
-    }
-    PhoneSequence finish() override {
-        // Whatever is held was handed on at the empty push() that ends the audio; finish()
-        // itself is one batch, as offline.
-        absorb(inner_->take_final());
-        end_batch();
-        PhoneSequence out = std::exchange(ready_, {});
-        for (PhoneSegment& s : inner_->finish()) out.push_back(std::move(s));
-        pushed_ = 0;
-        batch_ended_ = false;
-        return out;
-    }
-
-  private:
-    static bool silence(const PhoneSegment& s) { return s.phone == "SIL" || s.phone == "sil"; }
-    void absorb(PhoneSequence segments) {
-        for (PhoneSegment& s : segments) {
-            if (!held_.empty() && silence(s) && silence(held_.back()) &&
-                held_.back().phone == s.phone && held_.back().end == s.start)
-                held_.back().end = s.end;  // offline, one take would have had one silence
-            else
-                held_.push_back(std::move(s));
-        }
-    }
-    void end_batch() {
-        for (PhoneSegment& s : held_) ready_.push_back(std::move(s));
-        held_.clear();
-        batch_ended_ = true;
-    }
-    // Hands on the longest part of the held phones after which the batch can be cut.
-    void pass_safe_part() {
-        if (held_.size() < 2) return;
-        const PhoneSet ps = inner_->phone_set();
-        const std::vector<VisemeSegment> whole = map_to_visemes(held_, ps, visemes_);
-        for (std::size_t k = held_.size() - 1; k >= 1; --k) {
-            // The phone after the cut must have visemes of its own (an unknown one takes its
-            // predecessor's), and they must not join the one before the cut.
-            if (visemes_of(held_[k].phone, ps, visemes_).empty()) continue;
-            const PhoneSequence head(held_.begin(), held_.begin() + static_cast<std::ptrdiff_t>(k));
-            const PhoneSequence tail(held_.begin() + static_cast<std::ptrdiff_t>(k), held_.end());
-            std::vector<VisemeSegment> cut = map_to_visemes(head, ps, visemes_);
-            const std::vector<VisemeSegment> rest = map_to_visemes(tail, ps, visemes_);
-            cut.insert(cut.end(), rest.begin(), rest.end());
-            if (cut == whole) {
-                for (std::size_t i = 0; i < k; ++i) ready_.push_back(std::move(held_[i]));
-                held_.erase(held_.begin(), held_.begin() + static_cast<std::ptrdiff_t>(k));
-                return;
-            }
-        }
-    }
-
-    std::unique_ptr<PhoneRecognizer> inner_;
-    std::int64_t period_;
-    VisemeSet visemes_;
-    std::int64_t pushed_ = 0;
-    PhoneSequence held_;        // this batch's phones, not handed on yet
-    PhoneSequence ready_;       // for the next take_final()
-    bool batch_ended_ = false;  // ready_ ends a batch: nothing more may join it
 };
 
 template <class F>
@@ -448,17 +353,9 @@ class RoomWorker {
     void start_audio(const wire::Start& s) {
         begin_session();
         converter_ = std::make_unique<InputConverter>(s);
-        std::unique_ptr<PhoneRecognizer> recognizer =
-            make_pocketsphinx_recognizer(live_recognizer_options(opt_, s.text));
-        aligned_ = nullptr;
-        if (opt_.offline_take_samples > 0) {
-            auto a = std::make_unique<OfflineAlignedRecognizer>(
-                std::move(recognizer), opt_.offline_take_samples, viseme_set_for(s.lang));
-            aligned_ = a.get();
-            recognizer = std::move(a);
-        }
-        speech_ = std::make_unique<SpeechEncoder>(std::move(recognizer),
-                                                  live_speech_options(opt_, s.lang));
+        speech_ = std::make_unique<SpeechEncoder>(
+            make_pocketsphinx_recognizer(live_recognizer_options(opt_, s.text)),
+            live_speech_options(opt_, s.lang));
         if (speech_->opus_pre_skip() != pre_skip_)
             throw std::logic_error("the Opus pre-skip differs from the one announced");
     }
@@ -475,27 +372,18 @@ class RoomWorker {
     }
 
     void push_audio(std::span<const float> pcm) {
-        do {
-            serve_intra_request();
-            // Pieces that end where the offline encoder's 200 ms pieces end.
-            std::size_t n = pcm.size();
-            if (aligned_)
-                n = static_cast<std::size_t>(
-                    std::min<std::int64_t>(aligned_->to_batch_end(), static_cast<std::int64_t>(n)));
-            speech_->push(pcm.first(n));
-            pcm = pcm.subspan(n);
-            SpeechEncoder::Output o = speech_->take();
-            std::vector<OutPtr> out;
-            merge_audio(o.audio, out);
-            merge_face(o.face, out);
-            for (OutPtr& m : out) emit(std::move(m));
-        } while (!pcm.empty());
+        serve_intra_request();
+        speech_->push(pcm);
+        SpeechEncoder::Output o = speech_->take();
+        std::vector<OutPtr> out;
+        merge_audio(o.audio, out);
+        merge_face(o.face, out);
+        for (OutPtr& m : out) emit(std::move(m));
     }
     void finish_audio(wire::PublisherState state) {
         if (speech_) {
             const std::vector<float> tail = converter_->flush();
             if (!tail.empty()) push_audio(tail);
-            if (aligned_) speech_->push({});  // the end of the audio (the offline last take)
             speech_->finish();
             SpeechEncoder::Output o = speech_->take();
             std::vector<OutPtr> out;
@@ -671,7 +559,6 @@ class RoomWorker {
     std::uint64_t session_ = 0;
     std::unique_ptr<InputConverter> converter_;
     std::unique_ptr<SpeechEncoder> speech_;
-    OfflineAlignedRecognizer* aligned_ = nullptr;  // inside speech_, when aligning
     bool first_plane_ = true;
     std::deque<OutPtr> held_audio_;
     std::int64_t release_before_ = 0;
@@ -1478,7 +1365,8 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
                                     std::to_string(wire::kMinMaxMessage));
     if (!(o.viewer_queue_seconds > 0) || !(o.viewer_timeout_seconds > 0) ||
         !(o.intra_seconds > 0) || !(o.fps > 0) || o.lookahead_seconds < 0 ||
-        o.stability_lag_seconds < 0 || !(o.decision_interval_seconds > 0))
+        o.stability_lag_seconds < 0 || !(o.decision_interval_seconds > 0) ||
+        !(o.max_wait_seconds >= 0))
         throw std::invalid_argument("bad live settings");
     for (const auto& [room, token] : o.view_tokens)
         if (!wire::valid_room_name(room) || token.empty())

@@ -448,18 +448,28 @@ int mpeg4_viseme_for_mandarin(int v) {
 
 std::vector<VisemeSegment> map_to_visemes(const PhoneSequence& phones, PhoneSet from,
                                           VisemeSet to) {
+    VisemeMapper mapper(from, to);
+    std::vector<VisemeSegment> out = mapper.push(phones);
+    for (const VisemeSegment& v : mapper.finish()) out.push_back(v);
+    return out;
+}
+
+void VisemeMapper::add(int viseme, std::int64_t start, std::int64_t end,
+                       std::vector<VisemeSegment>& out) {
+    if (end <= start) return;
+    if (held_ && held_->viseme == viseme && held_->end == start) {
+        held_->end = end;
+        return;
+    }
+    if (held_) out.push_back(*held_);
+    held_ = VisemeSegment{viseme, start, end};
+}
+
+std::vector<VisemeSegment> VisemeMapper::push(const PhoneSequence& phones) {
     std::vector<VisemeSegment> out;
-    auto add = [&out](int v, std::int64_t start, std::int64_t end) {
-        if (end <= start) return;
-        if (!out.empty() && out.back().viseme == v && out.back().end == start) {
-            out.back().end = end;
-            return;
-        }
-        out.push_back({v, start, end});
-    };
     for (const PhoneSegment& p : phones) {
-        std::vector<VisemePart> parts = visemes_of(p.phone, from, to);
-        if (parts.empty()) parts = {{out.empty() ? 0 : out.back().viseme, 1.0}};
+        std::vector<VisemePart> parts = visemes_of(p.phone, from_, to_);
+        if (parts.empty()) parts = {{current_viseme(), 1.0}};
         std::int64_t at = p.start;
         const double dur = static_cast<double>(p.end - p.start);
         double done = 0;
@@ -468,10 +478,17 @@ std::vector<VisemeSegment> map_to_visemes(const PhoneSequence& phones, PhoneSet 
             const std::int64_t end = k + 1 == parts.size()
                                          ? p.end
                                          : p.start + static_cast<std::int64_t>(dur * done + 0.5);
-            add(parts[k].viseme, at, end);
+            add(parts[k].viseme, at, end, out);
             at = end;
         }
     }
+    return out;
+}
+
+std::vector<VisemeSegment> VisemeMapper::finish() {
+    std::vector<VisemeSegment> out;
+    if (held_) out.push_back(*held_);
+    held_.reset();
     return out;
 }
 

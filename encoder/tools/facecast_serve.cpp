@@ -22,7 +22,8 @@ constexpr const char* kUsage =
     "                      [--intra-seconds S] [--lookahead S] [--stability-lag S]\n"
     "                      [--decision-interval S]\n"
     "                      [--max-message BYTES] [--viewer-queue S] [--viewer-timeout S]\n"
-    "                      [--max-connections N] [--offline-batches yes|no] [--model DIR]\n"
+    "                      [--max-connections N] [--settle-on-heard yes|no]\n"
+    "                      [--max-wait S] [--model DIR]\n"
     "                      [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n";
 
 Server* g_server = nullptr;
@@ -81,8 +82,10 @@ ServerOptions parse(int argc, char** argv) {
             o.viewer_timeout_seconds = args.number(0.5, 3600);
         else if (args.is("--max-connections"))
             o.max_connections = static_cast<std::size_t>(args.integer(1, 1000000));
-        else if (args.is("--offline-batches"))
-            o.offline_take_samples = args.choice({"yes", "no"}) == "yes" ? 3200 : 0;
+        else if (args.is("--settle-on-heard"))
+            o.settle_on_heard = args.choice({"yes", "no"}) == "yes";
+        else if (args.is("--max-wait"))
+            o.max_wait_seconds = args.number(0, 10);
         else if (args.is("--model"))
             o.recognizer.model_dir = args.value();
         else if (args.is("--dict"))

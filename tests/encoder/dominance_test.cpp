@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <span>
 
 #include "facecast/encoder/dominance.hpp"
 #include "facecast/encoder/training.hpp"
@@ -32,7 +33,8 @@ DominanceParams two_fap_params() {
 
 }  // namespace
 
-TEST_CASE("equation 2: exponential decay with separate rates before and after the centre", "[encoder][dominance]") {
+TEST_CASE("equation 2: exponential decay with separate rates before and after the centre",
+          "[encoder][dominance]") {
     DominanceFunction f;
     f.theta_before = {10.0};
     f.theta_after = {40.0};
@@ -44,7 +46,8 @@ TEST_CASE("equation 2: exponential decay with separate rates before and after th
 
 TEST_CASE("equation 3: the dominance-weighted mean of the targets", "[encoder][dominance]") {
     const DominanceParams p = two_fap_params();
-    const std::vector<VisemeSegment> v = {{10, ms(0), ms(200)}, {1, ms(200), ms(300)}, {14, ms(300), ms(500)}};
+    const std::vector<VisemeSegment> v = {
+        {10, ms(0), ms(200)}, {1, ms(200), ms(300)}, {14, ms(300), ms(500)}};
     const auto inst = place_dominance(v, p.set);
     REQUIRE(inst.size() == 3);
     CHECK(inst[0].centre == ms(100));
@@ -63,23 +66,28 @@ TEST_CASE("equation 3: the dominance-weighted mean of the targets", "[encoder][d
     CHECK(std::abs(at_a - p.functions[10].target[0]) < std::abs(at_a - p.functions[1].target[0]));
 }
 
-TEST_CASE("silence gets a right function after speech and a left one before it", "[encoder][dominance]") {
-    const std::vector<VisemeSegment> v = {
-        {0, ms(0), ms(800)}, {10, ms(800), ms(900)}, {0, ms(900), ms(1000)}, {11, ms(1000), ms(1100)}, {0, ms(1100), ms(2000)}};
+TEST_CASE("silence gets a right function after speech and a left one before it",
+          "[encoder][dominance]") {
+    const std::vector<VisemeSegment> v = {{0, ms(0), ms(800)},
+                                          {10, ms(800), ms(900)},
+                                          {0, ms(900), ms(1000)},
+                                          {11, ms(1000), ms(1100)},
+                                          {0, ms(1100), ms(2000)}};
     const auto inst = place_dominance(v, VisemeSet::Mpeg4);
     std::vector<int> f;
     for (const auto& i : inst) f.push_back(i.function);
     const int right = right_silence_function(VisemeSet::Mpeg4);
     CHECK(f == std::vector<int>{0, 10, right, 0, 11, right, 0});
-    CHECK(inst[0].centre == ms(650));   // left silence 150 ms before speech
-    CHECK(inst[2].centre == ms(950));   // a short pause: both at its middle
+    CHECK(inst[0].centre == ms(650));  // left silence 150 ms before speech
+    CHECK(inst[2].centre == ms(950));  // a short pause: both at its middle
     CHECK(inst[3].centre == ms(950));
     CHECK(inst[5].centre == ms(1250));  // right silence 150 ms after speech
     CHECK(dominance_function_count(VisemeSet::Mandarin) == 21);  // the paper's 21 functions
     CHECK(dominance_function_count(VisemeSet::Mpeg4) == 16);
 }
 
-TEST_CASE("streaming frames equal the offline track and wait only for the look-ahead", "[encoder][dominance]") {
+TEST_CASE("streaming frames equal the offline track and wait only for the look-ahead",
+          "[encoder][dominance]") {
     const DominanceParams p = key_pose_params(VisemeSet::Mpeg4, 18.0);
     const auto v = random_visemes(VisemeSet::Mpeg4, 20, 3);
     DominanceOptions opt;
@@ -106,22 +114,104 @@ TEST_CASE("streaming frames equal the offline track and wait only for the look-a
     CHECK(got[250].faps.viseme.blend >= 32);
 }
 
+TEST_CASE("open segments settle frames before their segment ends, as the offline track has them",
+          "[encoder][dominance]") {
+    // A live stream tells the model the segment it hears, lasting at least until now, every
+    // 10 ms; each frame it settles that way must be the offline track's, and frames must come
+    // out before the segment's end (which is all a model without open segments can wait for).
+    const DominanceParams p = key_pose_params(VisemeSet::Mpeg4, 18.0);
+    const auto v = random_visemes(VisemeSet::Mpeg4, 20, 5);
+    DominanceOptions opt;
+    opt.lookahead_seconds = 0.07;
+    const codec::FapTrack offline = render_visemes(v, p, opt);
+    DominanceModel live(p, opt);
+    std::vector<codec::TrackFrame> got;
+    std::size_t early = 0, in_pauses = 0;
+    std::int64_t known = 0;
+    for (const VisemeSegment& s : v) {
+        for (std::int64_t now = s.start + ms(10); now < s.end; now += ms(10)) {
+            const VisemeSegment heard{s.viseme, s.start, now};
+            live.set_open(std::span(&heard, 1));
+            for (auto& f : live.take_frames()) {
+                const std::int64_t t = codec::frame_time(f.number, opt.fps);
+                CHECK(t + live.lookahead() <= now);
+                if (t + live.lookahead() > known) {
+                    ++early;
+                    in_pauses += s.viseme == 0;
+                }
+                got.push_back(f);
+            }
+        }
+        live.push(s);
+        known = s.end;
+        for (auto& f : live.take_frames()) got.push_back(f);
+    }
+    live.finish();
+    for (auto& f : live.take_frames()) got.push_back(f);
+    REQUIRE(got.size() == offline.frames.size());
+    for (std::size_t k = 0; k < got.size(); ++k) REQUIRE(got[k] == offline.frames[k]);
+    CHECK(early > got.size() / 4);
+    CHECK(in_pauses > 0);
+}
+
+TEST_CASE("with max_wait, no frame waits longer than that behind what has been heard",
+          "[encoder][dominance]") {
+    const DominanceParams p = key_pose_params(VisemeSet::Mpeg4, 18.0);
+    const auto v = random_visemes(VisemeSet::Mpeg4, 20, 6);
+    DominanceOptions opt;
+    opt.lookahead_seconds = 0.07;
+    opt.max_wait_seconds = 0.1;
+    const codec::FapTrack offline = render_visemes(v, p, opt);
+    DominanceModel live(p, opt);
+    std::int64_t next = 0;
+    std::size_t differ = 0, frames = 0;
+    for (const VisemeSegment& s : v) {
+        for (std::int64_t now = s.start + ms(10); now < s.end; now += ms(10)) {
+            const VisemeSegment heard{s.viseme, s.start, now};
+            live.set_open(std::span(&heard, 1));
+            for (auto& f : live.take_frames()) {
+                REQUIRE(f.number == next);
+                differ += !(f == offline.frames[static_cast<std::size_t>(next)]);
+                ++next;
+                ++frames;
+            }
+            // The next frame is not yet due.
+            CHECK(codec::frame_time(next, opt.fps) + ms(100) > now);
+        }
+        live.push(s);
+        for (auto& f : live.take_frames()) {
+            REQUIRE(f.number == next++);
+            ++frames;
+        }
+    }
+    // Frames sent before they settle take the heard segment as ending where it is heard: some
+    // differ from the offline track, most do not.
+    CHECK(differ > 0);
+    CHECK(differ < frames / 2);
+}
+
 TEST_CASE("mouth shapes follow the visemes", "[encoder][dominance]") {
     const DominanceParams p = key_pose_params(VisemeSet::Mpeg4, 25.0);
     // silence, a long open vowel, a bilabial, a long rounded vowel, silence
-    const std::vector<VisemeSegment> v = {
-        {0, ms(0), ms(300)}, {10, ms(300), ms(600)}, {1, ms(600), ms(700)}, {14, ms(700), ms(1000)}, {0, ms(1000), ms(1500)}};
+    const std::vector<VisemeSegment> v = {{0, ms(0), ms(300)},
+                                          {10, ms(300), ms(600)},
+                                          {1, ms(600), ms(700)},
+                                          {14, ms(700), ms(1000)},
+                                          {0, ms(1000), ms(1500)}};
     const codec::FapTrack t = render_visemes(v, p);
-    auto at = [&](double milli, int fap) { return t.frames[static_cast<std::size_t>(milli / 40)].faps.value(fap); };
-    CHECK(at(0, 3) < 30);        // neutral at rest
-    CHECK(at(440, 3) > 400);     // jaw open during "a"
-    CHECK(at(640, 5) > 40);      // lower lip up for the closure
-    CHECK(at(840, 6) < -100);    // corners in for "u"
-    CHECK(at(840, 16) > 100);    // lips pushed out
-    CHECK(at(1480, 3) < 30);     // back to rest
+    auto at = [&](double milli, int fap) {
+        return t.frames[static_cast<std::size_t>(milli / 40)].faps.value(fap);
+    };
+    CHECK(at(0, 3) < 30);      // neutral at rest
+    CHECK(at(440, 3) > 400);   // jaw open during "a"
+    CHECK(at(640, 5) > 40);    // lower lip up for the closure
+    CHECK(at(840, 6) < -100);  // corners in for "u"
+    CHECK(at(840, 16) > 100);  // lips pushed out
+    CHECK(at(1480, 3) < 30);   // back to rest
 }
 
-TEST_CASE("parameter files round-trip and bad ones are refused with the file named", "[encoder][dominance]") {
+TEST_CASE("parameter files round-trip and bad ones are refused with the file named",
+          "[encoder][dominance]") {
     const auto dir = std::filesystem::temp_directory_path() / "facecast_dominance_test";
     std::filesystem::create_directories(dir);
     const DominanceParams p = two_fap_params();
@@ -132,9 +222,7 @@ TEST_CASE("parameter files round-trip and bad ones are refused with the file nam
     CHECK(q.functions[3].theta_before[0] == Approx(p.functions[3].theta_before[0]));
     CHECK(q.functions[3].target[1] == Approx(p.functions[3].target[1]).margin(0.05));
     for (const char* bad : {"{}", "not json", R"({"format":"facecast-dominance","version":9})"}) {
-        {
-            std::ofstream(dir / "bad.json") << bad;
-        }
+        { std::ofstream(dir / "bad.json") << bad; }
         try {
             load_dominance_params(dir / "bad.json");
             FAIL("accepted " << bad);

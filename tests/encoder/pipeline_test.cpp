@@ -66,6 +66,23 @@ TEST_CASE("pushing phones in pieces gives the same planes as pushing them at onc
     const auto a = whole.take(), b = pieces.take();
     REQUIRE(a.size() == b.size());
     for (std::size_t k = 0; k < a.size(); ++k) CHECK(a[k].frame == b[k].frame);
+
+    // A recognizer cuts a pause where it is asked for phones, and may give a phone twice in a
+    // row: the face must not see the cuts. (A diphthong cut in two would be two diphthongs.)
+    FaceEncoder halves(PhoneSet::Espeak);
+    for (const PhoneSegment& p : s.phones) {
+        if (visemes_of(p.phone, PhoneSet::Espeak, VisemeSet::Mpeg4).size() > 1) {
+            halves.push({p});
+            continue;
+        }
+        const std::int64_t mid = p.start + (p.end - p.start) / 2;
+        halves.push({{p.phone, p.start, mid}});
+        halves.push({{p.phone, mid, p.end}});
+    }
+    halves.finish();
+    const auto c = halves.take();
+    REQUIRE(c.size() == a.size());
+    for (std::size_t k = 0; k < a.size(); ++k) CHECK(a[k].frame == c[k].frame);
 }
 
 TEST_CASE("a recording goes through PocketSphinx, the face and Opus together",

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <random>
 #include <set>
+#include <span>
 #include <sstream>
 #include <string>
 #include <unordered_map>
@@ -17,6 +18,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/encoder/visemes.hpp"
 #include "phone_text.hpp"
 
 using namespace facecast::encoder;
@@ -269,6 +271,56 @@ TEST_CASE("pocketsphinx: phones become final while audio keeps arriving, whateve
             check_tiling(decode_whole(*r, a), clock_duration(a));
         }
     }
+}
+
+TEST_CASE("pocketsphinx: heard() is the phone after the final ones, and mostly comes true",
+          "[pocketsphinx][slow]") {
+    // The live settings: a 20 ms stability lag, decisions every 10 ms, 20 ms pieces.
+    const Audio a = read_wav(kLibrivox);
+    PocketSphinxOptions o;
+    o.stability_lag_seconds = 0.02;
+    o.decision_interval_seconds = 0.01;
+    auto r = make_pocketsphinx_recognizer(o);
+    PhoneSequence finals;
+    std::vector<PhoneSegment> heard;
+    std::size_t pushes = 0, with_heard = 0;
+    const std::size_t piece = static_cast<std::size_t>(a.rate) / 50;
+    for (std::size_t at = 0; at < a.samples.size(); at += piece) {
+        const std::size_t n = std::min(piece, a.samples.size() - at);
+        r->push(std::span(a.samples).subspan(at, n));
+        for (PhoneSegment& p : r->take_final()) finals.push_back(std::move(p));
+        ++pushes;
+        const auto h = r->heard();
+        if (!h) continue;
+        ++with_heard;
+        const std::int64_t pushed = static_cast<std::int64_t>(at + n) * kClockRate / a.rate;
+        // It starts where the final phones end, and lasts no further than the audio.
+        CHECK(h->start == (finals.empty() ? 0 : finals.back().end));
+        CHECK(h->end >= h->start);
+        CHECK(h->end <= pushed);
+        heard.push_back(*h);
+    }
+    for (PhoneSegment& p : r->finish()) finals.push_back(std::move(p));
+    CHECK(with_heard > pushes * 9 / 10);
+    // Came true: the final phone at the heard one's start (a pause comes in pieces: joined) has
+    // its mouth class and lasts as long. The recognizer changes its mind about a third of the
+    // time (the face then takes the phone it heard: bench/RESULTS.md measures what that costs).
+    finals = merge_silence(finals);
+    std::size_t phone = 0, mouth = 0, judged = 0;
+    for (const PhoneSegment& h : heard) {
+        if (h.end <= h.start) continue;
+        ++judged;
+        for (const PhoneSegment& f : finals)
+            if (f.end > h.start) {
+                phone += f.start == h.start && f.phone == h.phone && f.end >= h.end;
+                mouth += f.start <= h.start && f.end >= h.end &&
+                         mouth_class_of(f.phone, PhoneSet::Arpabet) ==
+                             mouth_class_of(h.phone, PhoneSet::Arpabet);
+                break;
+            }
+    }
+    INFO(phone << " phones and " << mouth << " mouth classes of " << judged << " came true");
+    CHECK(mouth > judged * 3 / 5);  // 232 of 352 (66%) on this recording
 }
 
 TEST_CASE("pocketsphinx: utterances end at pauses without a stability lag",

@@ -57,9 +57,9 @@ ServerOptions test_options() {
     o.bind = "127.0.0.1";
     o.port = 0;
     o.publish_token = kToken;
-    // The offline encoder's batches, so that a room carries exactly what it makes from the same
-    // audio (the tests compare bit for bit); the default hands phones on as they come.
-    o.offline_take_samples = 3200;
+    // The decided phones alone, so that a room carries exactly what the offline encoder makes
+    // from the same audio (the tests compare bit for bit).
+    o.settle_on_heard = false;
     if (std::getenv("FACECAST_TEST_LOG"))
         o.log = [](const std::string& line) { std::fprintf(stderr, "server: %s\n", line.c_str()); };
     return o;
@@ -441,6 +441,53 @@ void compare_with_files(const Stream& s, const std::filesystem::path& ogg_path,
 
 }  // namespace
 
+TEST_CASE("at the default settings the face goes by the heard phone, close to the decided one",
+          "[server]") {
+    // Settling frames on the phone the recognizer hears, and sending a frame at the latest
+    // max_wait after it was heard, trade the exact offline face for latency: every frame must
+    // still come, in order and in sync, and the face must stay close to the decided phones'.
+    ServerOptions o = test_options();
+    o.settle_on_heard = ServerOptions{}.settle_on_heard;
+    o.max_wait_seconds = ServerOptions{}.max_wait_seconds;
+    REQUIRE(o.settle_on_heard);
+    REQUIRE(o.max_wait_seconds > 0);
+    o.viewer_queue_seconds = 60;
+    Server server(o);
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    const std::vector<float> pcm = read_audio_file(kWav, 16000);
+    publish_pcm(*pub, pcm);
+    ServerOptions decided = o;
+    decided.settle_on_heard = false;
+    const Offline ref = offline(pcm, decided);
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    REQUIRE(s.face.size() == ref.planes.size());
+    CHECK(s.ordered);
+    CHECK(s.first_face_intra);
+    CHECK(s.worst_sync <= kSyncBound);
+    double jaw = 0;
+    int lo = 0, hi = 0;
+    std::size_t same = 0;
+    for (std::size_t k = 0; k < s.face.size(); ++k) {
+        const codec::FapFrame& want = ref.planes[k].coded.reconstructed;
+        CHECK(s.face[k].frame == static_cast<std::uint32_t>(ref.planes[k].frame.number));
+        CHECK(s.face[k].ts == ref.planes[k].time);
+        REQUIRE(s.face[k].decoded.has(3));
+        jaw += std::abs(s.face[k].decoded.value(3) - want.value(3));
+        lo = std::min(lo, want.value(3));
+        hi = std::max(hi, want.value(3));
+        same += s.face[k].decoded == want;
+    }
+    jaw /= static_cast<double>(s.face.size());
+    INFO("jaw off by " << jaw << " FAPU on average, range " << lo << ".." << hi << "; " << same
+                       << " of " << s.face.size() << " frames the same");
+    CHECK(hi - lo > 200);
+    CHECK(jaw < 0.03 * (hi - lo));  // 7.7 FAPU of 608 on this recording
+    CHECK(same < s.face.size());    // it is another face, or the setting does nothing
+}
+
 TEST_CASE("with facecast-encode's settings the room carries what facecast-encode writes",
           "[server]") {
     const std::filesystem::path tool =
@@ -523,7 +570,6 @@ TEST_CASE("a crowd of late joiners costs a few intra planes, not one each", "[se
     ServerOptions o = test_options();
     o.intra_seconds = 30;  // no scheduled intra plane during the test
     o.viewer_queue_seconds = 60;
-    o.offline_take_samples = 0;  // planes as the phones come (every ~50 ms), not in 200 ms batches
     Server server(o);
     server.start();
     auto early = connect(server, "view");

@@ -39,8 +39,8 @@ encoder::ServerOptions options(int port = 0) {
     o.bind = "127.0.0.1";
     o.port = port;
     o.publish_token = kToken;
-    o.viewer_queue_seconds = 60;    // the content matters here, not slow viewers
-    o.offline_take_samples = 3200;  // exactly the offline encoder's face, to compare with
+    o.viewer_queue_seconds = 60;  // the content matters here, not slow viewers
+    o.settle_on_heard = false;    // exactly the offline encoder's face, to compare with
     return o;
 }
 

@@ -24,6 +24,12 @@ struct FaceEncoderOptions {
     bool symmetric = true;        // leave right-side FAPs to the decoder's symmetry fill
     double intra_seconds = 2.0;   // an intra frame at least this often (late joiners start there)
     bool low_level = true;        // the jaw and lip FAPs; false = FAP 1 (visemes) alone
+    // Live: settle frames on the phone the recognizer hears but has not decided yet (push()'s
+    // heard), taking it as it is heard, and take the last decided viseme as complete when
+    // nothing is heard; the face can then differ from the decided phones' where the recognizer
+    // changes its mind. Off, heard is ignored and the face depends on the decided phones alone,
+    // not on how they come in pieces.
+    bool settle_on_heard = false;
 };
 
 // One coded plane: the frame the model made, what it was coded as, and its bits.
@@ -42,9 +48,12 @@ class FaceEncoder {
     FaceEncoder(FaceEncoder&&) noexcept;
     FaceEncoder& operator=(FaceEncoder&&) noexcept;
 
-    void push(const PhoneSequence& phones);  // in time order, any number at a time
-    void finish();                           // no more phones
-    std::vector<FacePlane> take();           // planes settled since the last take
+    // Phones in time order, any number at a time; and the phone the recognizer hears after
+    // them, not decided yet, lasting at least until its end (PhoneRecognizer::heard()), which
+    // holds until the next push().
+    void push(const PhoneSequence& phones, const std::optional<PhoneSegment>& heard = std::nullopt);
+    void finish();                  // no more phones
+    std::vector<FacePlane> take();  // planes settled since the last take
     // After finish(): the end of the FBA stream (stuffing and the end code), as
     // FbaEncoder::finish() gives it (formats::OggWriter::write_fba_end takes these bytes).
     std::vector<std::uint8_t> take_end();
@@ -52,7 +61,7 @@ class FaceEncoder {
     // it is coded count once.
     void request_intra();
 
-    const std::vector<VisemeSegment>& visemes() const;  // every viseme so far
+    const std::vector<VisemeSegment>& visemes() const;  // every complete viseme so far
     const DominanceParams& params() const;
     const codec::FbaEncoderOptions& fba_options() const;
     double fps() const;

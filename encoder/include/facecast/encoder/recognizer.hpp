@@ -7,6 +7,7 @@
 // the last ends at the last pushed sample (all on the 48 kHz clock, codec::kClockRate).
 #pragma once
 
+#include <optional>
 #include <span>
 
 #include "facecast/encoder/phones.hpp"
@@ -23,6 +24,11 @@ class PhoneRecognizer {
     // Segments that will not change any more, in order, times on the 48 kHz clock from the
     // first pushed sample. Each segment is returned once; may be empty.
     virtual PhoneSequence take_final() = 0;
+    // The phone it hears now after the segments take_final() has returned, not decided yet: it
+    // starts where they end and, as far as the recognizer can tell, lasts at least until its
+    // end. Nothing if it cannot tell. A live face may settle frames on it (FaceEncoderOptions::
+    // settle_on_heard).
+    virtual std::optional<PhoneSegment> heard() const { return std::nullopt; }
     // End of input: all remaining segments (those no take_final() has returned). The recognizer
     // is then ready for a new stream, whose clock starts at 0 again.
     virtual PhoneSequence finish() = 0;

@@ -47,16 +47,21 @@ struct ServerOptions {
     double lookahead_seconds = 0.07;
     double stability_lag_seconds = 0.02;
     double decision_interval_seconds = 0.01;  // how often the recognizer reads its hypothesis
+    // The face settles frames on the phone the recognizer hears but has not decided yet
+    // (FaceEncoderOptions::settle_on_heard): a long phone or pause then holds only the frames
+    // its middle can still reach, not all of them until it ends. Where the recognizer changes
+    // its mind, the face is the one it heard. false: the face of the decided phones alone,
+    // which with facecast-encode's recognizer settings is exactly the face it writes (the face
+    // encoder's output does not depend on how the audio or the phones come in pieces).
+    bool settle_on_heard = true;
+    // With settle_on_heard, a frame goes out at the latest this long after its time has been
+    // heard, taking the phones as heard (DominanceOptions::max_wait_seconds); 0: it waits
+    // until it is settled.
+    double max_wait_seconds = 0.12;
     double intra_seconds = 2.0;
     double fps = 25;
     // The recognizer (model paths, tuning); its transcript and stability lag are set per session.
     PocketSphinxOptions recognizer;
-    // 3200 (16 kHz samples): the recognizer's phones are handed on as facecast-encode takes them,
-    // every 200 ms of audio, so that however the publisher cuts its audio the room gets exactly
-    // what the offline encoder writes with these settings (PocketSphinx cuts runs of silence
-    // where it is asked for phones, and the face encoder joins equal visemes only within one
-    // batch). That costs about 80 ms of latency in speech. 0 (the default): as they come.
-    std::int64_t offline_take_samples = 0;
 
     std::size_t max_message = formats::wire::kDefaultMaxMessage;
     double viewer_queue_seconds = 2.0;     // media queued for one viewer before it skips ahead

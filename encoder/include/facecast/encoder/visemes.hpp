@@ -6,6 +6,7 @@
 // The tables and the choices behind them are in encoder/README.md.
 #pragma once
 
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -60,6 +61,28 @@ struct VisemeSegment {
 // same viseme merge. Unknown phones extend the previous viseme (silence at the start).
 std::vector<VisemeSegment> map_to_visemes(const PhoneSequence& phones, PhoneSet from, VisemeSet to);
 
+// The same, streaming: phones in pieces of any size give the segments map_to_visemes() gives for
+// all of them at once. The last segment is held back (the next phone may have its viseme and
+// lengthen it) until a segment with another viseme begins, or finish().
+class VisemeMapper {
+  public:
+    VisemeMapper(PhoneSet from, VisemeSet to) : from_(from), to_(to) {}
+    // The phones' segments that are complete, in time order.
+    std::vector<VisemeSegment> push(const PhoneSequence& phones);
+    // The segment held back, if any: it lasts at least until its end.
+    const std::optional<VisemeSegment>& held() const { return held_; }
+    // The viseme an unknown phone would get now (the held one's, silence at the start).
+    int current_viseme() const { return held_ ? held_->viseme : 0; }
+    // The segment held back, as complete; the mapper is then ready for a new stream.
+    std::vector<VisemeSegment> finish();
+
+  private:
+    void add(int viseme, std::int64_t start, std::int64_t end, std::vector<VisemeSegment>& out);
+    PhoneSet from_;
+    VisemeSet to_;
+    std::optional<VisemeSegment> held_;
+};
+
 // Six mouth classes, the measure of agreement between a recognizer and the truth.
 enum class MouthClass { Silence, Closed, LipTeeth, Rounded, Open, Other };
 inline constexpr int kNumMouthClasses = 6;
@@ -72,6 +95,7 @@ std::string normalize_phone(std::string_view phone, PhoneSet set);
 
 // Pinyin syllables ("zhong1", "lv4", "yuan2") into initials and finals ("zh" + "ong", "l" + "v",
 // "" + "van"); y/w spellings are undone. Returns false for a string that is not a syllable.
-bool split_pinyin_syllable(std::string_view syllable, std::string& initial, std::string& final_part);
+bool split_pinyin_syllable(std::string_view syllable, std::string& initial,
+                           std::string& final_part);
 
 }  // namespace facecast::encoder
