@@ -57,7 +57,7 @@ struct Config {
     std::string name;
     double lookahead, lag;
     bool heard;
-    double interval = encoder::ServerOptions{}.decision_interval_seconds;
+    double interval = encoder::ServerOptions{}.recognizer.decision_interval_seconds;
     double max_wait = encoder::ServerOptions{}.max_wait_seconds;
 };
 
@@ -101,12 +101,12 @@ struct Result {
     std::vector<codec::FapFrame> decoded;  // by frame number
 };
 
-// The face facecast-encode makes with its own settings (look-ahead 0.3 s, stability lag 0.5 s).
+// The face facecast-encode makes with its own settings (look-ahead 0.3 s, PocketSphinx's
+// defaults: stability lag 0.3 s, decisions every 0.05 s).
 std::vector<codec::FapFrame> reference_face(const std::vector<float>& pcm) {
     ServerOptions o;
     o.lookahead_seconds = 0.3;
-    o.stability_lag_seconds = 0.5;
-    o.decision_interval_seconds = PocketSphinxOptions{}.decision_interval_seconds;
+    o.recognizer = PocketSphinxOptions{};
     o.settle_on_heard = false;
     o.max_wait_seconds = 0;
     SpeechEncoder enc(make_pocketsphinx_recognizer(live_recognizer_options(o, std::nullopt)),
@@ -141,10 +141,10 @@ Result run(const Config& c, const std::vector<float>& pcm) {
     o.port = 0;
     o.publish_token = "bench";
     o.lookahead_seconds = c.lookahead;
-    o.stability_lag_seconds = c.lag;
+    o.recognizer.stability_lag_seconds = c.lag;
     o.settle_on_heard = c.heard;
     o.max_wait_seconds = c.max_wait;
-    o.decision_interval_seconds = c.interval;
+    o.recognizer.decision_interval_seconds = c.interval;
     Server server(o);
     server.start();
     const std::string url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/bench";
@@ -296,26 +296,30 @@ int main(int argc, char** argv) {
                    num(interval) + " s";
         };
         const std::string usual =
-            settings(defaults.lookahead_seconds, defaults.stability_lag_seconds,
-                     defaults.decision_interval_seconds);
+            settings(defaults.lookahead_seconds, defaults.recognizer.stability_lag_seconds,
+                     defaults.recognizer.decision_interval_seconds);
         std::vector<Config> configs = {
             {"default: " + usual + ", settling on the heard phone" +
                  (defaults.max_wait_seconds > 0
                       ? ", frames wait at most " + num(defaults.max_wait_seconds) + " s"
                       : ""),
-             defaults.lookahead_seconds, defaults.stability_lag_seconds, defaults.settle_on_heard,
-             defaults.decision_interval_seconds, defaults.max_wait_seconds},
+             defaults.lookahead_seconds, defaults.recognizer.stability_lag_seconds,
+             defaults.settle_on_heard, defaults.recognizer.decision_interval_seconds,
+             defaults.max_wait_seconds},
             {"the same on the decided phones only (exactly facecast-encode's face for these "
              "settings)",
-             defaults.lookahead_seconds, defaults.stability_lag_seconds, false,
-             defaults.decision_interval_seconds, 0},
+             defaults.lookahead_seconds, defaults.recognizer.stability_lag_seconds, false,
+             defaults.recognizer.decision_interval_seconds, 0},
             {usual + ", settling on the heard phone, no bound on waiting",
-             defaults.lookahead_seconds, defaults.stability_lag_seconds, true,
-             defaults.decision_interval_seconds, 0},
+             defaults.lookahead_seconds, defaults.recognizer.stability_lag_seconds, true,
+             defaults.recognizer.decision_interval_seconds, 0},
             {usual + ", settling on the heard phone, frames wait at most 0.15 s",
-             defaults.lookahead_seconds, defaults.stability_lag_seconds, true,
-             defaults.decision_interval_seconds, 0.15},
-            {"facecast-encode's: " + settings(0.3, 0.5, 0.05), 0.30, 0.50, false, 0.05, 0},
+             defaults.lookahead_seconds, defaults.recognizer.stability_lag_seconds, true,
+             defaults.recognizer.decision_interval_seconds, 0.15},
+            {"facecast-encode's: " + settings(0.3, PocketSphinxOptions{}.stability_lag_seconds,
+                                              PocketSphinxOptions{}.decision_interval_seconds),
+             0.30, PocketSphinxOptions{}.stability_lag_seconds, false,
+             PocketSphinxOptions{}.decision_interval_seconds, 0},
         };
         if (quick) configs.resize(1);
         if (only) configs = {*only};

@@ -59,18 +59,23 @@ SpeechEncoderOptions live_speech_options(const ServerOptions& o, const std::stri
     return s;
 }
 
+PocketSphinxOptions live_pocketsphinx_options() {
+    PocketSphinxOptions p;
+    p.stability_lag_seconds = 0.02;
+    p.decision_interval_seconds = 0.01;
+    return p;
+}
+
 PocketSphinxOptions live_recognizer_options(const ServerOptions& o,
                                             const std::optional<std::string>& transcript) {
     PocketSphinxOptions p = o.recognizer;
-    p.stability_lag_seconds = o.stability_lag_seconds;
-    p.decision_interval_seconds = o.decision_interval_seconds;
     p.transcript = transcript;
     return p;
 }
 
 int live_latency_ms(const ServerOptions& o) {
-    return static_cast<int>(std::lround((o.lookahead_seconds + o.stability_lag_seconds +
-                                         o.decision_interval_seconds + 1.0 / o.fps) *
+    return static_cast<int>(std::lround((o.lookahead_seconds + o.recognizer.stability_lag_seconds +
+                                         o.recognizer.decision_interval_seconds + 1.0 / o.fps) *
                                         1000));
 }
 
@@ -1365,7 +1370,7 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
                                     std::to_string(wire::kMinMaxMessage));
     if (!(o.viewer_queue_seconds > 0) || !(o.viewer_timeout_seconds > 0) ||
         !(o.intra_seconds > 0) || !(o.fps > 0) || o.lookahead_seconds < 0 ||
-        o.stability_lag_seconds < 0 || !(o.decision_interval_seconds > 0) ||
+        o.recognizer.stability_lag_seconds < 0 || !(o.recognizer.decision_interval_seconds > 0) ||
         !(o.max_wait_seconds >= 0))
         throw std::invalid_argument("bad live settings");
     for (const auto& [room, token] : o.view_tokens)

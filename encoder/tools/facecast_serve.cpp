@@ -71,9 +71,9 @@ ServerOptions parse(int argc, char** argv) {
         else if (args.is("--lookahead"))
             o.lookahead_seconds = args.number(0, 2);
         else if (args.is("--stability-lag"))
-            o.stability_lag_seconds = args.number(0.01, 5);
+            o.recognizer.stability_lag_seconds = args.number(0.01, 5);
         else if (args.is("--decision-interval"))
-            o.decision_interval_seconds = args.number(0.01, 1);
+            o.recognizer.decision_interval_seconds = args.number(0.01, 1);
         else if (args.is("--max-message"))
             o.max_message = static_cast<std::size_t>(args.integer(4096, 64 * 1024 * 1024));
         else if (args.is("--viewer-queue"))

@@ -504,9 +504,8 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     REQUIRE(std::system(cmd.c_str()) == 0);
 
     ServerOptions o = test_options();
-    o.lookahead_seconds = 0.3;  // facecast-encode's default
-    o.stability_lag_seconds = PocketSphinxOptions{}.stability_lag_seconds;  // the recognizer's
-    o.decision_interval_seconds = PocketSphinxOptions{}.decision_interval_seconds;
+    o.lookahead_seconds = 0.3;             // facecast-encode's default
+    o.recognizer = PocketSphinxOptions{};  // facecast-encode's stability lag and decisions
     o.viewer_queue_seconds = 60;
     Server server(o);
     server.start();

@@ -32,6 +32,10 @@
 
 namespace facecast::encoder {
 
+// PocketSphinx's defaults with a live stream's stability lag (0.02 s) and decision interval
+// (0.01 s): they cost nothing measurable in agreement (bench/RESULTS.md).
+PocketSphinxOptions live_pocketsphinx_options();
+
 struct ServerOptions {
     std::string bind;  // an address to listen on ("127.0.0.1", "::1"); empty: every interface
     int port = 8080;   // 0: a free port (Server::port() tells which)
@@ -41,12 +45,11 @@ struct ServerOptions {
     std::filesystem::path tls_cert, tls_key;         // both or neither (PEM)
 
     // Live settings. The face waits for the dominance model's look-ahead and the recognizer's
-    // stability lag and decision interval; the audio is held back as long, so both leave in
-    // sync. The defaults keep the face within 200 ms of the speech (bench/RESULTS.md); a longer
-    // look-ahead gives a smoother mouth and facecast-encode's own settings its exact face.
+    // stability lag and decision interval (recognizer below); the audio is held back as long,
+    // so both leave in sync. The defaults keep the face within 200 ms of the speech
+    // (bench/RESULTS.md); a longer look-ahead gives a smoother mouth and facecast-encode's own
+    // settings its exact face.
     double lookahead_seconds = 0.07;
-    double stability_lag_seconds = 0.02;
-    double decision_interval_seconds = 0.01;  // how often the recognizer reads its hypothesis
     // The face settles frames on the phone the recognizer hears but has not decided yet
     // (FaceEncoderOptions::settle_on_heard): a long phone or pause then holds only the frames
     // its middle can still reach, not all of them until it ends. Where the recognizer changes
@@ -60,8 +63,9 @@ struct ServerOptions {
     double max_wait_seconds = 0.12;
     double intra_seconds = 2.0;
     double fps = 25;
-    // The recognizer (model paths, tuning); its transcript and stability lag are set per session.
-    PocketSphinxOptions recognizer;
+    // The recognizer (model paths, tuning, and its stability lag and decision interval, which
+    // are shorter live than facecast-encode's); its transcript is set per session.
+    PocketSphinxOptions recognizer = live_pocketsphinx_options();
 
     std::size_t max_message = formats::wire::kDefaultMaxMessage;
     double viewer_queue_seconds = 2.0;     // media queued for one viewer before it skips ahead
