@@ -59,8 +59,22 @@ struct Result {
     double decode_ms = 0, deform_ms = 0, render_ms = 0;  // wall, per display frame
     double deformed = 0;                                 // vertices re-deformed per frame
     long peak_rss_kb = 0;
+    long peak_anon_kb = 0;  // sampled: heap, GL scene, JIT code; not the libraries' file pages
     char renderer[120] = {};
 };
+
+// The resident anonymous memory (/proc/self/status RssAnon): what the process allocated, as
+// opposed to the pages of the shared libraries it maps (RssFile), which every GL program shares.
+long rss_anon_kb() {
+    std::FILE* f = std::fopen("/proc/self/status", "r");
+    if (!f) return 0;
+    char line[256];
+    long kb = 0;
+    while (std::fgets(line, sizeof line, f))
+        if (std::sscanf(line, "RssAnon: %ld kB", &kb) == 1) break;
+    std::fclose(f);
+    return kb;
+}
 
 double cpu_ms() {
     timespec t{};
@@ -161,7 +175,9 @@ Result run(const Config& c, double seconds, int width, int height, double displa
         renderer.render();
         renderer.read_image(img);
         r.render_ms += ms_since(s);
+        if (k % 30 == 0) r.peak_anon_kb = std::max(r.peak_anon_kb, rss_anon_kb());
     }
+    r.peak_anon_kb = std::max(r.peak_anon_kb, rss_anon_kb());
     const double wall = ms_since(w_start), cpu = cpu_ms() - c_start;
     const double n = static_cast<double>(frames);
     r.wall_fps = n / (wall / 1e3);
@@ -271,21 +287,22 @@ int main(int argc, char** argv) {
     std::printf(
         "| head | vertices | triangles | MSAA | fps (wall) | fps (CPU time) | decode ms | deform "
         "ms | "
-        "render+readback ms | vertices deformed/frame | peak RSS MiB |\n");
-    std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        "render+readback ms | vertices deformed/frame | peak RSS MiB | of it anonymous MiB |\n");
+    std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     std::string renderer;
     for (const Config& c : configs) {
         const Result r = run_child(c, seconds, width, height, display_fps, 0);
         if (!r.ok) {
-            std::printf("| %s | | | %d | failed: %s | | | | | | |\n", c.label.c_str(), c.samples,
+            std::printf("| %s | | | %d | failed: %s | | | | | | | |\n", c.label.c_str(), c.samples,
                         r.error);
             continue;
         }
         renderer = r.renderer;
-        std::printf("| %s | %zu | %zu | %dx | %.1f | %.1f | %.3f | %.3f | %.2f | %.0f | %.1f |\n",
-                    c.label.c_str(), r.vertices, r.triangles, c.samples, r.wall_fps, r.cpu_fps,
-                    r.decode_ms, r.deform_ms, r.render_ms, r.deformed,
-                    static_cast<double>(r.peak_rss_kb) / 1024.0);
+        std::printf(
+            "| %s | %zu | %zu | %dx | %.1f | %.1f | %.3f | %.3f | %.2f | %.0f | %.1f | %.1f |\n",
+            c.label.c_str(), r.vertices, r.triangles, c.samples, r.wall_fps, r.cpu_fps, r.decode_ms,
+            r.deform_ms, r.render_ms, r.deformed, static_cast<double>(r.peak_rss_kb) / 1024.0,
+            static_cast<double>(r.peak_anon_kb) / 1024.0);
         std::fflush(stdout);
     }
     std::printf("\nRenderer: %s.\n", renderer.c_str());
