@@ -7,10 +7,12 @@
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <cstring>
 #include <deque>
 #include <list>
 #include <mutex>
+#include <random>
 #include <stdexcept>
 #include <thread>
 #include <unordered_map>
@@ -31,7 +33,16 @@ using SteadyClock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr int kRecognizerRate = 16000;  // PocketSphinx's rate, and Opus wideband input
+constexpr int kRecognizerRate = 16000;
+
+// 64 random bits in hex: which server instance a viewer is talking to.
+std::string new_instance_id() {
+    std::random_device rd;
+    const std::uint64_t v = (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
+    char b[17];
+    std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+    return b;
+}  // PocketSphinx's rate, and Opus wideband input
 
 VisemeSet viseme_set_for(const std::string& lang) {
     return lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4;
@@ -747,7 +758,8 @@ struct Server::Impl {
         Impl* impl;
     };
     ServerOptions opt;
-    std::filesystem::path web_root;  // canonical
+    const std::string instance = new_instance_id();  // the hello's "instance"
+    std::filesystem::path web_root;                  // canonical
     lws_context* ctx = nullptr;
     lws_protocols protocols[2]{};
     std::atomic<bool> stopping{false};
@@ -794,6 +806,7 @@ struct Server::Impl {
         h.publisher = r.state;
         h.session = r.session;
         h.server = "facecast 0.1";
+        h.instance = instance;
         return h;
     }
 

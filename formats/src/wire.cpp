@@ -243,6 +243,7 @@ Hello parse_hello(const json& o) {
     if (const json* f = field(o, "session"))
         h.session = static_cast<std::uint64_t>(get_int(*f, t, "session", 0, kMaxTimestamp));
     if (const json* f = field(o, "server")) h.server = get_string(*f, t, "server", 256);
+    if (const json* f = field(o, "instance")) h.instance = get_string(*f, t, "instance", 64);
     return h;
 }
 
@@ -607,6 +608,7 @@ std::string encode_control(const Control& message) {
                 j["publisher"] = std::string(to_string(m.publisher));
                 j["session"] = m.session;
                 j["server"] = m.server;
+                if (!m.instance.empty()) j["instance"] = m.instance;
             } else if constexpr (std::is_same_v<T, PublisherMessage>) {
                 j["type"] = "publisher";
                 j["state"] = std::string(to_string(m.state));

@@ -23,6 +23,7 @@ LiveRoom::LiveRoom(LiveRoomOptions options)
     : options_(std::move(options)), hub_(std::make_shared<LiveHub>()) {
     source_ = std::make_unique<LiveSource>(options_.source, hub_);
     fps_ = source_->hello().fps;
+    instance_ = source_->hello().instance;
     ++stats_.connections;
 }
 
@@ -79,8 +80,15 @@ void LiveRoom::try_reconnect(Update& out) {
     ++stats_.connections;
     ++stats_.reconnects;
     fps_ = source_->hello().fps;
-    // Only the session the server runs now can go on from before (see the header).
-    std::erase_if(sessions_, [&](const auto& s) { return s.first != source_->hello().session; });
+    // Only the session the server runs now can go on from before (see the header); none can
+    // when the server is another instance, which numbers its sessions afresh.
+    const std::string& instance = source_->hello().instance;
+    if (instance != instance_ && !instance.empty() && !instance_.empty())
+        sessions_.clear();
+    else
+        std::erase_if(sessions_,
+                      [&](const auto& s) { return s.first != source_->hello().session; });
+    instance_ = instance;
     out.discontinuity = true;
     out.log.push_back("reconnected to " + options_.source.url);
 }

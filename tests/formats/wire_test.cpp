@@ -53,8 +53,11 @@ TEST_CASE("every control message round-trips", "[wire]") {
     h.publisher = wire::PublisherState::Live;
     h.session = 3;
     h.server = "facecast 0.1";
+    wire::Hello with_instance = h;
+    with_instance.instance = "5f0c3a9e12d4b7e6";
     const std::vector<wire::Control> server_side = {
         h,
+        with_instance,
         wire::PublisherMessage{wire::PublisherState::Idle, 3},
         wire::PublisherMessage{wire::PublisherState::Gone, 3},
         wire::Skipped{4800, 96000, "slow"},
@@ -358,8 +361,7 @@ TEST_CASE("random and mutated input never crashes the parsers", "[wire]") {
     CHECK(accepted > 0);
 }
 
-TEST_CASE("PCM payloads: s16le exact for 16-bit sources and clamped, f32le bit for bit",
-          "[wire]") {
+TEST_CASE("PCM payloads: s16le exact for 16-bit sources and clamped, f32le bit for bit", "[wire]") {
     std::vector<float> x;
     for (int k = -32768; k <= 32767; k += 97) x.push_back(static_cast<float>(k) / 32768.0f);
     const auto s16 = wire::encode_pcm(x, wire::PublishAudio::PcmS16le);

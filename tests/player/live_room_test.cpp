@@ -209,6 +209,62 @@ TEST_CASE("the player reconnects when the server goes and comes back; the next s
     CHECK(std::abs(m.audio.duration() - (m.frames.back().time + kFrame)) <= kFrame);
 }
 
+TEST_CASE("a player that comes back late into a restarted server's session sees a new session",
+          "[live]") {
+    // The restarted server numbers its sessions from 1 again, and the player comes back when
+    // that session's clock has passed where the old one stopped: only the hello's server
+    // instance tells the two sessions apart.
+    auto server = std::make_unique<encoder::Server>(options());
+    server->start();
+    const int port = server->port();
+    player::LiveRoom room(room_options(port, 0.1, 0.5));
+    const std::vector<float> pcm = encoder::read_audio_file(kWav, 16000);
+    const std::size_t half = pcm.size() / 2;
+    auto start = [](encoder::LiveClient& pub) {
+        wire::Start st;
+        st.audio = wire::PublishAudio::PcmS16le;
+        st.sample_rate = 16000;
+        pub.send(st);
+    };
+    auto send = [&](encoder::LiveClient& pub, std::size_t from, std::size_t to) {
+        for (std::size_t at = from; at + 1600 <= to; at += 1600)
+            pub.send_binary(wire::encode_publish_audio(
+                static_cast<std::int64_t>(at) * 3, test::s16(std::span(pcm).subspan(at, 1600))));
+    };
+    Followed f;
+    {
+        auto pub = publisher(port);
+        start(*pub);
+        send(*pub, 0, pcm.size() / 4);  // a quarter: the old session stops early on its clock
+        REQUIRE(f.until(room, [&] { return f.frames.size() >= 10; }));
+        server.reset();
+        REQUIRE(f.until(
+            room, [&] { return !room.connected(); }, 10));
+    }
+    const std::int64_t first_end = f.frames.back().time;
+    server = std::make_unique<encoder::Server>(options(port));
+    server->start();
+    auto pub = publisher(port);
+    start(*pub);
+    send(*pub, 0, half);
+    // The room is not polled meanwhile: it comes back once the new session is well past the
+    // old one's end on its clock.
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    REQUIRE(f.until(
+        room, [&] { return room.connected(); }, 10));
+    const std::size_t before = f.frames.size();
+    send(*pub, half, pcm.size());
+    pub->send(wire::Stop{});
+    REQUIRE(f.until(room, [&] { return f.ended > 0; }));
+    REQUIRE(f.frames.size() > before);
+    CHECK(room.stats().sessions == 2);
+    CHECK(f.logged("a new session"));
+    // The new session's first frame the player got is past the old one's end on the new
+    // clock (so the clock alone could not have told), and lands after it on the timeline.
+    CHECK(f.frames[before].time > first_end);
+    CHECK(strictly_increasing(f.frames));
+}
+
 TEST_CASE("a token-protected room: refused without the token, followed with it", "[live]") {
     encoder::ServerOptions o = options();
     o.view_tokens["t"] = "view-secret";

@@ -159,6 +159,9 @@ struct Hello {
     PublisherState publisher = PublisherState::None;
     std::uint64_t session = 0;  // the running (or last) session, 0 if none yet
     std::string server;
+    // Chosen afresh each time a server starts (optional): a viewer that reconnects to another
+    // instance knows its session numbers start again, whatever they are.
+    std::string instance;
     friend bool operator==(const Hello&, const Hello&) = default;
 };
 

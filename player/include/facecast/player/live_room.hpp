@@ -7,8 +7,10 @@
 // A new publisher session restarts the room's clock at 0; its offset puts it after everything
 // the previous sessions delivered. Within a session (also across a reconnect) the room's clock
 // is kept, so a gap on the timeline is time that really passed. A server that restarted numbers
-// its sessions from 1 again: after a reconnect only the session the server says is running is
-// taken for the same one, and only while its clock does not go back.
+// its sessions from 1 again: after a reconnect to another server instance (the hello's
+// `instance`) every session is new; to the same one, only the session the server says is
+// running is taken for the same one, and only while its clock does not go back (which also
+// covers servers that send no instance).
 //
 //   LiveRoom room({.source = {.url = "ws://127.0.0.1:8080/room/demo"}});  // throws LiveError
 //   for (;;) {
@@ -112,6 +114,7 @@ class LiveRoom {
     };
     std::map<std::uint64_t, Track> sessions_;
     std::int64_t timeline_end_ = 0;
+    std::string instance_;  // the server instance of the connection (the hello's)
     double backoff_ = 0;
     std::chrono::steady_clock::time_point next_attempt_{};
 };
