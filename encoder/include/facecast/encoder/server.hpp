@@ -60,7 +60,7 @@ struct ServerOptions {
     // With settle_on_heard, a frame goes out at the latest this long after its time has been
     // heard, taking the phones as heard (DominanceOptions::max_wait_seconds); 0: it waits
     // until it is settled.
-    double max_wait_seconds = 0.12;
+    double max_wait_seconds = 0.10;
     double intra_seconds = 2.0;
     double fps = 25;
     // The recognizer (model paths, tuning, and its stability lag and decision interval, which
