@@ -85,7 +85,11 @@ PocketSphinxOptions live_recognizer_options(const ServerOptions& o,
 }
 
 int live_latency_ms(const ServerOptions& o) {
-    return static_cast<int>(std::lround((o.lookahead_seconds + o.recognizer.stability_lag_seconds +
+    // With a bound on waiting, nearly every frame goes out on it: the bound instead of the
+    // look-ahead (whose wait for segment middles is longer).
+    const double wait =
+        o.settle_on_heard && o.max_wait_seconds > 0 ? o.max_wait_seconds : o.lookahead_seconds;
+    return static_cast<int>(std::lround((wait + o.recognizer.stability_lag_seconds +
                                          o.recognizer.decision_interval_seconds + 1.0 / o.fps) *
                                         1000));
 }

@@ -83,8 +83,9 @@ SpeechEncoderOptions live_speech_options(const ServerOptions& options, const std
 FaceEncoderOptions live_face_options(const ServerOptions& options, const std::string& lang);
 PocketSphinxOptions live_recognizer_options(const ServerOptions& options,
                                             const std::optional<std::string>& transcript);
-// The delay the server nominally adds (hello's latency_ms): look-ahead, stability lag, the
-// recognizer's decision interval and one frame.
+// The delay the server nominally adds (hello's latency_ms): the bound on waiting (max_wait with
+// settle_on_heard; otherwise the look-ahead), the stability lag, the recognizer's decision
+// interval and one frame.
 int live_latency_ms(const ServerOptions& options);
 
 struct ServerStats {
