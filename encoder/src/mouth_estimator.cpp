@@ -1104,7 +1104,17 @@ class FusedRecognizer final : public PhoneRecognizer {
     PhoneSequence take_final() override {
         fuser_.push_phones(base_->take_final());
         fuser_.push_posteriors(estimator_.take());
-        return fuser_.take_final();
+        PhoneSequence out = fuser_.take_final();
+        if (!out.empty()) fused_end_ = out.back().end;
+        return out;
+    }
+
+    // The base's heard phone, when the fused phones have caught up with the base's final ones
+    // (the fuser may still change it, as it may the base's final phones).
+    std::optional<PhoneSegment> heard() const override {
+        std::optional<PhoneSegment> h = base_->heard();
+        if (h && h->start != fused_end_) h.reset();
+        return h;
     }
 
     PhoneSequence finish() override {
@@ -1117,6 +1127,7 @@ class FusedRecognizer final : public PhoneRecognizer {
         fuser_.push_posteriors(estimator_.finish());
         PhoneSequence out = fuser_.finish();
         fuser_ = MouthFuser(base_->phone_set(), model_);
+        fused_end_ = 0;
         return out;
     }
 
@@ -1126,6 +1137,7 @@ class FusedRecognizer final : public PhoneRecognizer {
     MouthEstimator estimator_;
     MouthFuser fuser_;
     std::unique_ptr<Resampler> resampler_;
+    std::int64_t fused_end_ = 0;  // where the fused phones returned so far end
 };
 
 }  // namespace

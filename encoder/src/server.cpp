@@ -21,6 +21,7 @@
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
+#include "facecast/encoder/mouth_estimator.hpp"
 
 namespace facecast::encoder {
 
@@ -82,6 +83,17 @@ PocketSphinxOptions live_recognizer_options(const ServerOptions& o,
     PocketSphinxOptions p = o.recognizer;
     p.transcript = transcript;
     return p;
+}
+
+std::unique_ptr<PhoneRecognizer> make_live_recognizer(const ServerOptions& o,
+                                                      const std::optional<std::string>& transcript,
+                                                      const std::string& lang) {
+    std::unique_ptr<PhoneRecognizer> r =
+        make_pocketsphinx_recognizer(live_recognizer_options(o, transcript));
+    const bool fuse =
+        o.mouth_estimator == "on" || (o.mouth_estimator == "auto" && lang == "zh" && !transcript);
+    if (fuse) r = make_mouth_fused_recognizer(std::move(r));
+    return r;
 }
 
 int live_latency_ms(const ServerOptions& o) {
@@ -373,9 +385,8 @@ class RoomWorker {
     void start_audio(const wire::Start& s) {
         begin_session();
         converter_ = std::make_unique<InputConverter>(s);
-        speech_ = std::make_unique<SpeechEncoder>(
-            make_pocketsphinx_recognizer(live_recognizer_options(opt_, s.text)),
-            live_speech_options(opt_, s.lang));
+        speech_ = std::make_unique<SpeechEncoder>(make_live_recognizer(opt_, s.text, s.lang),
+                                                  live_speech_options(opt_, s.lang));
         if (speech_->opus_pre_skip() != pre_skip_)
             throw std::logic_error("the Opus pre-skip differs from the one announced");
     }
@@ -1388,7 +1399,8 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
     if (!(o.viewer_queue_seconds > 0) || !(o.viewer_timeout_seconds > 0) ||
         !(o.intra_seconds > 0) || !(o.fps > 0) || o.lookahead_seconds < 0 ||
         o.recognizer.stability_lag_seconds < 0 || !(o.recognizer.decision_interval_seconds > 0) ||
-        !(o.max_wait_seconds >= 0))
+        !(o.max_wait_seconds >= 0) ||
+        (o.mouth_estimator != "auto" && o.mouth_estimator != "on" && o.mouth_estimator != "off"))
         throw std::invalid_argument("bad live settings");
     for (const auto& [room, token] : o.view_tokens)
         if (!wire::valid_room_name(room) || token.empty())

@@ -23,7 +23,7 @@ constexpr const char* kUsage =
     "                      [--decision-interval S]\n"
     "                      [--max-message BYTES] [--viewer-queue S] [--viewer-timeout S]\n"
     "                      [--max-connections N] [--settle-on-heard yes|no]\n"
-    "                      [--max-wait S] [--model DIR]\n"
+    "                      [--max-wait S] [--mouth-estimator auto|on|off] [--model DIR]\n"
     "                      [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n";
 
 Server* g_server = nullptr;
@@ -82,6 +82,8 @@ ServerOptions parse(int argc, char** argv) {
             o.viewer_timeout_seconds = args.number(0.5, 3600);
         else if (args.is("--max-connections"))
             o.max_connections = static_cast<std::size_t>(args.integer(1, 1000000));
+        else if (args.is("--mouth-estimator"))
+            o.mouth_estimator = args.choice({"auto", "on", "off"});
         else if (args.is("--settle-on-heard"))
             o.settle_on_heard = args.choice({"yes", "no"}) == "yes";
         else if (args.is("--max-wait"))

@@ -24,6 +24,7 @@
 #include "facecast/codec/fap.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/encoder/server.hpp"
@@ -486,6 +487,37 @@ TEST_CASE("at the default settings the face goes by the heard phone, close to th
     CHECK(hi - lo > 200);
     CHECK(jaw < 0.03 * (hi - lo));  // 7.7 FAPU of 608 on this recording
     CHECK(same < s.face.size());    // it is another face, or the setting does nothing
+}
+
+TEST_CASE("a Mandarin room fuses the mouth estimator with the phones, as facecast-encode does",
+          "[server]") {
+    // An English phone recognizer alone does not carry over to Mandarin; facecast-encode fuses
+    // the acoustic mouth estimator there, and a room must make the same face.
+    const SpeechSynthesis syn =
+        synthesize_speech("ma1 ma5 zai4 chu2 fang2 li3 zuo4 fan4.", "cmn-latn-pinyin", 160);
+    const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, 16000);
+    ServerOptions o = test_options();
+    o.viewer_queue_seconds = 60;
+    Server server(o);
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    publish_pcm(*pub, pcm, 0, "zh");
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    // What the server hears: 16-bit samples (the estimator, unlike PocketSphinx, sees the
+    // difference from the floats).
+    const std::vector<float> sent = wire::decode_pcm(s16(pcm), wire::PublishAudio::PcmS16le);
+    const Offline fused = offline(sent, o, "zh");
+    check_against(s, fused, true);
+    ServerOptions plain = o;
+    plain.mouth_estimator = "off";
+    const Offline naive = offline(sent, plain, "zh");
+    REQUIRE(naive.planes.size() == fused.planes.size());
+    std::size_t differ = 0;
+    for (std::size_t k = 0; k < fused.planes.size(); ++k)
+        differ += !(naive.planes[k].coded.reconstructed == fused.planes[k].coded.reconstructed);
+    CHECK(differ > fused.planes.size() / 10);  // the fusion is there: another face
 }
 
 TEST_CASE("with facecast-encode's settings the room carries what facecast-encode writes",

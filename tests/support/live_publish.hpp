@@ -35,10 +35,12 @@ inline std::vector<std::uint8_t> s16(std::span<const float> pcm) {
 
 // Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
 // (0: as fast as the server takes it).
-inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0) {
+inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0,
+                        const std::string& lang = "en") {
     wire::Start st;
     st.audio = wire::PublishAudio::PcmS16le;
     st.sample_rate = 16000;
+    st.lang = lang;
     pub.send(st);
     const std::size_t chunk = 1600;
     const auto t0 = std::chrono::steady_clock::now();
@@ -63,10 +65,10 @@ struct Offline {
     int pre_skip = 0;
     codec::FbaEncoderOptions fba;  // how the planes were coded (their quantisation steps)
 };
-inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o) {
-    SpeechEncoder enc(
-        encoder::make_pocketsphinx_recognizer(encoder::live_recognizer_options(o, std::nullopt)),
-        encoder::live_speech_options(o, "en"));
+inline Offline offline(const std::vector<float>& pcm, const ServerOptions& o,
+                       const std::string& lang = "en") {
+    SpeechEncoder enc(encoder::make_live_recognizer(o, std::nullopt, lang),
+                      encoder::live_speech_options(o, lang));
     Offline out;
     out.pre_skip = enc.opus_pre_skip();
     out.fba = enc.face().fba_options();

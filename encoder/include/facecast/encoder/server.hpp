@@ -63,6 +63,10 @@ struct ServerOptions {
     double max_wait_seconds = 0.10;
     double intra_seconds = 2.0;
     double fps = 25;
+    // The acoustic mouth estimator fused with the phones, as facecast-encode --mouth-estimator:
+    // "auto" for Mandarin phonetic decoding (an English phone recognizer alone does not carry
+    // over), "on", "off".
+    std::string mouth_estimator = "auto";
     // The recognizer (model paths, tuning, and its stability lag and decision interval, which
     // are shorter live than facecast-encode's); its transcript is set per session.
     PocketSphinxOptions recognizer = live_pocketsphinx_options();
@@ -83,6 +87,11 @@ SpeechEncoderOptions live_speech_options(const ServerOptions& options, const std
 FaceEncoderOptions live_face_options(const ServerOptions& options, const std::string& lang);
 PocketSphinxOptions live_recognizer_options(const ServerOptions& options,
                                             const std::optional<std::string>& transcript);
+// The recognizer a room runs for a session: PocketSphinx with live_recognizer_options(), fused
+// with the mouth estimator where mouth_estimator asks for it (as facecast-encode decides).
+std::unique_ptr<PhoneRecognizer> make_live_recognizer(const ServerOptions& options,
+                                                      const std::optional<std::string>& transcript,
+                                                      const std::string& lang);
 // The delay the server nominally adds (hello's latency_ms): the bound on waiting (max_wait with
 // settle_on_heard; otherwise the look-ahead), the stability lag, the recognizer's decision
 // interval and one frame.
