@@ -18,8 +18,14 @@ struct Rgb {
     std::uint8_t r, g, b;
 };
 
-constexpr std::array<Rgb, 8> kPalette{{{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
-                                       {255, 127, 14}, {23, 190, 207}, {140, 86, 75}, {227, 119, 194}}};
+constexpr std::array<Rgb, 8> kPalette{{{31, 119, 180},
+                                       {214, 39, 40},
+                                       {44, 160, 44},
+                                       {148, 103, 189},
+                                       {255, 127, 14},
+                                       {23, 190, 207},
+                                       {140, 86, 75},
+                                       {227, 119, 194}}};
 constexpr Rgb kInk{30, 30, 30};
 constexpr Rgb kGrid{225, 225, 225};
 
@@ -40,8 +46,11 @@ struct Drawing {
     std::vector<Line> lines;
     std::vector<Text> texts;
 
-    void line(double x0, double y0, double x1, double y1, Rgb c, double w = 1) { lines.push_back({{{x0, y0}, {x1, y1}}, c, w}); }
-    void text(double x, double y, const std::string& s, double size = 14, Rgb c = kInk, bool centred = false) {
+    void line(double x0, double y0, double x1, double y1, Rgb c, double w = 1) {
+        lines.push_back({{{x0, y0}, {x1, y1}}, c, w});
+    }
+    void text(double x, double y, const std::string& s, double size = 14, Rgb c = kInk,
+              bool centred = false) {
         texts.push_back({x, y, size, s, c, centred});
     }
 };
@@ -55,10 +64,14 @@ std::string hex(Rgb c) {
 std::string escape(const std::string& s) {
     std::string o;
     for (char c : s) {
-        if (c == '<') o += "&lt;";
-        else if (c == '>') o += "&gt;";
-        else if (c == '&') o += "&amp;";
-        else o += c;
+        if (c == '<')
+            o += "&lt;";
+        else if (c == '>')
+            o += "&gt;";
+        else if (c == '&')
+            o += "&amp;";
+        else
+            o += c;
     }
     return o;
 }
@@ -66,22 +79,26 @@ std::string escape(const std::string& s) {
 void write_svg(const std::filesystem::path& path, const Drawing& d) {
     std::ofstream out(path);
     if (!out) throw std::runtime_error(path.string() + ": cannot write the plot");
-    out << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << d.width << "\" height=\"" << d.height
-        << "\" font-family=\"DejaVu Sans, sans-serif\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+    out << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << d.width << "\" height=\""
+        << d.height
+        << "\" font-family=\"DejaVu Sans, sans-serif\">\n<rect width=\"100%\" height=\"100%\" "
+           "fill=\"white\"/>\n";
     for (const auto& l : d.lines) {
-        out << "<polyline fill=\"none\" stroke=\"" << hex(l.colour) << "\" stroke-width=\"" << l.width << "\" points=\"";
+        out << "<polyline fill=\"none\" stroke=\"" << hex(l.colour) << "\" stroke-width=\""
+            << l.width << "\" points=\"";
         for (const auto& [x, y] : l.points) out << x << ',' << y << ' ';
         out << "\"/>\n";
     }
     for (const auto& t : d.texts)
-        out << "<text x=\"" << t.x << "\" y=\"" << t.y << "\" font-size=\"" << t.size << "\" fill=\"" << hex(t.colour)
-            << "\"" << (t.centred ? " text-anchor=\"middle\"" : "") << ">" << escape(t.text) << "</text>\n";
+        out << "<text x=\"" << t.x << "\" y=\"" << t.y << "\" font-size=\"" << t.size
+            << "\" fill=\"" << hex(t.colour) << "\"" << (t.centred ? " text-anchor=\"middle\"" : "")
+            << ">" << escape(t.text) << "</text>\n";
     out << "</svg>\n";
     if (!out) throw std::runtime_error(path.string() + ": write error");
 }
 
 class Raster {
-public:
+  public:
     Raster(int w, int h) : w_(w), h_(h), px_(static_cast<std::size_t>(w) * h * 3, 255) {}
 
     void blend(int x, int y, Rgb c, double a) {
@@ -96,8 +113,10 @@ public:
     // A segment of the given width, with its edge softened by distance.
     void segment(double x0, double y0, double x1, double y1, Rgb c, double width) {
         const double r = width / 2 + 0.5;
-        const int minx = static_cast<int>(std::floor(std::min(x0, x1) - r)), maxx = static_cast<int>(std::ceil(std::max(x0, x1) + r));
-        const int miny = static_cast<int>(std::floor(std::min(y0, y1) - r)), maxy = static_cast<int>(std::ceil(std::max(y0, y1) + r));
+        const int minx = static_cast<int>(std::floor(std::min(x0, x1) - r)),
+                  maxx = static_cast<int>(std::ceil(std::max(x0, x1) + r));
+        const int miny = static_cast<int>(std::floor(std::min(y0, y1) - r)),
+                  maxy = static_cast<int>(std::ceil(std::max(y0, y1) + r));
         const double dx = x1 - x0, dy = y1 - y0, len2 = dx * dx + dy * dy;
         for (int y = std::max(miny, 0); y <= std::min(maxy, h_ - 1); ++y)
             for (int x = std::max(minx, 0); x <= std::min(maxx, w_ - 1); ++x) {
@@ -109,7 +128,8 @@ public:
             }
     }
 
-    void text(const stbtt_fontinfo* font, double x, double y, double size, const std::string& s, Rgb c, bool centred) {
+    void text(const stbtt_fontinfo* font, double x, double y, double size, const std::string& s,
+              Rgb c, bool centred) {
         if (!font) return;
         const float scale = stbtt_ScaleForPixelHeight(font, static_cast<float>(size));
         double width = 0;
@@ -142,7 +162,7 @@ public:
             throw std::runtime_error(path.string() + ": cannot write the PNG");
     }
 
-private:
+  private:
     int w_, h_;
     std::vector<std::uint8_t> px_;
 };
@@ -151,7 +171,8 @@ void write_png(const std::filesystem::path& path, const Drawing& d) {
     Raster r(d.width, d.height);
     for (const auto& l : d.lines)
         for (std::size_t i = 1; i < l.points.size(); ++i)
-            r.segment(l.points[i - 1].first, l.points[i - 1].second, l.points[i].first, l.points[i].second, l.colour, l.width);
+            r.segment(l.points[i - 1].first, l.points[i - 1].second, l.points[i].first,
+                      l.points[i].second, l.colour, l.width);
     // Text needs a font; without one the plot still shows the curves.
     std::vector<unsigned char> ttf;
     stbtt_fontinfo font{};
@@ -180,20 +201,22 @@ std::string fmt(double v, int decimals = 0) {
 
 }  // namespace
 
-void write_dominance_plot(const std::filesystem::path& path, const std::vector<VisemeSegment>& visemes,
-                          const DominanceParams& params, const codec::FapTrack& track, const PlotOptions& o) {
+void write_dominance_plot(const std::filesystem::path& path,
+                          const std::vector<VisemeSegment>& visemes, const DominanceParams& params,
+                          const codec::FapTrack& track, const PlotOptions& o) {
     const std::string ext = path.extension().string();
     if (ext != ".png" && ext != ".svg")
         throw std::runtime_error(path.string() + ": the plot must be a .png or .svg file");
     Drawing d{o.width, o.height, {}, {}};
     const double left = 80, right = o.width - 30.0;
-    const double top1 = 60, bottom1 = o.height * 0.40;      // dominance panel
+    const double top1 = 60, bottom1 = o.height * 0.40;               // dominance panel
     const double top2 = o.height * 0.50, bottom2 = o.height - 70.0;  // FAP panel
     double seconds = visemes.empty() ? 1.0 : codec::clock_seconds(visemes.back().end);
     seconds = std::max(0.1, std::min(seconds, o.max_seconds));
     auto xs = [&](double t) { return left + (right - left) * t / seconds; };
 
-    d.text(o.width / 2.0, 30, o.title.empty() ? "Dominance functions and FAP curves" : o.title, 18, kInk, true);
+    d.text(o.width / 2.0, 30, o.title.empty() ? "Dominance functions and FAP curves" : o.title, 18,
+           kInk, true);
     // Time axis grid, shared by both panels.
     for (double t = 0; t <= seconds + 1e-9; t += seconds > 4 ? 0.5 : 0.25) {
         d.line(xs(t), top1, xs(t), bottom1, kGrid);
@@ -204,13 +227,15 @@ void write_dominance_plot(const std::filesystem::path& path, const std::vector<V
 
     // Top panel: D_ip(t) of every instance for one FAP, as in equation 2 (0..1).
     const auto fk = std::find(params.faps.begin(), params.faps.end(), o.dominance_fap);
-    const std::size_t fi = fk == params.faps.end() ? 0 : static_cast<std::size_t>(fk - params.faps.begin());
+    const std::size_t fi =
+        fk == params.faps.end() ? 0 : static_cast<std::size_t>(fk - params.faps.begin());
     d.line(left, top1, left, bottom1, kInk);
     d.line(left, bottom1, right, bottom1, kInk);
     d.text(left - 10, top1 + 5, "1", 12, kInk, true);
     d.text(left - 10, bottom1 + 5, "0", 12, kInk, true);
-    d.text(left, top1 - 10, "dominance D(t) for FAP " + std::to_string(params.faps[fi]) + " " +
-                                std::string(codec::fap_info(params.faps[fi]).name),
+    d.text(left, top1 - 10,
+           "dominance D(t) for FAP " + std::to_string(params.faps[fi]) + " " +
+               std::string(codec::fap_info(params.faps[fi]).name),
            14);
     const auto instances = place_dominance(visemes, params.set);
     const std::int64_t end = codec::seconds_to_clock(seconds);
@@ -225,18 +250,23 @@ void write_dominance_plot(const std::filesystem::path& path, const std::vector<V
             l.points.emplace_back(left + px, bottom1 - v * (bottom1 - top1));
         }
         d.lines.push_back(std::move(l));
-        const std::string label = in.function == 0 ? "sil<" : f.viseme == 0 ? ">sil" : std::to_string(f.viseme);
+        const std::string label = in.function == 0 ? "sil<"
+                                  : f.viseme == 0  ? ">sil"
+                                                   : std::to_string(f.viseme);
         d.text(xs(codec::clock_seconds(in.centre)), top1 + 14, label, 11, kInk, true);
     }
 
     // Bottom panel: the FAP curves (equation 3), FAPU.
+    // The value range of what is shown.
     double lo = 0, hi = 1;
-    for (const auto& tf : track.frames)
+    for (const auto& tf : track.frames) {
+        if (codec::clock_seconds(codec::frame_time(tf.number, track.fps)) > seconds) continue;
         for (int f : o.faps)
             if (tf.faps.has(f)) {
                 lo = std::min(lo, static_cast<double>(tf.faps.value(f)));
                 hi = std::max(hi, static_cast<double>(tf.faps.value(f)));
             }
+    }
     auto ys = [&](double v) { return bottom2 - (v - lo) / (hi - lo) * (bottom2 - top2); };
     d.line(left, top2, left, bottom2, kInk);
     d.line(left, ys(0), right, ys(0), kGrid, 1);
@@ -255,17 +285,23 @@ void write_dominance_plot(const std::filesystem::path& path, const std::vector<V
         d.lines.push_back(std::move(l));
         const double lx = right - 230, ly = top2 + 18 + 18.0 * static_cast<double>(k);
         d.line(lx, ly - 5, lx + 24, ly - 5, c, 3);
-        d.text(lx + 30, ly, std::to_string(o.faps[k]) + " " + std::string(codec::fap_info(o.faps[k]).name), 13);
+        d.text(lx + 30, ly,
+               std::to_string(o.faps[k]) + " " + std::string(codec::fap_info(o.faps[k]).name), 13);
     }
     // Viseme names along the bottom panel.
     for (const VisemeSegment& v : visemes) {
         const double t = codec::clock_seconds((v.start + v.end) / 2);
         if (t > seconds) break;
-        d.line(xs(codec::clock_seconds(v.start)), bottom2 - 6, xs(codec::clock_seconds(v.start)), bottom2, kInk);
-        d.text(xs(t), bottom2 - 10, v.viseme == 0 ? "sil" : std::string(viseme_name(params.set, v.viseme)), 10, kInk, true);
+        d.line(xs(codec::clock_seconds(v.start)), bottom2 - 6, xs(codec::clock_seconds(v.start)),
+               bottom2, kInk);
+        d.text(xs(t), bottom2 - 10,
+               v.viseme == 0 ? "sil" : std::string(viseme_name(params.set, v.viseme)), 10, kInk,
+               true);
     }
-    if (ext == ".svg") write_svg(path, d);
-    else write_png(path, d);
+    if (ext == ".svg")
+        write_svg(path, d);
+    else
+        write_png(path, d);
 }
 
 }  // namespace facecast::encoder

@@ -128,15 +128,18 @@ class Outputs {
         }
     }
 
-    // The Ogg and .fap files are written as the planes come; only what --fba and --plot write at
-    // the end is kept, so that an hour of audio runs in the memory of a minute.
+    // The Ogg and .fap files are written as the planes come; only what --fba writes at the end
+    // (and the seconds --plot shows) is kept, so that an hour of audio runs in the memory of a
+    // minute.
     void add(const std::vector<OpusPacket>& audio, const std::vector<FacePlane>& face) {
         for (const OpusPacket& p : audio) ogg_.write_opus_packet(p.data, p.end_time);
         for (const FacePlane& p : face) {
             ogg_.write_fba_bits(p.bits, p.time);
             if (!args_.fba.empty()) codec::append_bits(fba_, p.bits);
             if (fap_) fap_->write(p.frame);
-            if (!args_.plot.empty()) track_.frames.push_back(p.frame);
+            // The plot shows the first PlotOptions::max_seconds only: keep no more.
+            if (!args_.plot.empty() && codec::clock_seconds(p.time) <= PlotOptions{}.max_seconds)
+                track_.frames.push_back(p.frame);
             ++frames_;
             last_time_ = p.time;
             events_ += p.coded.events.size();
