@@ -1142,6 +1142,10 @@ class FusedRecognizer final : public PhoneRecognizer {
 
 }  // namespace
 
+bool wants_mouth_estimator(std::string_view setting, std::string_view lang, bool aligned) {
+    return setting == "on" || (setting == "auto" && lang == "zh" && !aligned);
+}
+
 std::unique_ptr<PhoneRecognizer> make_mouth_fused_recognizer(
     std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model) {
     if (!base) throw std::invalid_argument("make_mouth_fused_recognizer: no base recognizer");

@@ -76,14 +76,7 @@ struct FaceEncoder::Impl {
         if (mapper.held()) open.push_back(*mapper.held());
         if (heard && opt.settle_on_heard && heard->end > heard->start &&
             (open.empty() ? heard->start >= 0 : heard->start == open.back().end)) {
-            // A phone of several visemes: its first part, which lasts at least its share.
-            std::vector<VisemePart> parts = visemes_of(heard->phone, phone_set, opt.viseme_set);
-            if (parts.empty()) parts = {{mapper.current_viseme(), 1.0}};
-            const double share = parts.size() == 1 ? 1.0 : parts.front().share;
-            const VisemeSegment v{
-                parts.front().viseme, heard->start,
-                heard->start + static_cast<std::int64_t>(
-                                   static_cast<double>(heard->end - heard->start) * share)};
+            const VisemeSegment v = mapper.opening(*heard);
             if (!open.empty() && open.back().viseme == v.viseme)
                 open.back().end = std::max(open.back().end, v.end);
             else if (v.end > v.start)
@@ -95,6 +88,13 @@ struct FaceEncoder::Impl {
             open.push_back({0, open.back().end, open.back().end});
         }
         model.set_open(open, heard_until);
+    }
+
+    void push_segments(const std::vector<VisemeSegment>& segments) {
+        for (const VisemeSegment& v : segments) {
+            visemes.push_back(v);
+            model.push(v);
+        }
     }
 
     void code_frames() {
@@ -138,10 +138,7 @@ void FaceEncoder::push(const PhoneSequence& phones, const std::optional<PhoneSeg
     if (m.finished) throw std::logic_error("FaceEncoder::push after finish()");
     // The mapper holds the last segment back until the next viseme begins: the face does not
     // depend on how the phones come in pieces.
-    for (const VisemeSegment& v : m.mapper.push(phones)) {
-        m.visemes.push_back(v);
-        m.model.push(v);
-    }
+    m.push_segments(m.mapper.push(phones));
     m.open_segments(heard);
     m.code_frames();
 }
@@ -150,10 +147,7 @@ void FaceEncoder::finish() {
     Impl& m = *impl_;
     if (m.finished) return;
     m.finished = true;
-    for (const VisemeSegment& v : m.mapper.finish()) {
-        m.visemes.push_back(v);
-        m.model.push(v);
-    }
+    m.push_segments(m.mapper.finish());
     m.model.finish();
     m.code_frames();
 }
@@ -206,7 +200,7 @@ void SpeechEncoder::push(std::span<const float> pcm) {
     Impl& m = *impl_;
     m.recognizer->push(pcm);
     for (OpusPacket& p : m.opus.push(pcm)) m.out.audio.push_back(std::move(p));
-    PhoneSequence phones = m.recognizer->take_final();
+    PhoneSequence phones = m.recognizer->take_final();  // before heard(), which follows it
     m.feed(std::move(phones), m.recognizer->heard());
 }
 

@@ -591,6 +591,10 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
 
   private:
     bool aligning() const { return options_.transcript.has_value(); }
+    // Samples at rate_ to the 48 kHz clock, rounded.
+    std::int64_t to_clock(std::int64_t t) const {
+        return (t * codec::kClockRate + rate_ / 2) / rate_;
+    }
     void load_words();
     void add_dictionary_word(const std::string& name, const std::string& phones);
     std::string output_phone(const std::string& model_phone) const;
@@ -1034,8 +1038,7 @@ void PocketSphinxRecognizer::commit_partial() {
 
 std::optional<PhoneSegment> PocketSphinxRecognizer::heard() const {
     if (!heard_ || heard_->start != committed_end_) return std::nullopt;
-    auto clock = [this](std::int64_t t) { return (t * codec::kClockRate + rate_ / 2) / rate_; };
-    return PhoneSegment{heard_->phone, clock(heard_->start), clock(heard_->end), 1.0f};
+    return PhoneSegment{heard_->phone, to_clock(heard_->start), to_clock(heard_->end), 1.0f};
 }
 
 // Makes `segs` final: what the earlier commits of this utterance already cover is skipped, the
@@ -1180,9 +1183,8 @@ void PocketSphinxRecognizer::set_grammar() {
 PhoneSequence PocketSphinxRecognizer::take_final() {
     PhoneSequence result;
     result.reserve(out_.size());
-    auto clock = [this](std::int64_t t) { return (t * codec::kClockRate + rate_ / 2) / rate_; };
     for (const Seg& s : out_) {
-        const std::int64_t a = clock(s.start), b = clock(s.end);
+        const std::int64_t a = to_clock(s.start), b = to_clock(s.end);
         if (b > a) result.push_back(PhoneSegment{s.phone, a, b, 1.0f});
     }
     out_.clear();

@@ -34,7 +34,7 @@ using SteadyClock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr int kRecognizerRate = 16000;
+constexpr int kRecognizerRate = 16000;  // PocketSphinx's rate, and Opus wideband input
 
 // 64 random bits in hex: which server instance a viewer is talking to.
 std::string new_instance_id() {
@@ -43,7 +43,7 @@ std::string new_instance_id() {
     char b[17];
     std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
     return b;
-}  // PocketSphinx's rate, and Opus wideband input
+}
 
 VisemeSet viseme_set_for(const std::string& lang) {
     return lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4;
@@ -90,9 +90,8 @@ std::unique_ptr<PhoneRecognizer> make_live_recognizer(const ServerOptions& o,
                                                       const std::string& lang) {
     std::unique_ptr<PhoneRecognizer> r =
         make_pocketsphinx_recognizer(live_recognizer_options(o, transcript));
-    const bool fuse =
-        o.mouth_estimator == "on" || (o.mouth_estimator == "auto" && lang == "zh" && !transcript);
-    if (fuse) r = make_mouth_fused_recognizer(std::move(r));
+    if (wants_mouth_estimator(o.mouth_estimator, lang, transcript.has_value()))
+        r = make_mouth_fused_recognizer(std::move(r));
     return r;
 }
 

@@ -465,11 +465,24 @@ void VisemeMapper::add(int viseme, std::int64_t start, std::int64_t end,
     held_ = VisemeSegment{viseme, start, end};
 }
 
+std::vector<VisemePart> VisemeMapper::parts_of(const std::string& phone) const {
+    std::vector<VisemePart> parts = visemes_of(phone, from_, to_);
+    if (parts.empty()) parts = {{current_viseme(), 1.0}};
+    return parts;
+}
+
+VisemeSegment VisemeMapper::opening(const PhoneSegment& p) const {
+    const std::vector<VisemePart> parts = parts_of(p.phone);
+    const double share = parts.size() == 1 ? 1.0 : parts.front().share;
+    // Rounded down: push() rounds the split of the whole phone, which lasts as long or longer.
+    return {parts.front().viseme, p.start,
+            p.start + static_cast<std::int64_t>(static_cast<double>(p.end - p.start) * share)};
+}
+
 std::vector<VisemeSegment> VisemeMapper::push(const PhoneSequence& phones) {
     std::vector<VisemeSegment> out;
     for (const PhoneSegment& p : phones) {
-        std::vector<VisemePart> parts = visemes_of(p.phone, from_, to_);
-        if (parts.empty()) parts = {{current_viseme(), 1.0}};
+        const std::vector<VisemePart> parts = parts_of(p.phone);
         std::int64_t at = p.start;
         const double dur = static_cast<double>(p.end - p.start);
         double done = 0;

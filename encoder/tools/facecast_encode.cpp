@@ -264,11 +264,9 @@ int encode_wav(const Args& a) {
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus.input_rate = kRate;
-    // The English recognizer alone does not carry over to Mandarin: there the acoustic mouth
-    // estimator is fused with its phones (auto). Aligned phones need no help.
-    const bool fuse = a.mouth == "on" || (a.mouth == "auto" && a.lang == "zh" && a.text.empty());
     std::unique_ptr<PhoneRecognizer> recognizer = make_pocketsphinx_recognizer(ps);
-    if (fuse) recognizer = make_mouth_fused_recognizer(std::move(recognizer));
+    if (wants_mouth_estimator(a.mouth, a.lang, !a.text.empty()))
+        recognizer = make_mouth_fused_recognizer(std::move(recognizer));
     SpeechEncoder enc(std::move(recognizer), so);
     Outputs out(a, enc.face(), enc.opus_pre_skip());
     LevelMeter levels;

@@ -241,4 +241,9 @@ PhoneSequence fuse_mouth(const PhoneSequence& phones, PhoneSet set,
 std::unique_ptr<PhoneRecognizer> make_mouth_fused_recognizer(
     std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model = nullptr);
 
+// Whether the encoders fuse the estimator with the phones (facecast-encode --mouth-estimator,
+// ServerOptions::mouth_estimator): "on"; "off"; "auto" for Mandarin phonetic decoding, where an
+// English phone recognizer alone does not carry over (aligned phones need no help).
+bool wants_mouth_estimator(std::string_view setting, std::string_view lang, bool aligned);
+
 }  // namespace facecast::encoder

@@ -73,10 +73,14 @@ class VisemeMapper {
     const std::optional<VisemeSegment>& held() const { return held_; }
     // The viseme an unknown phone would get now (the held one's, silence at the start).
     int current_viseme() const { return held_ ? held_->viseme : 0; }
+    // The segment a phone still being heard begins with, if it came next: its first viseme,
+    // lasting at least its share of the phone as heard so far.
+    VisemeSegment opening(const PhoneSegment& phone) const;
     // The segment held back, as complete; the mapper is then ready for a new stream.
     std::vector<VisemeSegment> finish();
 
   private:
+    std::vector<VisemePart> parts_of(const std::string& phone) const;
     void add(int viseme, std::int64_t start, std::int64_t end, std::vector<VisemeSegment>& out);
     PhoneSet from_;
     VisemeSet to_;
