@@ -31,6 +31,20 @@ DominanceParams two_fap_params() {
     return q;
 }
 
+// Tells the model segment s as a live stream hears it, every 10 ms, lasting at least until that
+// moment (an open segment), then pushes it. take(frames, now, pushed) gets what each step
+// settles; now is the moment heard, or s.end once s is pushed.
+template <class Take>
+void hear_then_push(DominanceModel& live, const VisemeSegment& s, Take&& take) {
+    for (std::int64_t now = s.start + ms(10); now < s.end; now += ms(10)) {
+        const VisemeSegment heard{s.viseme, s.start, now};
+        live.set_open(std::span(&heard, 1));
+        take(live.take_frames(), now, false);
+    }
+    live.push(s);
+    take(live.take_frames(), s.end, true);
+}
+
 }  // namespace
 
 TEST_CASE("equation 2: exponential decay with separate rates before and after the centre",
@@ -129,22 +143,21 @@ TEST_CASE("open segments settle frames before their segment ends, as the offline
     std::size_t early = 0, in_pauses = 0;
     std::int64_t known = 0;
     for (const VisemeSegment& s : v) {
-        for (std::int64_t now = s.start + ms(10); now < s.end; now += ms(10)) {
-            const VisemeSegment heard{s.viseme, s.start, now};
-            live.set_open(std::span(&heard, 1));
-            for (auto& f : live.take_frames()) {
-                const std::int64_t t = codec::frame_time(f.number, opt.fps);
-                CHECK(t + live.lookahead() <= now);
-                if (t + live.lookahead() > known) {
-                    ++early;
-                    in_pauses += s.viseme == 0;
-                }
-                got.push_back(f);
-            }
-        }
-        live.push(s);
+        hear_then_push(live, s,
+                       [&](std::vector<codec::TrackFrame> frames, std::int64_t now, bool pushed) {
+                           for (auto& f : frames) {
+                               const std::int64_t t = codec::frame_time(f.number, opt.fps);
+                               if (!pushed) {
+                                   CHECK(t + live.lookahead() <= now);
+                                   if (t + live.lookahead() > known) {
+                                       ++early;
+                                       in_pauses += s.viseme == 0;
+                                   }
+                               }
+                               got.push_back(f);
+                           }
+                       });
         known = s.end;
-        for (auto& f : live.take_frames()) got.push_back(f);
     }
     live.finish();
     for (auto& f : live.take_frames()) got.push_back(f);
@@ -165,25 +178,19 @@ TEST_CASE("with max_wait, no frame waits longer than that behind what has been h
     DominanceModel live(p, opt);
     std::int64_t next = 0;
     std::size_t differ = 0, frames = 0;
-    for (const VisemeSegment& s : v) {
-        for (std::int64_t now = s.start + ms(10); now < s.end; now += ms(10)) {
-            const VisemeSegment heard{s.viseme, s.start, now};
-            live.set_open(std::span(&heard, 1));
-            for (auto& f : live.take_frames()) {
-                REQUIRE(f.number == next);
-                differ += !(f == offline.frames[static_cast<std::size_t>(next)]);
-                ++next;
-                ++frames;
-            }
-            // The next frame is not yet due.
-            CHECK(codec::frame_time(next, opt.fps) + ms(100) > now);
-        }
-        live.push(s);
-        for (auto& f : live.take_frames()) {
-            REQUIRE(f.number == next++);
-            ++frames;
-        }
-    }
+    for (const VisemeSegment& s : v)
+        hear_then_push(live, s,
+                       [&](std::vector<codec::TrackFrame> got, std::int64_t now, bool pushed) {
+                           for (auto& f : got) {
+                               REQUIRE(f.number == next);
+                               if (!pushed)
+                                   differ += !(f == offline.frames[static_cast<std::size_t>(next)]);
+                               ++next;
+                               ++frames;
+                           }
+                           // The next frame is not yet due.
+                           if (!pushed) CHECK(codec::frame_time(next, opt.fps) + ms(100) > now);
+                       });
     // Frames sent before they settle take the heard segment as ending where it is heard: some
     // differ from the offline track, most do not.
     CHECK(differ > 0);

@@ -161,14 +161,8 @@ TEST_CASE("the player reconnects when the server goes and comes back; the next s
     {
         // The first session is cut off: the server goes away in the middle of it.
         auto pub = publisher(port);
-        wire::Start st;
-        st.audio = wire::PublishAudio::PcmS16le;
-        st.sample_rate = 16000;
-        pub->send(st);
-        const std::size_t half = pcm.size() / 2;
-        for (std::size_t at = 0; at + 1600 <= half; at += 1600)
-            pub->send_binary(wire::encode_publish_audio(
-                static_cast<std::int64_t>(at) * 3, test::s16(std::span(pcm).subspan(at, 1600))));
+        test::start_pcm(*pub);
+        test::send_pcm(*pub, pcm, 0, pcm.size() / 2);
         REQUIRE(f.until(room, [&] { return f.frames.size() >= 25; }));
         server.reset();
         REQUIRE(f.until(
@@ -220,22 +214,12 @@ TEST_CASE("a player that comes back late into a restarted server's session sees 
     player::LiveRoom room(room_options(port, 0.1, 0.5));
     const std::vector<float> pcm = encoder::read_audio_file(kWav, 16000);
     const std::size_t half = pcm.size() / 2;
-    auto start = [](encoder::LiveClient& pub) {
-        wire::Start st;
-        st.audio = wire::PublishAudio::PcmS16le;
-        st.sample_rate = 16000;
-        pub.send(st);
-    };
-    auto send = [&](encoder::LiveClient& pub, std::size_t from, std::size_t to) {
-        for (std::size_t at = from; at + 1600 <= to; at += 1600)
-            pub.send_binary(wire::encode_publish_audio(
-                static_cast<std::int64_t>(at) * 3, test::s16(std::span(pcm).subspan(at, 1600))));
-    };
     Followed f;
     {
         auto pub = publisher(port);
-        start(*pub);
-        send(*pub, 0, pcm.size() / 4);  // a quarter: the old session stops early on its clock
+        test::start_pcm(*pub);
+        test::send_pcm(*pub, pcm, 0,
+                       pcm.size() / 4);  // a quarter: the old session stops early on its clock
         REQUIRE(f.until(room, [&] { return f.frames.size() >= 10; }));
         server.reset();
         REQUIRE(f.until(
@@ -245,15 +229,15 @@ TEST_CASE("a player that comes back late into a restarted server's session sees 
     server = std::make_unique<encoder::Server>(options(port));
     server->start();
     auto pub = publisher(port);
-    start(*pub);
-    send(*pub, 0, half);
+    test::start_pcm(*pub);
+    test::send_pcm(*pub, pcm, 0, half);
     // The room is not polled meanwhile: it comes back once the new session is well past the
     // old one's end on its clock.
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));
     REQUIRE(f.until(
         room, [&] { return room.connected(); }, 10));
     const std::size_t before = f.frames.size();
-    send(*pub, half, pcm.size());
+    test::send_pcm(*pub, pcm, half, pcm.size());
     pub->send(wire::Stop{});
     REQUIRE(f.until(room, [&] { return f.ended > 0; }));
     REQUIRE(f.frames.size() > before);

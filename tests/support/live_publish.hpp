@@ -33,15 +33,28 @@ inline std::vector<std::uint8_t> s16(std::span<const float> pcm) {
     return wire::encode_pcm(pcm, wire::PublishAudio::PcmS16le);
 }
 
-// Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
-// (0: as fast as the server takes it).
-inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0,
-                        const std::string& lang = "en") {
+// Starts a session of 16-bit PCM at 16 kHz.
+inline void start_pcm(encoder::LiveClient& pub, const std::string& lang = "en") {
     wire::Start st;
     st.audio = wire::PublishAudio::PcmS16le;
     st.sample_rate = 16000;
     st.lang = lang;
     pub.send(st);
+}
+
+// Sends the whole 100 ms messages of pcm[from, to) at once, each stamped with its place in pcm.
+inline void send_pcm(encoder::LiveClient& pub, std::span<const float> pcm, std::size_t from,
+                     std::size_t to) {
+    for (std::size_t at = from; at + 1600 <= to; at += 1600)
+        pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
+                                                   s16(pcm.subspan(at, 1600))));
+}
+
+// Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
+// (0: as fast as the server takes it).
+inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0,
+                        const std::string& lang = "en") {
+    start_pcm(pub, lang);
     const std::size_t chunk = 1600;
     const auto t0 = std::chrono::steady_clock::now();
     for (std::size_t at = 0; at < pcm.size(); at += chunk) {
