@@ -210,7 +210,6 @@ Camera Camera::framing(const formats::HeadAsset& head, float aspect, float fill)
     X(PFNGLGETPROGRAMINFOLOGPROC, GetProgramInfoLog)                           \
     X(PFNGLUSEPROGRAMPROC, UseProgram)                                         \
     X(PFNGLGETUNIFORMLOCATIONPROC, GetUniformLocation)                         \
-    X(PFNGLUNIFORM1IPROC, Uniform1i)                                           \
     X(PFNGLUNIFORM1FPROC, Uniform1f)                                           \
     X(PFNGLUNIFORM3FVPROC, Uniform3fv)                                         \
     X(PFNGLUNIFORM4FVPROC, Uniform4fv)                                         \
