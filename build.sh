@@ -17,15 +17,21 @@ PACKAGES=(
   gzip zstd time
   # encoder: recognizer, text-to-speech, audio files, resampling, Opus, Ogg, JSON, PNG
   libpocketsphinx-dev pocketsphinx-en-us pocketsphinx-testdata
-  libespeak-ng-dev espeak-ng-data
+  libespeak-ng-dev espeak-ng-data espeak-ng
+  # real human Mandarin (the mouth estimator's training and held-out tests)
+  gcin-voice
   libsndfile1-dev libsoxr-dev
   libopus-dev libopusfile-dev libopusenc-dev libogg-dev
   nlohmann-json3-dev libstb-dev fonts-dejavu-core
+  # the live server and the player's live source
+  libwebsockets-dev
   # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
   libdraco-dev draco libtinygltf-dev libglm-dev zlib1g-dev
   libegl-dev libgl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
   # the window player's test: an X server without a screen
   xvfb xauth
+  # the web client: its FBA decoder in WebAssembly, node for its build and tests, Chromium
+  emscripten nodejs chromium
   # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
 )
