@@ -4,6 +4,7 @@
 #   ./build.sh test   the same set-up, then every test (Release, and the unit tests under ASan+UBSan)
 #   ./build.sh build  install and build only
 #   ./build.sh bench  build, then run the benchmarks (bench/run.sh)
+#   ./build.sh package  build, then a Debian package of it (cpack -G DEB -> build/package/)
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -34,6 +35,8 @@ PACKAGES=(
   emscripten nodejs chromium
   # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
+  # the package check (tests/tools/check_packages.py) and the .deb (dpkg-shlibdeps)
+  python3 dpkg-dev
 )
 
 log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }
@@ -54,16 +57,28 @@ install_missing() {
   "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
 }
 
+# The Release build, the web client (build/web) and the data folder (build/share/facecast) with it.
 build_release() {
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
   cmake --build build -j "$JOBS"
-  log "web client (web/build.sh -> build/web)"
-  bash web/build.sh build/web
+}
+
+# Every Debian package the build, the tools and the tests used must be one build.sh installs
+# (or one that such a package pulls in): a package installed by hand breaks a fresh machine.
+check_packages() {
+  log "the packages the build used are all in build.sh's list (tests/tools/check_packages.py)"
+  python3 tests/tools/check_packages.py --build build
+}
+
+build_package() {
+  log "Debian package (cpack -G DEB -> build/package)"
+  (cd build && cpack -G DEB -B package >/dev/null)
+  ls build/package/*.deb
 }
 
 build_sanitized() {
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DFACECAST_SANITIZE=ON \
-        -DFACECAST_BUILD_BENCH=OFF >/dev/null
+        -DFACECAST_BUILD_BENCH=OFF -DFACECAST_BUILD_WEB=OFF >/dev/null
   cmake --build build-asan -j "$JOBS"
 }
 
@@ -85,12 +100,14 @@ run_demo() {
 run_fuzz() {
   log "fuzz targets (libFuzzer, ASan+UBSan), ${FUZZ_SECONDS:-22} s each"
   CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-        -DFACECAST_FUZZ=ON -DFACECAST_BUILD_TESTS=OFF -DFACECAST_BUILD_BENCH=OFF >/dev/null
+        -DFACECAST_FUZZ=ON -DFACECAST_BUILD_TESTS=OFF -DFACECAST_BUILD_BENCH=OFF \
+        -DFACECAST_BUILD_WEB=OFF >/dev/null
   cmake --build build-fuzz -j "$JOBS" --target fuzz
   conformance/fuzz/run.sh --build build-fuzz --seconds "${FUZZ_SECONDS:-22}"
 }
 
 run_tests() {
+  check_packages
   log "tests (Release)"
   ctest --test-dir build --output-on-failure -j "$JOBS"
   log "web client end to end in headless Chromium (web/test/browser_test.mjs)"
@@ -113,5 +130,6 @@ case "${1:-}" in
   test)  install_missing; build_release; run_tests ;;
   build) install_missing; build_release ;;
   bench) install_missing; build_release; bench/run.sh ;;
-  *) echo "usage: $0 demo|test|build|bench" >&2; exit 2 ;;
+  package) install_missing; build_release; build_package ;;
+  *) echo "usage: $0 demo|test|build|bench|package" >&2; exit 2 ;;
 esac

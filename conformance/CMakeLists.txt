@@ -13,7 +13,11 @@ target_link_libraries(facecast_conformance PUBLIC facecast::codec facecast::form
 
 add_executable(facecast-conform tools/facecast_conform.cpp)
 target_link_libraries(facecast-conform PRIVATE facecast::conformance facecast::cli)
-target_compile_definitions(facecast-conform PRIVATE FACECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+install(TARGETS facecast-conform)
+# The suite (conformance/testcases): facecast-conform run's default, found under the data folder
+# (share/facecast/conformance; in the build tree a link to the source's cases).
+file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR}/testcases ${FACECAST_BUILD_DATA_DIR}/conformance SYMBOLIC)
+install(DIRECTORY testcases/ DESTINATION ${FACECAST_INSTALL_DATA_DIR}/conformance)
 
 # Writes conformance/testcases (a developer tool: it uses the encoder library for Opus).
 add_executable(facecast-make-testcases tools/make_testcases.cpp)

@@ -40,9 +40,15 @@ target_link_libraries(facecast_encoder
   PUBLIC facecast::codec facecast::formats
   PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS PkgConfig::STB
           nlohmann_json::nlohmann_json websockets_shared)
-# Where the shipped model data lives (dominance parameters, mouth estimator), for tools run from
-# the build tree; installed copies would go beside the binaries.
-target_compile_definitions(facecast_encoder PRIVATE FACECAST_ENCODER_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+# The shipped models (dominance parameters, the mouth estimator) go into the build tree's data
+# folder, which mirrors the installed one (data_dir.hpp): found beside the executables at run
+# time, never through a path compiled in. Copied at configure time, again whenever one changes.
+file(GLOB FACECAST_MODEL_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/*.json)
+foreach(model IN LISTS FACECAST_MODEL_FILES)
+  get_filename_component(name ${model} NAME)
+  configure_file(${model} ${FACECAST_BUILD_DATA_DIR}/models/${name} COPYONLY)
+endforeach()
+install(FILES ${FACECAST_MODEL_FILES} DESTINATION ${FACECAST_INSTALL_DATA_DIR}/models)
 
 add_executable(facecast-encode tools/facecast_encode.cpp)
 target_link_libraries(facecast-encode PRIVATE facecast::encoder facecast::cli)
@@ -56,3 +62,4 @@ add_executable(facecast-serve tools/facecast_serve.cpp)
 target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::cli)
 add_executable(facecast-publish tools/facecast_publish.cpp)
 target_link_libraries(facecast-publish PRIVATE facecast::encoder facecast::cli)
+install(TARGETS facecast-encode facecast-fit facecast-train-mouth facecast-serve facecast-publish)

@@ -5,6 +5,7 @@ pkg_check_modules(OGG REQUIRED IMPORTED_TARGET ogg)
 find_package(draco CONFIG REQUIRED)
 
 add_library(facecast_formats
+  src/data_dir.cpp
   src/fap_file.cpp
   src/fba_file.cpp
   src/ogg_container.cpp
@@ -21,3 +22,4 @@ target_include_directories(facecast_formats SYSTEM PRIVATE /usr/include/stb /usr
 
 add_executable(facecast-fba tools/facecast_fba.cpp)
 target_link_libraries(facecast-fba PRIVATE facecast::formats facecast::cli)
+install(TARGETS facecast-fba)

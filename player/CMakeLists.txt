@@ -26,7 +26,6 @@ target_include_directories(facecast_player PUBLIC include PRIVATE src)
 target_link_libraries(facecast_player
   PUBLIC facecast::codec facecast::formats
   PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB websockets_shared)
-target_compile_definitions(facecast_player PRIVATE FACECAST_PLAYER_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 # The ICT-FaceKit builder reads .gz files.
 find_package(ZLIB REQUIRED)
 target_link_libraries(facecast_player PRIVATE ZLIB::ZLIB)
@@ -36,3 +35,11 @@ add_executable(facecast-head tools/facecast_head.cpp)
 target_link_libraries(facecast-head PRIVATE facecast::player facecast::cli)
 add_executable(facecast-play tools/facecast_play.cpp)
 target_link_libraries(facecast-play PRIVATE facecast::player facecast::cli)
+install(TARGETS facecast-head facecast-play)
+
+# The default head as a file, for the install (P/share/facecast/head.glb) and the web client.
+add_custom_command(OUTPUT ${FACECAST_BUILD_DATA_DIR}/head.glb
+  COMMAND facecast-head default -o ${FACECAST_BUILD_DATA_DIR}/head.glb
+  DEPENDS facecast-head COMMENT "facecast-head default -> share/facecast/head.glb")
+add_custom_target(facecast_default_head ALL DEPENDS ${FACECAST_BUILD_DATA_DIR}/head.glb)
+install(FILES ${FACECAST_BUILD_DATA_DIR}/head.glb DESTINATION ${FACECAST_INSTALL_DATA_DIR})

@@ -117,6 +117,18 @@ add_test(NAME facecast_web_wasm_conform
 set_tests_properties(facecast_web_wasm_conform PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
   ENVIRONMENT "FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web")
 
+# An installed facecast and its Debian package, run from another folder (needs the web client).
+add_test(NAME facecast_install_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
+set_tests_properties(facecast_install_cli PROPERTIES LABELS "install;cli" TIMEOUT 300)
+# The package check (tests/tools/check_packages.py, which ./build.sh test runs before the tests)
+# fails, naming the package, when one that the build uses is taken out of build.sh's list.
+add_test(NAME check_packages_names_a_missing_package
+  COMMAND sh -c "python3 '${CMAKE_CURRENT_SOURCE_DIR}/tools/check_packages.py' --build '${CMAKE_BINARY_DIR}' --without libwebsockets-dev; test $? -eq 1"
+  )
+set_tests_properties(check_packages_names_a_missing_package PROPERTIES LABELS install
+  PASS_REGULAR_EXPRESSION "not installed by build.sh: .*libwebsockets-dev \\(/usr/include/libwebsockets.h\\)")
+
 # catch_discover_tests splits a test name at ';' into two ctest tests that each match nothing
 # and pass without running anything: keep ';' out of test names.
 add_test(NAME test_names_have_no_semicolons

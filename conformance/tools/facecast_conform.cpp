@@ -1,6 +1,4 @@
 // facecast-conform: check a stream's conformance, or run the conformance suite against a decoder.
-#include <unistd.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -9,6 +7,7 @@
 #include "facecast/cli/args.hpp"
 #include "facecast/conformance/checker.hpp"
 #include "facecast/conformance/suite.hpp"
+#include "facecast/formats/data_dir.hpp"
 
 namespace {
 
@@ -22,17 +21,10 @@ constexpr const char* kUsage =
     "  facecast-conform check FILE.fba|FILE.ogg [--json]\n"
     "      every finding with its frame, byte and bit offset; exit 0 only when conforming\n"
     "  facecast-conform run [--decoder 'CMD {input} {output}'] [CASES_DIR]\n"
-    "      runs the suite (default conformance/testcases) against a decoder command that writes\n"
+    "      runs the suite (default: the installed one, share/facecast/conformance) against a "
+    "decoder command that writes\n"
     "      a .fap of the planes as coded (default: facecast-fba decode {input} {output} "
     "--as-coded)\n";
-
-std::filesystem::path self_dir() {
-    char buf[4096];
-    const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
-    if (n <= 0) return ".";
-    buf[n] = 0;
-    return std::filesystem::path(buf).parent_path();
-}
 
 int check(cli::ArgReader& args) {
     std::string file;
@@ -60,10 +52,9 @@ int check(cli::ArgReader& args) {
 }
 
 int run_cases(cli::ArgReader& args) {
-    std::string decoder =
-        (self_dir() / "facecast-fba").string() + " decode {input} {output} --as-coded";
-    std::filesystem::path cases =
-        std::filesystem::path(FACECAST_SOURCE_DIR) / "conformance/testcases";
+    std::string decoder = (formats::executable_dir() / "facecast-fba").string() +
+                          " decode {input} {output} --as-coded";
+    std::filesystem::path cases = formats::data_dir() / "conformance";
     while (args.next()) {
         if (args.is("--decoder"))
             decoder = args.value();

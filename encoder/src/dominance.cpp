@@ -1,5 +1,7 @@
 #include "facecast/encoder/dominance.hpp"
 
+#include "facecast/formats/data_dir.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -117,8 +119,7 @@ void save_dominance_params(const std::filesystem::path& path, const DominancePar
 }
 
 std::filesystem::path default_dominance_params_path(VisemeSet set) {
-    return std::filesystem::path(FACECAST_ENCODER_DATA_DIR) /
-           (std::string("dominance-") + std::string(to_string(set)) + ".json");
+    return formats::data_file("models/dominance-" + std::string(to_string(set)) + ".json");
 }
 
 DominanceParams default_dominance_params(VisemeSet set) {

@@ -1,5 +1,7 @@
 #include "facecast/encoder/mouth_estimator.hpp"
 
+#include "facecast/formats/data_dir.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -649,7 +651,7 @@ void save_mouth_model(const std::filesystem::path& path, const MouthModel& m) {
 }
 
 std::filesystem::path default_mouth_model_path() {
-    return std::filesystem::path(FACECAST_ENCODER_DATA_DIR) / "mouth-estimator.json";
+    return formats::data_file("models/mouth-estimator.json");
 }
 
 std::shared_ptr<const MouthModel> default_mouth_model() {

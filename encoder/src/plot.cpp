@@ -173,19 +173,15 @@ void write_png(const std::filesystem::path& path, const Drawing& d) {
         for (std::size_t i = 1; i < l.points.size(); ++i)
             r.segment(l.points[i - 1].first, l.points[i - 1].second, l.points[i].first,
                       l.points[i].second, l.colour, l.width);
-    // Text needs a font; without one the plot still shows the curves.
+    // Text needs a font (fonts-dejavu-core, which build.sh and the package install); without
+    // one the plot still shows the curves.
     std::vector<unsigned char> ttf;
     stbtt_fontinfo font{};
     const stbtt_fontinfo* fp = nullptr;
-    for (const char* f : {"/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-                          "/usr/share/fonts/truetype/dejavu/DejaVuSansCondensed.ttf"}) {
-        std::ifstream in(f, std::ios::binary);
-        if (!in) continue;
+    if (std::ifstream in("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", std::ios::binary); in) {
         ttf.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-        if (stbtt_InitFont(&font, ttf.data(), stbtt_GetFontOffsetForIndex(ttf.data(), 0))) {
+        if (stbtt_InitFont(&font, ttf.data(), stbtt_GetFontOffsetForIndex(ttf.data(), 0)))
             fp = &font;
-            break;
-        }
     }
     for (const auto& t : d.texts) r.text(fp, t.x, t.y, t.size, t.text, t.colour, t.centred);
     r.save(path);

@@ -3,10 +3,12 @@
 #include <csignal>
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
 #include <string>
 
 #include "facecast/cli/args.hpp"
 #include "facecast/encoder/server.hpp"
+#include "facecast/formats/data_dir.hpp"
 
 namespace {
 
@@ -115,6 +117,16 @@ ServerOptions parse(int argc, char** argv) {
             std::strftime(stamp, sizeof stamp, "%F %T", std::gmtime(&now));
             std::fprintf(stderr, "%s %s\n", stamp, line.c_str());
         };
+    if (o.web_root.empty()) {
+        // The web client it was built or installed with (share/facecast/web beside bin/).
+        const std::filesystem::path web = formats::data_dir() / "web";
+        std::error_code ec;
+        if (std::filesystem::is_regular_file(web / "index.html", ec))
+            o.web_root = web;
+        else if (!quiet)
+            std::fprintf(stderr, "%s: no web client at %s: GET / answers 404 (--web-root DIR)\n",
+                         kName, web.string().c_str());
+    }
     return o;
 }
 

@@ -45,7 +45,8 @@ struct DominanceParams {
 // and what is wrong.
 DominanceParams load_dominance_params(const std::filesystem::path& path);
 void save_dominance_params(const std::filesystem::path& path, const DominanceParams& params);
-// The shipped defaults (encoder/data/dominance-<set>.json).
+// The shipped defaults (encoder/data/dominance-<set>.json, found at run time as
+// models/dominance-<set>.json of formats/data_dir.hpp's data folder).
 DominanceParams default_dominance_params(VisemeSet set);
 std::filesystem::path default_dominance_params_path(VisemeSet set);
 

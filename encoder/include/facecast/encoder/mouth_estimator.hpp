@@ -149,7 +149,8 @@ void validate_mouth_model(const MouthModel& model, const std::string& what);
 // features other than the ones this build computes.
 MouthModel load_mouth_model(const std::filesystem::path& path);
 void save_mouth_model(const std::filesystem::path& path, const MouthModel& model);
-// The shipped model (encoder/data/mouth-estimator.json), loaded once.
+// The shipped model (encoder/data/mouth-estimator.json, found at run time as
+// models/mouth-estimator.json of formats/data_dir.hpp's data folder), loaded once.
 std::shared_ptr<const MouthModel> default_mouth_model();
 std::filesystem::path default_mouth_model_path();
 
