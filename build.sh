@@ -28,7 +28,7 @@ PACKAGES=(
   libwebsockets-dev
   # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
   libdraco-dev draco libtinygltf-dev libglm-dev zlib1g-dev
-  libegl-dev libgl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
+  libegl-dev libgl-dev libopengl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
   # the window player's test: an X server without a screen
   xvfb xauth
   # the web client: its FBA decoder in WebAssembly, node for its build and tests, Chromium
