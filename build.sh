@@ -35,8 +35,9 @@ PACKAGES=(
   emscripten nodejs chromium
   # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
-  # the package check (tests/tools/check_packages.py) and the .deb (dpkg-shlibdeps)
-  python3 dpkg-dev
+  # the package check (tests/tools/check_packages.py) and the .deb (dpkg-shlibdeps; file, which
+  # CPack's DEB generator runs)
+  python3 dpkg-dev file
 )
 
 log() { printf '\033[1m[build.sh]\033[0m %s\n' "$*" >&2; }
