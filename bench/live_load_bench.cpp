@@ -33,80 +33,18 @@
 #include "facecast/formats/wire.hpp"
 #include "facecast/player/live_source.hpp"
 #include "live_publish_realtime.hpp"
+#include "server_process.hpp"
 
 namespace {
 
 using namespace facecast;
+using bench::ProcSample;
+using bench::sample;
 using namespace facecast::encoder;
 namespace wire = facecast::formats::wire;
 using Clock = std::chrono::steady_clock;
 
 const std::filesystem::path kData = "/usr/share/pocketsphinx/test/data/librivox";
-
-encoder::Server* g_server = nullptr;
-extern "C" void on_term(int) {
-    if (g_server) g_server->stop();
-}
-
-// The child: a server until SIGTERM; its port on `port_fd`, its stats on `stats_fd` at the end.
-[[noreturn]] void serve(int port_fd, int stats_fd) {
-    try {
-        ServerOptions o;
-        o.bind = "127.0.0.1";
-        o.port = 0;
-        o.publish_token = "bench";
-        Server server(o);
-        g_server = &server;
-        signal(SIGTERM, on_term);
-        const int port = server.port();
-        if (write(port_fd, &port, sizeof port) != sizeof port) _exit(1);
-        server.run();
-        const ServerStats s = server.stats();
-        char line[512];
-        const int n = std::snprintf(
-            line, sizeof line,
-            "connections %llu, media messages sent %llu, skips %llu, dropped %llu, "
-            "peak queued %zu bytes (one viewer %zu)",
-            static_cast<unsigned long long>(s.connections),
-            static_cast<unsigned long long>(s.media_sent), static_cast<unsigned long long>(s.skips),
-            static_cast<unsigned long long>(s.dropped_not_reading), s.peak_queued_bytes,
-            s.peak_viewer_queue_bytes);
-        if (write(stats_fd, line, static_cast<std::size_t>(n)) < 0) _exit(1);
-        g_server = nullptr;
-    } catch (const std::exception& e) {
-        std::fprintf(stderr, "server: %s\n", e.what());
-        _exit(1);
-    }
-    _exit(0);
-}
-
-struct ProcSample {
-    double t = 0;    // seconds since the start
-    double cpu = 0;  // seconds of CPU (user + system) so far
-    long rss_kb = 0;
-};
-
-ProcSample sample(pid_t pid, Clock::time_point t0) {
-    ProcSample s;
-    s.t = std::chrono::duration<double>(Clock::now() - t0).count();
-    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-    std::string all((std::istreambuf_iterator<char>(stat)), {});
-    const auto close = all.rfind(')');
-    if (close != std::string::npos) {
-        std::istringstream in(all.substr(close + 2));
-        std::string f;
-        std::vector<std::string> fields;
-        while (in >> f) fields.push_back(f);
-        // After the name: state(0) ... utime(11) stime(12)
-        if (fields.size() > 12)
-            s.cpu = (std::stod(fields[11]) + std::stod(fields[12])) /
-                    static_cast<double>(sysconf(_SC_CLK_TCK));
-    }
-    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
-    for (std::string line; std::getline(status, line);)
-        if (line.rfind("VmRSS:", 0) == 0) s.rss_kb = std::stol(line.substr(6));
-    return s;
-}
 
 double pct(std::vector<double>& v, double p) {
     if (v.empty()) return NAN;
@@ -131,19 +69,15 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    int port_pipe[2], stats_pipe[2];
-    if (pipe(port_pipe) != 0 || pipe(stats_pipe) != 0) return 1;
-    const pid_t child = fork();  // before any thread exists
-    if (child < 0) return 1;
-    if (child == 0) serve(port_pipe[1], stats_pipe[1]);
-    int port = 0;
-    if (read(port_pipe[0], &port, sizeof port) != sizeof port) {
-        std::fprintf(stderr, "the server did not start\n");
-        return 1;
-    }
-    const std::string url = "ws://127.0.0.1:" + std::to_string(port) + "/room/load";
     int rc = 0;
     try {
+        ServerOptions o;
+        o.bind = "127.0.0.1";
+        o.port = 0;
+        o.publish_token = "bench";
+        bench::ServerProcess server(o);  // before any thread exists
+        const pid_t child = server.pid();
+        const std::string url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/load";
         // The speech: the five sentences, looped to `seconds`.
         std::vector<float> one;
         for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
@@ -251,11 +185,8 @@ int main(int argc, char** argv) {
         std::size_t lost = 0;
         for (const Seen& s : seen) lost += most_frames - s.frames;
 
-        kill(child, SIGTERM);
-        char stats[512] = {};
-        const ssize_t n = read(stats_pipe[0], stats, sizeof stats - 1);
-        int status = 0;
-        waitpid(child, &status, 0);
+        server.stop();
+        const ServerStats st = server.stats();
 
         std::printf(
             "%d viewers, %.0f s of speech (one session), connected in %.2f s; %zu of %d viewers "
@@ -271,7 +202,13 @@ int main(int argc, char** argv) {
         std::printf("| %zu .. %zu | %zu | %zu | %zu .. %zu | %zu | %.0f / %.0f / %.0f / %.0f |\n\n",
                     least_frames, most_frames, lost, gaps, least_packets, most_packets, skips,
                     pct(latency, 50), pct(latency, 90), pct(latency, 99), pct(latency, 100));
-        std::printf("Server process (%s):\n\n", n > 0 ? stats : "no stats");
+        std::printf(
+            "Server process (connections %llu, media messages sent %llu, skips %llu, dropped "
+            "%llu, peak queued %zu bytes (one viewer %zu)):\n\n",
+            static_cast<unsigned long long>(st.connections),
+            static_cast<unsigned long long>(st.media_sent), static_cast<unsigned long long>(st.skips),
+            static_cast<unsigned long long>(st.dropped_not_reading), st.peak_queued_bytes,
+            st.peak_viewer_queue_bytes);
         std::printf(
             "| time (s) | CPU since previous row (%% of one core) | RSS (MB) "
             "|\n|---:|---:|---:|\n");
@@ -285,8 +222,6 @@ int main(int argc, char** argv) {
         if (lost || gaps || skips) rc = 3;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "facecast-bench-live-load: %s\n", e.what());
-        kill(child, SIGTERM);
-        waitpid(child, nullptr, 0);
         rc = 1;
     }
     return rc;

@@ -8,6 +8,7 @@ add_library(facecast_formats
   src/data_dir.cpp
   src/fap_file.cpp
   src/fba_file.cpp
+  src/input_file.cpp
   src/ogg_container.cpp
   src/head.cpp
   src/tiny_gltf_impl.cpp

@@ -66,6 +66,7 @@ facecast_test(facecast_encoder_tests
     encoder/evaluation_test.cpp
     encoder/pipeline_test.cpp
     encoder/server_test.cpp
+    encoder/server_attack_test.cpp
   LIBS facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 # The command-line tools, run as a user would.
@@ -116,6 +117,12 @@ add_test(NAME facecast_web_wasm_conform
           ${CMAKE_SOURCE_DIR}/conformance/testcases)
 set_tests_properties(facecast_web_wasm_conform PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
   ENVIRONMENT "FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web")
+
+# Every tool given a directory, a FIFO, /dev/null, an unreadable file, bytes to escape, and
+# inputs too large to hold under ulimit -v (so not under ASan, which reserves terabytes).
+add_test(NAME facecast_bad_inputs_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/bad_inputs_test.sh ${CMAKE_BINARY_DIR}/bin)
+set_tests_properties(facecast_bad_inputs_cli PROPERTIES LABELS cli TIMEOUT 300)
 
 # An installed facecast and its Debian package, run from another folder (needs the web client).
 add_test(NAME facecast_install_cli

@@ -120,16 +120,20 @@ FapTrack fill_skipped_frames(const FapTrack& track) {
     for (std::size_t k = 0; k < f.size(); ++k) {
         out.frames.push_back(f[k]);
         if (k + 1 == f.size()) break;
-        const TrackFrame& a = f[k];
-        const TrackFrame& b = f[k + 1];
-        for (std::int64_t n = a.number + 1; n < b.number; ++n) {
-            TrackFrame t{n, a.faps};
-            for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap)
-                if (a.faps.has(fap) && b.faps.has(fap))
-                    t.faps.values[static_cast<std::size_t>(fap)] =
-                        interpolate(a.faps.value(fap), b.faps.value(fap), a.number, b.number, n);
-            out.frames.push_back(t);
-        }
+        for (TrackFrame& t : frames_between(f[k], f[k + 1])) out.frames.push_back(std::move(t));
+    }
+    return out;
+}
+
+std::vector<TrackFrame> frames_between(const TrackFrame& a, const TrackFrame& b) {
+    std::vector<TrackFrame> out;
+    for (std::int64_t n = a.number + 1; n < b.number; ++n) {
+        TrackFrame t{n, a.faps};
+        for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap)
+            if (a.faps.has(fap) && b.faps.has(fap))
+                t.faps.values[static_cast<std::size_t>(fap)] =
+                    interpolate(a.faps.value(fap), b.faps.value(fap), a.number, b.number, n);
+        out.push_back(t);
     }
     return out;
 }

@@ -421,8 +421,9 @@ std::vector<FbaFrame> decode_stream(std::span<const std::uint8_t> stream,
     FbaDecoder d(options);
     d.push(stream);
     d.finish();
+    // Not reserved from the stream's size: a hostile length would ask for memory no valid
+    // stream needs (a frame is ~0.4 kB in memory, a plane can be under a byte on the wire).
     std::vector<FbaFrame> frames;
-    frames.reserve(stream.size() / 4);  // a plane takes at least 6 bits; most take more
     while (auto f = d.next()) frames.push_back(std::move(*f));
     return frames;
 }

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "facecast/conformance/suite.hpp"
+#include "facecast/formats/input_file.hpp"
 
 namespace facecast::conformance {
 namespace {
@@ -51,8 +52,7 @@ void compress(std::array<std::uint32_t, 8>& h, const std::uint8_t* block) {
 }  // namespace
 
 std::string sha256_file(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(path.string() + ": cannot open");
+    std::ifstream in = formats::open_input_file(path);
     std::array<std::uint32_t, 8> h{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
                                    0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
     std::vector<std::uint8_t> buf(1 << 16);

@@ -1,4 +1,5 @@
 #include "facecast/encoder/audio.hpp"
+#include "facecast/formats/input_file.hpp"
 
 #include <sndfile.h>
 #include <soxr.h>
@@ -195,16 +196,13 @@ struct AudioFileReader::Impl {
 
 AudioFileReader::AudioFileReader(const std::filesystem::path& path, int target_rate) {
     check_rate(target_rate, "target rate");
+    try {
+        formats::check_input_file(path);  // not missing, a directory, a FIFO or a device
+    } catch (const std::runtime_error& e) {
+        throw AudioError(e.what());
+    }
     std::error_code ec;
-    const auto status = std::filesystem::status(path, ec);
-    if (!std::filesystem::exists(status)) {
-        throw AudioError(path.string() + ": cannot open: no such file");
-    }
-    if (std::filesystem::is_directory(status)) {
-        throw AudioError(path.string() + ": cannot open: it is a directory, not a sound file");
-    }
-    if (std::filesystem::is_regular_file(status) && std::filesystem::file_size(path, ec) == 0 &&
-        !ec) {
+    if (std::filesystem::file_size(path, ec) == 0 && !ec) {
         throw AudioError(path.string() + ": holds no samples (the file is empty)");
     }
     SF_INFO sf{};

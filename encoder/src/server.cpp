@@ -984,7 +984,9 @@ struct Server::Impl {
             written += m->size();
             media += m->media;
         }
-        if (written > 0) c.last_progress = SteadyClock::now();
+        // Progress is catching up, not taking a message now and then: a viewer that reads less
+        // than the stream (a byte a second) never empties its queue, and is dropped.
+        if (written > 0 && c.queue.empty()) c.last_progress = SteadyClock::now();
         if (media > 0) update_stats([&](ServerStats& s) { s.media_sent += media; });
         if (c.closing && c.queue.empty()) {
             const std::string& r = c.close_reason;
@@ -1398,7 +1400,7 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
     if (!(o.viewer_queue_seconds > 0) || !(o.viewer_timeout_seconds > 0) ||
         !(o.intra_seconds > 0) || !(o.fps > 0) || o.lookahead_seconds < 0 ||
         o.recognizer.stability_lag_seconds < 0 || !(o.recognizer.decision_interval_seconds > 0) ||
-        !(o.max_wait_seconds >= 0) ||
+        !(o.max_wait_seconds >= 0) || !(o.handshake_timeout_seconds > 0) ||
         (o.mouth_estimator != "auto" && o.mouth_estimator != "on" && o.mouth_estimator != "off"))
         throw std::invalid_argument("bad live settings");
     for (const auto& [room, token] : o.view_tokens)
@@ -1424,8 +1426,15 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
     info.iface = o.bind.empty() ? nullptr : o.bind.c_str();
     info.protocols = m.protocols;
     info.user = &m;
-    info.max_http_header_pool = 256;
-    info.timeout_secs = 10;
+    info.max_http_header_pool =
+        static_cast<unsigned short>(std::clamp<std::size_t>(o.http_header_pool, 1, 65535));
+    // A connection gets handshake_timeout_seconds to send its request (lws's network timeout)
+    // and to use the HTTP header buffer it holds (one of max_http_header_pool) before it is
+    // closed: otherwise the buffers wait 10 s, and a few hundred silent connections hold them.
+    const auto handshake =
+        static_cast<unsigned>(std::max(1.0, std::ceil(o.handshake_timeout_seconds)));
+    info.timeout_secs = handshake;
+    info.timeout_secs_ah_idle = handshake;
     if (!o.bind.empty() && o.bind.find(':') == std::string::npos)
         info.options |= LWS_SERVER_OPTION_DISABLE_IPV6;
     std::string cert, key;

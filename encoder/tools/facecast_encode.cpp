@@ -20,6 +20,7 @@
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/formats/fap_file.hpp"
 #include "facecast/formats/fba_file.hpp"
+#include "facecast/formats/input_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
 
 namespace {
@@ -67,7 +68,7 @@ Args parse(int argc, char** argv) {
         else if (args.is("--text"))
             a.text = args.value();
         else if (args.is("--text-file"))
-            a.text = cli::read_text_file(args.value(), "text file");
+            a.text = formats::read_text_file(args.value());
         else if (args.is("--lang"))
             a.lang = args.choice({"en", "zh"});
         else if (args.is("--fps"))

@@ -9,6 +9,7 @@
 #include "facecast/cli/args.hpp"
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/data_dir.hpp"
+#include "facecast/formats/input_file.hpp"
 
 namespace {
 
@@ -36,7 +37,7 @@ extern "C" void on_signal(int) {
 
 // The token, without the line end an editor leaves.
 std::string read_token_file(const std::string& path) {
-    std::string t = cli::read_text_file(path, "token file");
+    std::string t = formats::read_text_file(path);
     while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
     if (t.empty()) throw std::runtime_error(path + ": the token file is empty");
     return t;
@@ -115,7 +116,7 @@ ServerOptions parse(int argc, char** argv) {
             const std::time_t now = std::time(nullptr);
             char stamp[32];
             std::strftime(stamp, sizeof stamp, "%F %T", std::gmtime(&now));
-            std::fprintf(stderr, "%s %s\n", stamp, line.c_str());
+            std::fprintf(stderr, "%s %s\n", stamp, cli::printable(line).c_str());
         };
     if (o.web_root.empty()) {
         // The web client it was built or installed with (share/facecast/web beside bin/).

@@ -1,4 +1,5 @@
 #include "facecast/formats/fap_file.hpp"
+#include "facecast/formats/input_file.hpp"
 
 #include <charconv>
 #include <cmath>
@@ -285,7 +286,9 @@ FapFile Parser::parse() {
 }  // namespace
 
 FapParseError::FapParseError(std::string source, int line, std::string message)
-    : std::runtime_error(source + ":" + std::to_string(line) + ": " + message),
+    // Line 0: the file as a whole (it cannot be opened, it is empty).
+    : std::runtime_error(source + (line > 0 ? ":" + std::to_string(line) : std::string()) + ": " +
+                         message),
       source_(std::move(source)),
       line_(line),
       message_(std::move(message)) {}
@@ -295,13 +298,18 @@ FapFile parse_fap(std::string_view text, const FapReadOptions& options) {
 }
 
 FapFile read_fap_file(const std::filesystem::path& path, const FapReadOptions& options) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw FapParseError(path.string(), 0, "cannot open the file");
-    std::ostringstream ss;
-    ss << in.rdbuf();
+    std::string text;
+    try {
+        text = read_text_file(path);
+    } catch (const std::runtime_error& e) {
+        // The reason without the path, which FapParseError puts in front.
+        const std::string what = e.what(), prefix = path.string() + ": ";
+        throw FapParseError(path.string(), 0,
+                            what.starts_with(prefix) ? what.substr(prefix.size()) : what);
+    }
     FapReadOptions o = options;
     if (o.source_name.empty()) o.source_name = path.string();
-    return parse_fap(ss.str(), o);
+    return parse_fap(text, o);
 }
 
 namespace {

@@ -9,15 +9,6 @@
 
 namespace facecast::formats {
 
-std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(path.string() + ": cannot open: " + std::strerror(errno));
-    std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                    std::istreambuf_iterator<char>());
-    if (in.bad()) throw std::runtime_error(path.string() + ": read error");
-    return bytes;
-}
-
 void write_binary_file(const std::filesystem::path& path, const std::vector<std::uint8_t>& bytes) {
     std::ofstream out(path, std::ios::binary | std::ios::trunc);
     if (!out) throw std::runtime_error(path.string() + ": cannot create: " + std::strerror(errno));
@@ -35,12 +26,58 @@ codec::FapTrack track_from_planes(const std::vector<codec::FbaFrame>& planes, do
     return track;
 }
 
+FacePlaneReader::FacePlaneReader(const std::filesystem::path& path) {
+    raw_ = open_input_file(path);
+    file_size_ = std::filesystem::file_size(path);
+    char magic[4] = {};
+    raw_.read(magic, 4);
+    const bool ogg = raw_.gcount() == 4 && std::memcmp(magic, "OggS", 4) == 0;
+    raw_.clear();
+    raw_.seekg(0);
+    if (!ogg) return;
+    raw_.close();
+    ogg_ = std::make_unique<OggReader>(path);
+    if (!ogg_->fba()) throw std::runtime_error(path.string() + ": the Ogg file has no FBA stream");
+}
+
+FacePlaneReader::~FacePlaneReader() = default;
+FacePlaneReader::FacePlaneReader(FacePlaneReader&&) noexcept = default;
+FacePlaneReader& FacePlaneReader::operator=(FacePlaneReader&&) noexcept = default;
+
+bool FacePlaneReader::feed() {
+    if (ogg_) {
+        while (auto p = ogg_->next())
+            if (p->kind == OggPacket::Kind::Fba) {
+                decoder_.push_bits(p->data, p->bit_count);
+                return true;
+            }
+        return false;
+    }
+    std::uint8_t chunk[1 << 16];
+    raw_.read(reinterpret_cast<char*>(chunk), sizeof chunk);
+    const auto n = static_cast<std::size_t>(raw_.gcount());
+    if (n == 0) return false;
+    decoder_.push(std::span<const std::uint8_t>(chunk, n));
+    return true;
+}
+
+std::optional<codec::FbaFrame> FacePlaneReader::next() {
+    for (;;) {
+        if (auto f = decoder_.next()) return f;
+        if (finished_) return std::nullopt;
+        if (!feed()) {
+            decoder_.finish();
+            finished_ = true;
+        }
+    }
+}
+
 namespace {
 
-codec::FapTrack decode_to_track(const std::vector<std::uint8_t>& bytes,
-                                const std::filesystem::path& path,
-                                std::vector<codec::FbaFrame>* planes) {
-    std::vector<codec::FbaFrame> decoded = codec::decode_stream(bytes);
+codec::FapTrack read_planes(FacePlaneReader reader, const std::filesystem::path& path,
+                            std::vector<codec::FbaFrame>* planes) {
+    std::vector<codec::FbaFrame> decoded;
+    while (auto p = reader.next()) decoded.push_back(std::move(*p));
     double fps = 25.0;
     for (const codec::FbaFrame& p : decoded)
         if (p.frame_rate) {
@@ -57,7 +94,7 @@ codec::FapTrack decode_to_track(const std::vector<std::uint8_t>& bytes,
 
 codec::FapTrack read_fba_file(const std::filesystem::path& path,
                               std::vector<codec::FbaFrame>* planes) {
-    return decode_to_track(read_binary_file(path), path, planes);
+    return read_planes(FacePlaneReader(path), path, planes);
 }
 
 std::vector<std::uint8_t> read_face_stream(const std::filesystem::path& path) {
@@ -74,7 +111,7 @@ std::vector<std::uint8_t> read_face_stream(const std::filesystem::path& path) {
 
 codec::FapTrack read_face_track(const std::filesystem::path& path,
                                 std::vector<codec::FbaFrame>* planes) {
-    return decode_to_track(read_face_stream(path), path, planes);
+    return read_planes(FacePlaneReader(path), path, planes);
 }
 
 void write_fba_file(const std::filesystem::path& path, const codec::FapTrack& track,

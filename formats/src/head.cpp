@@ -1,6 +1,7 @@
 // The head asset on disk: glTF 2.0 binary, Draco-compressed primitives, FACECAST_face_animation.
 // The schema is in formats/README.md ("Head asset").
 #include "facecast/formats/head.hpp"
+#include "facecast/formats/input_file.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -1401,12 +1402,7 @@ HeadAsset decode_head(std::span<const std::uint8_t> glb, const std::string& name
 }
 
 HeadAsset read_head(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(path.string() + ": cannot open");
-    std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                    std::istreambuf_iterator<char>());
-    if (in.bad()) throw std::runtime_error(path.string() + ": read error");
-    return decode_head(bytes, path.string());
+    return decode_head(read_binary_file(path), path.string());
 }
 
 // =============================================================================================
@@ -1924,10 +1920,7 @@ void add_mesh(const tinygltf::Model& model, int mesh_index, const Mat4& world, M
 
 MorphTargetMesh read_morph_target_mesh(const std::filesystem::path& path) {
     const std::string file = path.string();
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(file + ": cannot open");
-    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                          std::istreambuf_iterator<char>());
+    const std::vector<std::uint8_t> bytes = read_binary_file(path);
     const bool binary = bytes.size() >= 4 && le32(bytes, 0) == kGlbMagic;
     try {
         precheck_draco(path, bytes, binary);

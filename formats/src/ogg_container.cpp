@@ -1,5 +1,6 @@
 // Ogg: Opus (RFC 7845) + MPEG-4 FBA in one file. The mapping is in formats/README.md.
 #include "facecast/formats/ogg_container.hpp"
+#include "facecast/formats/input_file.hpp"
 
 #include <ogg/ogg.h>
 
@@ -975,9 +976,13 @@ struct OggReader::Impl {
 
 OggReader::OggReader(const std::filesystem::path& path) : impl_(std::make_unique<Impl>()) {
     impl_->name = path.string();
-    impl_->file = std::make_unique<std::ifstream>(path, std::ios::binary);
-    if (!*impl_->file)
-        throw OggError(path.string(), 0, std::string("cannot open: ") + std::strerror(errno));
+    try {
+        impl_->file = std::make_unique<std::ifstream>(open_input_file(path));
+    } catch (const std::runtime_error& e) {
+        const std::string what = e.what(), prefix = path.string() + ": ";
+        throw OggError(path.string(), 0,
+                       what.starts_with(prefix) ? what.substr(prefix.size()) : what);
+    }
     impl_->open();
 }
 

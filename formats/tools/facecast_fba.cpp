@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -175,6 +176,16 @@ int cmd_encode(cli::ArgReader& reader) {
     return 0;
 }
 
+// Runs body, naming the file in a corrupt stream's error (the decoder gives the bit offset).
+template <class Body>
+void with_stream_errors(const std::string& path, Body&& body) {
+    try {
+        body();
+    } catch (const codec::FbaError& e) {
+        throw std::runtime_error(path + ": " + e.what());
+    }
+}
+
 int cmd_decode(cli::ArgReader& reader) {
     bool fill = true;
     std::vector<std::string> args;  // IN.fba and OUT.fap
@@ -187,22 +198,32 @@ int cmd_decode(cli::ArgReader& reader) {
             args.push_back(reader.arg());
     }
     if (args.size() != 2) throw UsageError("decode needs IN.fba and OUT.fap");
-    codec::FapTrack track;
-    try {
-        track = formats::read_face_track(args[0]);
-    } catch (const codec::FbaError& e) {
-        throw std::runtime_error(args[0] + ": " + e.what());
-    }
-    // What a player shows: left-out FAPs derived (mirrored sides, the other lip contour) and
-    // skipped frames interpolated.
-    // --as-coded writes the planes exactly as the stream carries them.
-    if (fill) {
-        for (codec::TrackFrame& t : track.frames) codec::fill_derived(t.faps);
-        track = codec::fill_skipped_frames(track);
-    }
+    // Frame by frame, so a stream of any length decodes in bounded memory. What a player
+    // shows: left-out FAPs derived (mirrored sides, the other lip contour) and skipped frames
+    // interpolated; --as-coded writes the planes exactly as the stream carries them.
     formats::FapWriteOptions wo;
     wo.comment = "decoded by facecast-fba from " + args[0];
-    formats::write_fap_file(args[1], track, wo);
+    const std::string name = std::filesystem::path(args[0]).stem().string();
+    std::optional<formats::FapFileWriter> out;
+    std::optional<codec::TrackFrame> previous;
+    with_stream_errors(args[0], [&] {
+        formats::FacePlaneReader reader(args[0]);
+        while (auto plane = reader.next()) {
+            if (!out)
+                out.emplace(args[1], name, plane->frame_rate ? plane->frame_rate->hz() : 25.0, wo);
+            codec::TrackFrame frame{plane->number, plane->faps};
+            if (fill) {
+                codec::fill_derived(frame.faps);
+                if (previous)
+                    for (const codec::TrackFrame& between : codec::frames_between(*previous, frame))
+                        out->write(between);
+            }
+            out->write(frame);
+            previous = std::move(frame);
+        }
+    });
+    if (!out) out.emplace(args[1], name, 25.0, wo);
+    out->finish();
     return 0;
 }
 
@@ -249,46 +270,46 @@ int cmd_info(cli::ArgReader& reader) {
             std::printf("deviation   line %d: %s\n", d.line, d.what.c_str());
         return 0;
     }
-    const std::vector<std::uint8_t> bytes = formats::read_face_stream(path);
-    std::vector<codec::FbaFrame> planes;
-    try {
-        planes = codec::decode_stream(bytes);
-    } catch (const codec::FbaError& e) {
-        throw std::runtime_error(path + ": " + e.what());
-    }
+    // Plane by plane, so a stream of any length is described in bounded memory.
     codec::FapMask used;
-    std::size_t intra = 0;
+    std::size_t planes = 0, intra = 0;
     std::uint64_t min_bits = UINT64_MAX, max_bits = 0, total_bits = 0;
     double fps = 0;
-    for (const auto& p : planes) {
-        used |= p.faps.mask;
-        intra += p.intra;
-        min_bits = std::min(min_bits, p.bit_count);
-        max_bits = std::max(max_bits, p.bit_count);
-        total_bits += p.bit_count;
-        if (fps == 0 && p.frame_rate) fps = p.frame_rate->hz();
-    }
+    int fap_quant = 0;
+    std::int64_t frames = 0;
+    std::uint64_t file_size = 0;
+    with_stream_errors(path, [&] {
+        formats::FacePlaneReader reader(path);
+        file_size = reader.file_size();
+        while (auto p = reader.next()) {
+            if (planes++ == 0) fap_quant = p->fap_quant;
+            used |= p->faps.mask;
+            intra += p->intra;
+            min_bits = std::min(min_bits, p->bit_count);
+            max_bits = std::max(max_bits, p->bit_count);
+            total_bits += p->bit_count;
+            if (fps == 0 && p->frame_rate) fps = p->frame_rate->hz();
+            frames = p->number + 1 + p->skip_after;
+        }
+    });
     if (fps == 0) fps = 25;
-    const std::int64_t frames =
-        planes.empty() ? 0 : planes.back().number + 1 + planes.back().skip_after;
     const double secs = frames / fps;
     std::printf("file        %s\n", path.c_str());
-    std::printf("bytes       %zu\n", bytes.size());
-    std::printf("planes      %zu (%zu intra, %zu predictive)\n", planes.size(), intra,
-                planes.size() - intra);
+    std::printf("bytes       %llu\n", static_cast<unsigned long long>(file_size));
+    std::printf("planes      %zu (%zu intra, %zu predictive)\n", planes, intra, planes - intra);
     std::printf("frames      %lld (skipped %lld)\n", static_cast<long long>(frames),
-                static_cast<long long>(frames - static_cast<std::int64_t>(planes.size())));
+                static_cast<long long>(frames - static_cast<std::int64_t>(planes)));
     std::printf("fps         %g\n", fps);
     std::printf("duration    %.3f s\n", secs);
-    std::printf("fap_quant   %d\n", planes.empty() ? 0 : planes.front().fap_quant);
+    std::printf("fap_quant   %d\n", fap_quant);
     std::printf("FAPs used   %s (%zu)\n", fap_list(used).c_str(), used.count());
-    if (!planes.empty())
-        std::printf("bits/frame  mean %.1f, min %llu, max %llu\n",
-                    static_cast<double>(total_bits) / planes.size(),
-                    static_cast<unsigned long long>(min_bits),
-                    static_cast<unsigned long long>(max_bits));
-    std::printf("bitrate     %.3f kbit/s (whole file)\n",
-                secs > 0 ? bytes.size() * 8.0 / secs / 1000.0 : 0.0);
+    if (planes > 0)
+        std::printf(
+            "bits/frame  mean %.1f, min %llu, max %llu\n", static_cast<double>(total_bits) / planes,
+            static_cast<unsigned long long>(min_bits), static_cast<unsigned long long>(max_bits));
+    std::printf("bitrate     %.3f kbit/s (whole file), %.3f kbit/s (face planes)\n",
+                secs > 0 ? file_size * 8.0 / secs / 1000.0 : 0.0,
+                secs > 0 ? total_bits / secs / 1000.0 : 0.0);
     return 0;
 }
 

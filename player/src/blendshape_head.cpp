@@ -30,6 +30,7 @@
 #include <zlib.h>
 #endif
 
+#include "facecast/formats/input_file.hpp"
 #include "facecast/player/head_builder.hpp"
 
 namespace facecast::player {
@@ -64,15 +65,10 @@ double window(double t) {
 // ---------------------------------------------------------------------------------------------
 // Files: plain or gzip-compressed text.
 
-std::string read_plain(const std::filesystem::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    if (!in) throw std::runtime_error(p.string() + ": cannot open");
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string read_plain(const std::filesystem::path& p) { return formats::read_text_file(p); }
 
 std::string gunzip(const std::filesystem::path& p) {
+    formats::check_input_file(p);
 #if defined(FACECAST_HAVE_ZLIB)
     gzFile f = gzopen(p.c_str(), "rb");
     if (!f) throw std::runtime_error(p.string() + ": cannot open");

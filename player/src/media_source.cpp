@@ -1,4 +1,5 @@
 #include "facecast/player/media_source.hpp"
+#include "facecast/formats/input_file.hpp"
 
 #include <opus.h>
 #include <opusfile.h>
@@ -20,8 +21,7 @@ namespace facecast::player {
 namespace {
 
 std::string head_bytes(const std::filesystem::path& path, std::size_t n) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw MediaError(path.string() + ": cannot open the file");
+    std::ifstream in = formats::open_input_file(path);
     std::string s(n, '\0');
     in.read(s.data(), static_cast<std::streamsize>(n));
     s.resize(static_cast<std::size_t>(in.gcount()));
@@ -142,10 +142,7 @@ AudioClip OpusPacketDecoder::take() { return std::move(impl_->out); }
 
 AudioClip read_wav(const std::filesystem::path& path) {
     const std::string name = path.string();
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw MediaError(name + ": cannot open the file");
-    std::vector<unsigned char> b((std::istreambuf_iterator<char>(in)),
-                                 std::istreambuf_iterator<char>());
+    const std::vector<std::uint8_t> b = formats::read_binary_file(path);
     if (b.size() < 12 || std::memcmp(b.data(), "RIFF", 4) != 0 ||
         std::memcmp(b.data() + 8, "WAVE", 4) != 0)
         throw MediaError(name + ": not a RIFF/WAVE file");
@@ -336,8 +333,11 @@ Media open_ogg(const std::filesystem::path& path) {
 
 Media open_media(const std::filesystem::path& input, const MediaOptions& options) {
     const std::string name = input.string();
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(input, ec)) throw MediaError(name + ": no such file");
+    try {
+        formats::check_input_file(input);
+    } catch (const std::runtime_error& e) {
+        throw MediaError(e.what());
+    }
     Media m;
     switch (sniff(head_bytes(input, 16))) {
         case Kind::Ogg:

@@ -31,6 +31,7 @@
 #include "facecast/formats/ogg_container.hpp"
 #include "facecast/formats/wire.hpp"
 #include "live_publish.hpp"
+#include "live_server.hpp"
 
 using namespace facecast;
 using namespace facecast::encoder;
@@ -40,6 +41,7 @@ using test::Offline;
 using test::offline;
 using test::publish_pcm;
 using test::s16;
+using namespace facecast::test;
 
 // libwebsockets 4.1 does not free what OpenSSL loads for a TLS client context (the system's CA
 // store) when the context is destroyed; that is not ours to fix, so LeakSanitizer (the sanitizer
@@ -47,121 +49,6 @@ using test::s16;
 extern "C" const char* __lsan_default_suppressions() { return "leak:libcrypto.so\n"; }
 
 namespace {
-
-const std::string kWav =
-    "/usr/share/pocketsphinx/test/data/librivox/sense_and_sensibility_01_austen_64kb-0880.wav";
-const std::string kToken = "publish-secret";
-constexpr std::int64_t kSyncBound = codec::kClockRate * 15 / 1000;  // 15 ms
-
-ServerOptions test_options() {
-    ServerOptions o;
-    o.bind = "127.0.0.1";
-    o.port = 0;
-    o.publish_token = kToken;
-    // The decided phones alone, so that a room carries exactly what the offline encoder makes
-    // from the same audio (the tests compare bit for bit).
-    o.settle_on_heard = false;
-    if (std::getenv("FACECAST_TEST_LOG"))
-        o.log = [](const std::string& line) { std::fprintf(stderr, "server: %s\n", line.c_str()); };
-    return o;
-}
-
-std::string url(const Server& s, const std::string& room = "demo") {
-    return "ws://127.0.0.1:" + std::to_string(s.port()) + "/room/" + room;
-}
-
-std::unique_ptr<LiveClient> connect(const Server& s, const std::string& role,
-                                    const std::string& room = "demo",
-                                    const std::string& token = "") {
-    LiveClientOptions o;
-    o.url = url(s, room);
-    o.role = role;
-    o.token = token.empty() && role == "publish" ? kToken : token;
-    return std::make_unique<LiveClient>(o);
-}
-
-// One viewer's record of a room: what it decoded, in the order it came.
-struct Stream {
-    std::optional<wire::Hello> hello;
-    struct Face {
-        std::int64_t ts;
-        bool intra;
-        std::uint32_t frame;
-        codec::FapFrame decoded;
-    };
-    std::vector<Face> face;
-    std::vector<std::pair<std::int64_t, std::vector<std::uint8_t>>> audio;
-    std::vector<wire::PublisherMessage> states;
-    std::vector<wire::Skipped> skips;
-    std::optional<codec::FbaDecoder> decoder;
-    std::int64_t last_ts = -1;    // of any media
-    std::int64_t last_audio = 0;  // the end of the audio received so far
-    std::int64_t worst_sync = 0;  // largest |face time - audio end| when a face arrives
-    bool ordered = true;
-    bool first_face_intra = true;
-
-    void feed(const LiveClient::Message& m) {
-        if (!m.binary) {
-            const wire::Control c = wire::parse_control(std::string(m.data.begin(), m.data.end()),
-                                                        wire::Sender::Server);
-            if (const auto* h = std::get_if<wire::Hello>(&c)) hello = *h;
-            if (const auto* p = std::get_if<wire::PublisherMessage>(&c)) {
-                states.push_back(*p);
-                if (p->state == wire::PublisherState::Live) {  // the clock restarts
-                    last_ts = -1;
-                    last_audio = 0;
-                    decoder.reset();
-                }
-            }
-            if (const auto* s = std::get_if<wire::Skipped>(&c)) {
-                skips.push_back(*s);
-                decoder.reset();
-            }
-            return;
-        }
-        const wire::MediaView v = wire::parse_media(m.data, wire::Sender::Server);
-        if (v.header.timestamp < last_ts) ordered = false;
-        last_ts = v.header.timestamp;
-        if (v.type() == wire::MediaType::Audio) {
-            audio.emplace_back(v.header.timestamp,
-                               std::vector<std::uint8_t>(v.payload.begin(), v.payload.end()));
-            last_audio = v.header.timestamp;
-            return;
-        }
-        const wire::FacePayload f = wire::parse_face_payload(v.payload);
-        const bool intra = (v.header.flags & wire::kFlagIntra) != 0;
-        if (!decoder) {
-            if (!intra) first_face_intra = false;
-            codec::FbaDecoderOptions o;
-            o.expect_object_start_code = false;
-            decoder.emplace(o);
-        }
-        if (!audio.empty())
-            worst_sync = std::max(worst_sync, std::abs(v.header.timestamp - last_audio));
-        decoder->push_plane(f.bits, f.bit_count);
-        auto frame = decoder->next();
-        REQUIRE(frame);
-        face.push_back({v.header.timestamp, intra, f.frame, frame->faps});
-    }
-
-    // Receives until a publisher message in `state` (or timeout); true if it came.
-    bool until(LiveClient& c, wire::PublisherState state, double timeout = 60) {
-        const auto end = Clock::now() + std::chrono::duration<double>(timeout);
-        while (Clock::now() < end) {
-            auto m = c.receive(0.2);
-            if (!m) {
-                if (c.closed()) return false;
-                continue;
-            }
-            feed(*m);
-            if (!m->binary && !states.empty() && states.back().state == state &&
-                std::string(m->data.begin(), m->data.end()).find("\"publisher\"") !=
-                    std::string::npos)
-                return true;
-        }
-        return false;
-    }
-};
 
 // Whether two reconstructions of the same frame agree within one quantisation step per FAP:
 // what an intra plane sent on request (a viewer joined) does to the closed loop's values, each
@@ -217,161 +104,6 @@ void check_against(const Stream& s, const Offline& ref, bool from_start, bool ex
         CHECK(s.audio.front().first > s.face.front().ts);
         CHECK(s.audio.front().first - 960 <= s.face.front().ts);
     }
-}
-
-// ---- raw sockets ----
-
-class Raw {
-  public:
-    explicit Raw(int port, int rcvbuf = 0) {
-        fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-        if (rcvbuf > 0) ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
-        sockaddr_in a{};
-        a.sin_family = AF_INET;
-        a.sin_port = htons(static_cast<std::uint16_t>(port));
-        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        ok_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    }
-    ~Raw() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    Raw(const Raw&) = delete;
-    Raw& operator=(const Raw&) = delete;
-    bool ok() const { return ok_; }
-
-    bool send_all(const void* data, std::size_t n) {
-        const auto* p = static_cast<const char*>(data);
-        while (n > 0) {
-            const ssize_t k = ::send(fd_, p, n, MSG_NOSIGNAL);
-            if (k <= 0) return false;
-            p += k;
-            n -= static_cast<std::size_t>(k);
-        }
-        return true;
-    }
-    bool send_str(const std::string& s) { return send_all(s.data(), s.size()); }
-
-    // Up to n bytes, waiting at most timeout; empty on EOF, error or timeout.
-    std::string recv_some(std::size_t n, double timeout = 5) {
-        pollfd p{fd_, POLLIN, 0};
-        if (::poll(&p, 1, static_cast<int>(timeout * 1000)) <= 0) return {};
-        std::string buf(n, '\0');
-        const ssize_t k = ::recv(fd_, buf.data(), n, 0);
-        if (k <= 0) return {};
-        buf.resize(static_cast<std::size_t>(k));
-        return buf;
-    }
-    bool recv_exact(std::string& out, std::size_t n, double timeout = 5) {
-        while (out.size() < n) {
-            std::string more = recv_some(n - out.size(), timeout);
-            if (more.empty()) return false;
-            out += more;
-        }
-        return true;
-    }
-    // The HTTP response head (status line and headers).
-    std::string http(const std::string& request) {
-        if (!send_str(request)) return {};
-        std::string head;
-        while (head.find("\r\n\r\n") == std::string::npos) {
-            std::string more = recv_some(1, 5);
-            if (more.empty()) break;
-            head += more;
-        }
-        return head;
-    }
-    std::string upgrade(const std::string& path) {
-        return http("GET " + path +
-                    " HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-                    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-                    "Sec-WebSocket-Protocol: facecast.v1\r\n\r\n");
-    }
-    // One masked client frame (a header only when header_only, for "mid-frame").
-    bool frame(int opcode, const std::string& payload, bool header_only = false) {
-        std::string f;
-        f += static_cast<char>(0x80 | opcode);
-        const std::size_t n = payload.size();
-        if (n < 126) {
-            f += static_cast<char>(0x80 | n);
-        } else if (n < 65536) {
-            f += static_cast<char>(0x80 | 126);
-            f += static_cast<char>(n >> 8);
-            f += static_cast<char>(n & 0xff);
-        } else {
-            f += static_cast<char>(0x80 | 127);
-            for (int i = 7; i >= 0; --i)
-                f += static_cast<char>((static_cast<std::uint64_t>(n) >> (8 * i)) & 0xff);
-        }
-        const char mask[4] = {0x11, 0x22, 0x33, 0x44};
-        f.append(mask, 4);
-        if (header_only) return send_str(f);
-        for (std::size_t i = 0; i < n; ++i) f += static_cast<char>(payload[i] ^ mask[i % 4]);
-        return send_str(f);
-    }
-    struct Frame {
-        int opcode = -1;
-        std::string payload;
-    };
-    // The next server frame (answering pings); opcode -1 on EOF or timeout.
-    Frame read_frame(double timeout = 5) {
-        for (;;) {
-            std::string h;
-            if (!recv_exact(h, 2, timeout)) return {};
-            const int opcode = h[0] & 0x0f;
-            std::uint64_t n = static_cast<unsigned char>(h[1]) & 0x7f;
-            if (n >= 126) {
-                std::string ext;
-                if (!recv_exact(ext, n == 126 ? 2 : 8, timeout)) return {};
-                n = 0;
-                for (char c : ext) n = (n << 8) | static_cast<unsigned char>(c);
-            }
-            std::string payload;
-            if (!recv_exact(payload, static_cast<std::size_t>(n), timeout)) return {};
-            if (opcode == 9) {  // ping
-                frame(10, payload);
-                continue;
-            }
-            return {opcode, payload};
-        }
-    }
-    // The close frame's code (or -1 if the connection ended without one).
-    int read_until_close(double timeout = 5) {
-        for (;;) {
-            Frame f = read_frame(timeout);
-            if (f.opcode < 0) return -1;
-            if (f.opcode == 8)
-                return f.payload.size() >= 2 ? (static_cast<unsigned char>(f.payload[0]) << 8) |
-                                                   static_cast<unsigned char>(f.payload[1])
-                                             : 1005;
-        }
-    }
-    void reset() {  // an abrupt end: RST, no close frame
-        linger l{1, 0};
-        ::setsockopt(fd_, SOL_SOCKET, SO_LINGER, &l, sizeof l);
-        ::close(fd_);
-        fd_ = -1;
-    }
-
-  private:
-    int fd_ = -1;
-    bool ok_ = false;
-};
-
-// A sentence the server speaks at real-time pace (a live stream without the recognizer's CPU).
-const std::string kSentence =
-    "The quick brown fox jumps over the lazy dog, and then it runs far away into the woods.";
-
-// A healthy viewer must see a whole text session: live, frames from an intra plane, idle.
-void check_healthy(LiveClient& viewer, Stream& s) {
-    REQUIRE(s.until(viewer, wire::PublisherState::Idle, 60));
-    CHECK(s.skips.empty());
-    CHECK(s.ordered);
-    CHECK(s.first_face_intra);
-    CHECK(s.face.size() > 50);
-    CHECK(s.audio.size() > 100);
-    CHECK(s.worst_sync <= kSyncBound);
-    for (std::size_t k = 1; k < s.face.size(); ++k)
-        CHECK(s.face[k].frame == s.face[k - 1].frame + 1);
 }
 
 }  // namespace

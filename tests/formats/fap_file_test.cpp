@@ -588,7 +588,9 @@ TEST_CASE("bad files give FapParseError with the line and what was expected", "[
             INFO(msg);
             CHECK(e->line() == c.line);
             CHECK(e->source() == "bad.fap");
-            CHECK(contains(msg, "bad.fap:" + std::to_string(c.line) + ": "));
+            // Line 0 is the file as a whole: "bad.fap: ...", not "bad.fap:0: ...".
+            CHECK(contains(msg, c.line > 0 ? "bad.fap:" + std::to_string(c.line) + ": "
+                                           : std::string("bad.fap: ")));
             CHECK(contains(msg, e->message()));
             for (const std::string& part : c.parts) CHECK(contains(e->message(), part));
             CHECK(msg.find('\n') == std::string::npos);  // one line

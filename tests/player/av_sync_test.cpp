@@ -393,7 +393,8 @@ TEST_CASE("facecast-play: PNG frames, and one-line errors", "[player][cli]") {
               log) == 1);
     std::ifstream in(log);
     std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    CHECK(all == "facecast-play: error: " + (dir / "missing.ogg").string() + ": no such file\n");
+    CHECK(all == "facecast-play: error: " + (dir / "missing.ogg").string() +
+                     ": cannot open: no such file\n");
     CHECK(player::run_command({exe.string(), (dir / "cli.fap").string(), "--size", "banana"},
                               log) == 2);
     CHECK(player::run_command(

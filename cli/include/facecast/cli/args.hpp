@@ -23,7 +23,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
-#include <fstream>
 #include <initializer_list>
 #include <sstream>
 #include <stdexcept>
@@ -103,13 +102,51 @@ class ArgReader {
     std::string arg_;
 };
 
-// A whole text file (for --text-file, token files). Throws std::runtime_error naming the file.
-inline std::string read_text_file(const std::string& path, std::string_view what = "file") {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(path + ": cannot open the " + std::string(what));
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
+// A message as it can stand on one line of a terminal or a log, whatever bytes of an input it
+// quotes (a file name, a line of a bad file): valid UTF-8 as it is, line breaks and tabs as
+// spaces, other control bytes and bytes that are not UTF-8 as \xNN.
+inline std::string printable(std::string_view s) {
+    auto hex = [](unsigned char c) {
+        const char* digits = "0123456789abcdef";
+        return std::string{'\\', 'x', digits[c >> 4], digits[c & 15]};
+    };
+    std::string out;
+    for (std::size_t i = 0; i < s.size();) {
+        const auto c = static_cast<unsigned char>(s[i]);
+        if (c == '\n' || c == '\r' || c == '\t') {
+            out += ' ';
+            ++i;
+            continue;
+        }
+        if (c < 0x20 || c == 0x7f) {
+            out += hex(c);
+            ++i;
+            continue;
+        }
+        // A UTF-8 sequence: its length from the lead byte, continuation bytes 10xxxxxx, no
+        // overlong forms or surrogates (the lead byte's second-byte ranges of RFC 3629).
+        const std::size_t n = c < 0x80                 ? 1
+                              : c >= 0xc2 && c <= 0xdf ? 2
+                              : c >= 0xe0 && c <= 0xef ? 3
+                              : c >= 0xf0 && c <= 0xf4 ? 4
+                                                       : 0;
+        bool ok = n > 0 && i + n <= s.size();
+        for (std::size_t k = 1; ok && k < n; ++k)
+            ok = (static_cast<unsigned char>(s[i + k]) & 0xc0) == 0x80;
+        if (ok && n >= 3) {
+            const auto d = static_cast<unsigned char>(s[i + 1]);
+            ok = !(c == 0xe0 && d < 0xa0) && !(c == 0xed && d > 0x9f) && !(c == 0xf0 && d < 0x90) &&
+                 !(c == 0xf4 && d > 0x8f);
+        }
+        if (!ok) {
+            out += hex(c);
+            ++i;
+            continue;
+        }
+        out.append(s.substr(i, n));
+        i += n;
+    }
+    return out;
 }
 
 // Runs a tool's body with its errors reported as the tools report them (see the top).
@@ -121,15 +158,13 @@ int run_tool(const char* name, const char* usage, Body&& body) {
         std::fputs(usage, stdout);
         return 0;
     } catch (const UsageError& e) {
-        std::fprintf(stderr, "%s: %s\n%s", name, e.what(), usage);
+        std::fprintf(stderr, "%s: %s\n%s", name, printable(e.what()).c_str(), usage);
         return 2;
     } catch (const std::exception& e) {
         // One line whatever the message holds: scripts read the first line, and a library's
-        // message can carry another tool's (a glTF loader's, Draco's) line breaks.
-        std::string what = e.what();
-        for (char& c : what)
-            if (c == '\n' || c == '\r') c = ' ';
-        std::fprintf(stderr, "%s: error: %s\n", name, what.c_str());
+        // message can carry another tool's (a glTF loader's, Draco's) line breaks, or bytes of
+        // the input it quotes.
+        std::fprintf(stderr, "%s: error: %s\n", name, printable(e.what()).c_str());
         return 1;
     }
 }

@@ -41,6 +41,9 @@ FapTrack thin_frames(const FapTrack& track, const FapValueTable& tolerance, int 
 // The inverse for a player: frames missing between two kept frames are filled in by linear
 // interpolation (FAPs present in both), FAP 1 and 2 held from the earlier frame.
 FapTrack fill_skipped_frames(const FapTrack& track);
+// The frames fill_skipped_frames() puts between two kept frames a and b (a.number < b.number),
+// for a player or a tool that goes frame by frame.
+std::vector<TrackFrame> frames_between(const TrackFrame& a, const TrackFrame& b);
 
 // Coding steps (FAPU, per FAP) that keep the mean error of each FAP near `percent` of its used
 // range: a quarter of the step is the mean error of rounding. The steps are multiples of the

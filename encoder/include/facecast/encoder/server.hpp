@@ -72,9 +72,18 @@ struct ServerOptions {
     PocketSphinxOptions recognizer = live_pocketsphinx_options();
 
     std::size_t max_message = formats::wire::kDefaultMaxMessage;
-    double viewer_queue_seconds = 2.0;     // media queued for one viewer before it skips ahead
-    double viewer_timeout_seconds = 10.0;  // a viewer whose socket takes nothing this long: dropped
-    std::size_t max_connections = 4096;    // WebSocket connections at once (more: HTTP 503)
+    double viewer_queue_seconds = 2.0;  // media queued for one viewer before it skips ahead
+    // A viewer whose queue has not once emptied this long (it takes nothing, or less than the
+    // stream: a byte a second) is dropped.
+    double viewer_timeout_seconds = 10.0;
+    std::size_t max_connections = 4096;  // WebSocket connections at once (more: HTTP 503)
+    // A connection that has not finished its HTTP request or upgrade this long after it opened
+    // is closed (a client that sends its request a byte at a time, or nothing at all).
+    double handshake_timeout_seconds = 10.0;
+    // HTTP requests read at once (lws's header buffers, about 4.5 kB each); a connection past
+    // these waits its turn, so silent connections delay a real one by up to
+    // handshake_timeout_seconds for each pool's worth of them.
+    std::size_t http_header_pool = 1024;
     bool pace_text = true;  // "say": send the speech at real-time pace (false: as fast as made)
 
     // One line per event (connections, sessions, closes); empty: silent.

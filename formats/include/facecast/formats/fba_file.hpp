@@ -3,16 +3,48 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <memory>
+#include <optional>
 #include <vector>
 
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
+#include "facecast/formats/input_file.hpp"
 
 namespace facecast::formats {
 
-// Whole-file helpers; they throw std::runtime_error naming the file on I/O errors.
-std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path);
+class OggReader;
+
+// Whole-file helpers; they throw std::runtime_error naming the file on I/O errors
+// (read_binary_file is in input_file.hpp).
 void write_binary_file(const std::filesystem::path& path, const std::vector<std::uint8_t>& bytes);
+
+// The FBA planes of a raw .fba file or of an Ogg file's FBA stream, one at a time, read from
+// the file as they are needed: memory stays bounded by a read chunk, an Ogg page and the plane
+// being decoded, whatever the file's size (a 1 GB stream decodes in a few MB). Throws
+// codec::FbaError for a corrupt stream (with its bit offset; the caller names the file),
+// formats::OggError, and open_input_file()'s errors. Threading: one thread at a time.
+class FacePlaneReader {
+  public:
+    explicit FacePlaneReader(const std::filesystem::path& path);
+    ~FacePlaneReader();
+    FacePlaneReader(FacePlaneReader&&) noexcept;
+    FacePlaneReader& operator=(FacePlaneReader&&) noexcept;
+
+    // The next plane, or nothing at the end of the stream.
+    std::optional<codec::FbaFrame> next();
+    std::uint64_t file_size() const { return file_size_; }
+
+  private:
+    bool feed();  // more input into the decoder; false at the end of the file
+
+    std::uint64_t file_size_ = 0;
+    std::ifstream raw_;               // a raw .fba
+    std::unique_ptr<OggReader> ogg_;  // or an Ogg file
+    codec::FbaDecoder decoder_;
+    bool finished_ = false;
+};
 
 // Decodes a .fba file into a track (frame numbers include skipped frames; fps from the stream,
 // 25 if it sends none). Throws codec::FbaError for a corrupt stream (the caller names the
@@ -24,7 +56,8 @@ codec::FapTrack read_fba_file(const std::filesystem::path& path,
 // into the bitstream, see ogg_container.hpp). Throws like read_fba_file, and formats::OggError.
 std::vector<std::uint8_t> read_face_stream(const std::filesystem::path& path);
 // Decodes the face stream of a .fba or .ogg file into a track.
-codec::FapTrack read_face_track(const std::filesystem::path& path, std::vector<codec::FbaFrame>* planes = nullptr);
+codec::FapTrack read_face_track(const std::filesystem::path& path,
+                                std::vector<codec::FbaFrame>* planes = nullptr);
 
 // Encodes a track and writes it.
 void write_fba_file(const std::filesystem::path& path, const codec::FapTrack& track,
