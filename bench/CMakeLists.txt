@@ -26,5 +26,7 @@ target_compile_definitions(facecast-bench-agreement PRIVATE
 # Live streaming: end-to-end latency and sync, and 200 viewers on one room.
 add_executable(facecast-bench-live-latency live_latency_bench.cpp)
 target_link_libraries(facecast-bench-live-latency PRIVATE facecast::encoder facecast::player)
+add_executable(facecast-bench-soak soak_bench.cpp)
+target_link_libraries(facecast-bench-soak PRIVATE facecast::encoder Threads::Threads)
 add_executable(facecast-bench-live-load live_load_bench.cpp)
 target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::player)

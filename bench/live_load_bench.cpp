@@ -206,7 +206,8 @@ int main(int argc, char** argv) {
             "Server process (connections %llu, media messages sent %llu, skips %llu, dropped "
             "%llu, peak queued %zu bytes (one viewer %zu)):\n\n",
             static_cast<unsigned long long>(st.connections),
-            static_cast<unsigned long long>(st.media_sent), static_cast<unsigned long long>(st.skips),
+            static_cast<unsigned long long>(st.media_sent),
+            static_cast<unsigned long long>(st.skips),
             static_cast<unsigned long long>(st.dropped_not_reading), st.peak_queued_bytes,
             st.peak_viewer_queue_bytes);
         std::printf(

@@ -6,6 +6,8 @@
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
 #   bench/run.sh hour       facecast-encode's peak memory on 25 s and on an hour of speech (~16 min)
+#   bench/run.sh soak       the live server for 30 minutes of comings and goings (issue 19)
+#   bench/run.sh fuzz       each fuzz target for 10 minutes, its corpus kept (issue 19; ~55 min)
 # Each program prints its own markdown tables; bench/RESULTS.md keeps them with the machine
 # and the date, and what they mean for the goals.
 set -euo pipefail
@@ -98,4 +100,38 @@ if [ "$what" = all ] || [ "$what" = hour ]; then
   rm -f "$OUT/hour.wav" "$OUT/hour.ogg"
   echo
 fi
-case "$what" in all|fba|speech|player|live|hour) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live, hour)" >&2; exit 2 ;; esac
+# Not part of "all": they take half an hour and an hour.
+if [ "$what" = soak ]; then
+  echo "# Live server soak: 30 minutes of rooms, publishers and viewers coming and going"
+  echo
+  "$BIN/facecast-bench-soak" --minutes 30 --sample 60
+  echo
+fi
+if [ "$what" = fuzz ]; then
+  # The clang build of the targets (as ./build.sh test makes it), then 10 minutes each; the
+  # corpus stays in conformance/fuzz/corpus (minimised by libFuzzer's merge) for the next run.
+  CC=clang CXX=clang++ cmake -S "$ROOT" -B "$ROOT/build-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DFACECAST_FUZZ=ON -DFACECAST_BUILD_TESTS=OFF -DFACECAST_BUILD_BENCH=OFF -DFACECAST_BUILD_WEB=OFF >/dev/null
+  cmake --build "$ROOT/build-fuzz" --target fuzz >/dev/null
+  CORPUS="$ROOT/conformance/fuzz/corpus"
+  rm -rf "$OUT/fuzz-corpus"; mkdir -p "$OUT/fuzz-corpus"
+  [ -d "$CORPUS" ] && cp -r "$CORPUS"/. "$OUT/fuzz-corpus/"  # go on from the last run
+  "$ROOT/conformance/fuzz/run.sh" --build "$ROOT/build-fuzz" --seconds 600 --corpus "$OUT/fuzz-corpus" \
+    2> "$OUT/fuzz.log" || echo "(a target failed: $OUT/fuzz.log)"
+  echo "# Fuzzing: 10 minutes a target (libFuzzer, ASan+UBSan)"
+  echo
+  echo '```'
+  cat "$ROOT"/build-fuzz/fuzz/logs/*.summary
+  echo '```'
+  for d in "$OUT"/fuzz-corpus/*/; do
+    t=$(basename "$d"); rm -rf "$CORPUS/$t.new"; mkdir -p "$CORPUS/$t.new"
+    if "$ROOT/build-fuzz/bin/${t}_fuzz" -merge=1 "$CORPUS/$t.new" "$d" >/dev/null 2>&1; then
+      rm -rf "$CORPUS/$t"; mv "$CORPUS/$t.new" "$CORPUS/$t"
+    else
+      rm -rf "$CORPUS/$t.new"; echo "(merging the $t corpus failed; the kept one is as it was)"
+    fi
+  done
+  echo
+  echo "Corpus kept (minimised): $(find "$CORPUS" -type f | wc -l) inputs, $(du -sh "$CORPUS" | cut -f1)."
+fi
+case "$what" in all|fba|speech|player|live|hour|soak|fuzz) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live, hour, soak, fuzz)" >&2; exit 2 ;; esac

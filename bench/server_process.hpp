@@ -30,8 +30,7 @@ class ServerProcess {
     // Throws std::runtime_error when the child cannot start or listen.
     explicit ServerProcess(encoder::ServerOptions options) {
         int port_pipe[2], stats_pipe[2];
-        if (pipe(port_pipe) != 0 || pipe(stats_pipe) != 0)
-            throw std::runtime_error("pipe failed");
+        if (pipe(port_pipe) != 0 || pipe(stats_pipe) != 0) throw std::runtime_error("pipe failed");
         pid_ = fork();
         if (pid_ < 0) throw std::runtime_error("fork failed");
         if (pid_ == 0) serve(std::move(options), port_pipe[1], stats_pipe[1]);

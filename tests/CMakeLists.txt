@@ -124,6 +124,14 @@ add_test(NAME facecast_bad_inputs_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/bad_inputs_test.sh ${CMAKE_BINARY_DIR}/bin)
 set_tests_properties(facecast_bad_inputs_cli PROPERTIES LABELS cli TIMEOUT 300)
 
+# Two minutes of the server soak (bench/soak_bench.cpp): rooms, publishers and viewers coming
+# and going, stalls, resets and silent connections; RSS and descriptors flat after the warm-up,
+# nothing lost for the well-behaved viewers.
+if(FACECAST_BUILD_BENCH)
+  add_test(NAME facecast_server_soak_2min COMMAND $<TARGET_FILE:facecast-bench-soak> --minutes 2 --sample 10 --check)
+  set_tests_properties(facecast_server_soak_2min PROPERTIES LABELS soak TIMEOUT 240)
+endif()
+
 # An installed facecast and its Debian package, run from another folder (needs the web client).
 add_test(NAME facecast_install_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})

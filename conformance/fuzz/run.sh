@@ -8,6 +8,8 @@
 #   --parallel P  run P targets at once (default 1; the machines have 2 cores)
 #   --build DIR   the fuzz build (default build-fuzz, configured by ./build.sh test)
 #   --shared DIR  the shared/ folder for the seeds (default ../shared)
+#   --corpus DIR  keep what the runs learn in DIR/TARGET (default DIR/fuzz/corpus of the build;
+#                 bench/run.sh fuzz keeps it in conformance/fuzz/corpus, committed, minimised)
 #   TARGET        fba_decoder, fap_reader, ogg_demux, head_loader, wire_message (default:
 #                 $FUZZ_TARGETS if set, else every target built)
 #
@@ -25,6 +27,7 @@ BUILD="$ROOT/build-fuzz"
 SHARED="${FACECAST_SHARED_DIR:-$ROOT/../shared}"
 TARGETS=()
 EXTRA=()
+CORPUS=""
 
 usage() { sed -n '2,/^set -euo/p' "${BASH_SOURCE[0]}" | grep '^#' | sed 's/^# \{0,1\}//' >&2; exit 2; }
 while [ $# -gt 0 ]; do
@@ -33,6 +36,7 @@ while [ $# -gt 0 ]; do
     --parallel) PARALLEL="$2"; shift 2 ;;
     --build) BUILD="$(cd "$2" && pwd)"; shift 2 ;;
     --shared) SHARED="$2"; shift 2 ;;
+    --corpus) CORPUS="$2"; shift 2 ;;
     --) shift; EXTRA=("$@"); break ;;
     -h|--help) usage ;;
     -*) echo "run.sh: unknown option $1" >&2; usage ;;
@@ -74,6 +78,7 @@ dict() {
 }
 
 WORK="$BUILD/fuzz"
+CORPUS="${CORPUS:-$WORK/corpus}"
 rm -rf "$WORK/seeds"
 mkdir -p "$WORK/seeds" "$WORK/logs"
 "$BUILD/bin/facecast-fuzz-seeds" "$WORK/seeds" "$SHARED" "$ROOT/conformance/testcases" >&2
@@ -91,7 +96,7 @@ export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 # Runs one target; its summary line goes to WORK/logs/TARGET.summary.
 run_one() {
   local t="$1" bin="$BUILD/bin/${1}_fuzz"
-  local corpus="$WORK/corpus/$t" artifacts="$WORK/artifacts/$t/" logf="$WORK/logs/$t.log"
+  local corpus="$CORPUS/$t" artifacts="$WORK/artifacts/$t/" logf="$WORK/logs/$t.log"
   if [ ! -x "$bin" ]; then
     echo "$t: not built ($bin)" >"$WORK/logs/$t.summary"
     return 2
