@@ -1,6 +1,7 @@
 # formats/: files and containers. Depends on codec/.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OGG REQUIRED IMPORTED_TARGET ogg)
+pkg_check_modules(FORMATS_OPUS REQUIRED IMPORTED_TARGET opus)
 
 find_package(draco CONFIG REQUIRED)
 
@@ -10,13 +11,14 @@ add_library(facecast_formats
   src/fba_file.cpp
   src/input_file.cpp
   src/ogg_container.cpp
+  src/opus_decoder.cpp
   src/head.cpp
   src/tiny_gltf_impl.cpp
   src/wire.cpp
 )
 add_library(facecast::formats ALIAS facecast_formats)
 target_include_directories(facecast_formats PUBLIC include PRIVATE src)
-target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig::OGG draco::draco)
+target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig::OGG PkgConfig::FORMATS_OPUS draco::draco)
 # Debian's libtinygltf is built without Draco: tiny_gltf.h is compiled here, in one file, with
 # TINYGLTF_ENABLE_DRACO.
 target_include_directories(facecast_formats SYSTEM PRIVATE /usr/include/stb /usr/include/nlohmann)

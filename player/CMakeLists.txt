@@ -26,10 +26,9 @@ target_include_directories(facecast_player PUBLIC include PRIVATE src)
 target_link_libraries(facecast_player
   PUBLIC facecast::codec facecast::formats
   PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB websockets_shared)
-# The ICT-FaceKit builder reads .gz files.
+# The ICT-FaceKit builder reads .gz files (zlib).
 find_package(ZLIB REQUIRED)
 target_link_libraries(facecast_player PRIVATE ZLIB::ZLIB)
-target_compile_definitions(facecast_player PRIVATE FACECAST_HAVE_ZLIB)
 
 add_executable(facecast-head tools/facecast_head.cpp)
 target_link_libraries(facecast-head PRIVATE facecast::player facecast::cli)

@@ -1,7 +1,6 @@
 #include "facecast/encoder/server.hpp"
 
 #include <libwebsockets.h>
-#include <opus.h>
 
 #include <algorithm>
 #include <atomic>
@@ -12,6 +11,7 @@
 #include <deque>
 #include <list>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <stdexcept>
 #include <thread>
@@ -22,6 +22,7 @@
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/formats/opus_decoder.hpp"
 
 namespace facecast::encoder {
 
@@ -186,32 +187,22 @@ class InputConverter {
   public:
     explicit InputConverter(const wire::Start& f)
         : format_(f),
-          resampler_(f.audio == wire::PublishAudio::Opus ? 48000 : f.sample_rate, kRecognizerRate) {
-        if (f.audio == wire::PublishAudio::Opus) {
-            int err = 0;
-            opus_ = opus_decoder_create(48000, f.channels, &err);
-            if (err != OPUS_OK || !opus_)
-                throw std::runtime_error(std::string("Opus decoder: ") + opus_strerror(err));
-        }
+          resampler_(f.audio == wire::PublishAudio::Opus ? static_cast<int>(codec::kClockRate)
+                                                         : f.sample_rate,
+                     kRecognizerRate) {
+        if (f.audio == wire::PublishAudio::Opus) opus_.emplace(f.channels);
     }
-    ~InputConverter() {
-        if (opus_) opus_decoder_destroy(opus_);
-    }
-    InputConverter(const InputConverter&) = delete;
-    InputConverter& operator=(const InputConverter&) = delete;
 
     std::vector<float> convert(std::span<const std::uint8_t> bytes) {
         const int ch = format_.channels;
         std::vector<float> inter;
         if (format_.audio == wire::PublishAudio::Opus) {
-            inter.resize(static_cast<std::size_t>(5760 * ch));
-            const int n = opus_decode_float(
-                opus_, bytes.data(), static_cast<opus_int32>(bytes.size()), inter.data(), 5760, 0);
-            if (n < 0)
-                throw wire::WireError(
-                    wire::kClosePolicy,
-                    std::string("cannot decode an Opus packet: ") + opus_strerror(n));
-            inter.resize(static_cast<std::size_t>(n * ch));
+            try {
+                const std::span<const float> pcm = opus_->decode(bytes);
+                inter.assign(pcm.begin(), pcm.end());
+            } catch (const std::runtime_error& e) {
+                throw wire::WireError(wire::kClosePolicy, e.what());
+            }
         } else {
             inter = wire::decode_pcm(bytes, format_.audio);
         }
@@ -238,7 +229,7 @@ class InputConverter {
   private:
     wire::Start format_;
     Resampler resampler_;
-    OpusDecoder* opus_ = nullptr;
+    std::optional<formats::OpusFrameDecoder> opus_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -324,8 +315,7 @@ class RoomWorker {
         if (first_plane_) {
             // The first plane carries the fba_object start code: planes travel without it.
             first_plane_ = false;
-            if (bits.bit_count >= 32 && bits.bytes.size() >= 4 && bits.bytes[0] == 0 &&
-                bits.bytes[1] == 0 && bits.bytes[2] == 1 && bits.bytes[3] == 0xBA) {
+            if (bits.bit_count >= 32 && codec::starts_with_object_start_code(bits.bytes)) {
                 bits.bytes.erase(bits.bytes.begin(), bits.bytes.begin() + 4);
                 bits.bit_count -= 32;
             }

@@ -21,14 +21,9 @@
 #include <tuple>
 #include <vector>
 
-#include <fcntl.h>
-#include <sys/wait.h>
-#include <unistd.h>
 #include <nlohmann/json.hpp>
 
-#if defined(FACECAST_HAVE_ZLIB)
 #include <zlib.h>
-#endif
 
 #include "facecast/formats/input_file.hpp"
 #include "facecast/player/head_builder.hpp"
@@ -69,7 +64,6 @@ std::string read_plain(const std::filesystem::path& p) { return formats::read_te
 
 std::string gunzip(const std::filesystem::path& p) {
     formats::check_input_file(p);
-#if defined(FACECAST_HAVE_ZLIB)
     gzFile f = gzopen(p.c_str(), "rb");
     if (!f) throw std::runtime_error(p.string() + ": cannot open");
     std::string out;
@@ -84,47 +78,6 @@ std::string gunzip(const std::filesystem::path& p) {
     if (n < 0 || (err != Z_OK && err != Z_STREAM_END))
         throw std::runtime_error(p.string() + ": gzip: " + what);
     return out;
-#else
-    // No zlib linked: gzip -dc, run without a shell.
-    if (!std::filesystem::exists(p)) throw std::runtime_error(p.string() + ": cannot open");
-    const std::string file = p.string();  // before fork: the child only calls exec
-    int fds[2];
-    if (pipe(fds) != 0) throw std::runtime_error(p.string() + ": cannot run gzip");
-    const pid_t pid = fork();
-    if (pid < 0) {
-        close(fds[0]);
-        close(fds[1]);
-        throw std::runtime_error(p.string() + ": cannot run gzip");
-    }
-    if (pid == 0) {
-        dup2(fds[1], 1);
-        close(fds[0]);
-        close(fds[1]);
-        const int devnull = open("/dev/null", O_WRONLY);
-        if (devnull >= 0) dup2(devnull, 2);
-        execlp("gzip", "gzip", "-dc", "--", file.c_str(), static_cast<char*>(nullptr));
-        _exit(127);
-    }
-    close(fds[1]);
-    std::string out;
-    std::array<char, 1 << 16> buf{};
-    for (;;) {
-        const ssize_t n = read(fds[0], buf.data(), buf.size());
-        if (n > 0) {
-            out.append(buf.data(), static_cast<std::size_t>(n));
-        } else if (n == 0) {
-            break;
-        } else if (errno != EINTR) {
-            break;
-        }
-    }
-    close(fds[0]);
-    int status = 0;
-    waitpid(pid, &status, 0);
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
-        throw std::runtime_error(p.string() + ": not a readable gzip file (gzip -dc failed)");
-    return out;
-#endif
 }
 
 // `name` or `name.gz` in dir, decompressed.

@@ -420,7 +420,6 @@ std::vector<double> graded(double a, double b, std::size_t n,
 D3 eye_centre(int side) {
     // In front of the socket by a fixed amount (the socket without the hug, along the ray).
     static const double z = [] {
-        const D3 d = unit(D3{kEyeX, kEyeY, 0.08} - kSkull);
         double lo = 0.05, hi = 0.12;
         for (int it = 0; it < 60; ++it) {
             const double zz = 0.5 * (lo + hi);
@@ -434,7 +433,6 @@ D3 eye_centre(int side) {
             else
                 hi = zz;
         }
-        (void)d;
         return 0.5 * (lo + hi) - kEyeRadius + 0.0076;
     }();
     return {side * kEyeX, kEyeY, z};
@@ -1372,8 +1370,7 @@ void build_fields(Fields& F) {
         if (q.z < 0.0) return 0;
         const double x0 = 0.0115, x1 = 0.0495;
         const double u = (std::abs(q.x) - x0) / (x1 - x0), uc = clamp01(u);
-        const auto [bx, by] = brow_curve(uc, side);
-        (void)bx;
+        const double by = brow_curve(uc, side).second;
         const double dy = q.y - by, half = 0.5 * brow_width(uc);
         const double ex = (u < 0 ? -u : u > 1 ? u - 1 : 0) * (x1 - x0);
         const double vy = dy > half ? (dy - half) / up_r : dy < -half ? (-half - dy) / down_r : 0;

@@ -591,7 +591,6 @@ formats::HeadAsset make_sample_head(int detail) {
     const float mouth_y = kRy * std::sin(mouth_lat);
 
     std::vector<std::uint32_t> grid(static_cast<std::size_t>((rows - 1) * cols));
-    std::vector<float> front_of(grid.size());
     for (int j = 1; j < rows; ++j)
         for (int i = 0; i < cols; ++i) {
             SkullPoint sp = skull(lat_of(j), lon_of(i));
@@ -600,7 +599,6 @@ formats::HeadAsset make_sample_head(int detail) {
             if (sp.front > 0.5f && e < 1.6f) sp.p[2] -= 0.014f * smoothstep(1.6f, 0.55f, e);
             const auto k = static_cast<std::size_t>((j - 1) * cols + i);
             grid[k] = b.vertex(sp.p);
-            front_of[k] = sp.front;
         }
     auto g = [&](int j, int i) {
         return grid[static_cast<std::size_t>((j - 1) * cols + ((i % cols + cols) % cols))];
@@ -733,12 +731,10 @@ formats::HeadAsset make_sample_head(int detail) {
             b.tri(teeth, f_bot[s], b_bot[s], b_bot[t]);
         }
     };
-    const std::size_t upper_teeth_first = b.head.mesh.positions.size();
     teeth_row(mouth_y + 0.0085f, mouth_y - 0.0012f, 0.0025f);
     const std::size_t lower_teeth_first = b.head.mesh.positions.size();
     teeth_row(mouth_y - 0.0022f, mouth_y - 0.0105f, 0.0035f);
     const std::size_t teeth_end = b.head.mesh.positions.size();
-    (void)upper_teeth_first;
 
     // --- Eyeballs.
     std::array<Vec3, 2> eye_c{};
@@ -1028,7 +1024,6 @@ formats::HeadAsset make_sample_head(int detail) {
                   {54, s.stretch}, {59, s.corner_up}, {60, s.corner_up}};
         h.visemes.push_back(std::move(d));
     }
-    (void)front_of;
     return h;
 }
 

@@ -1,7 +1,6 @@
 #include "facecast/player/live_source.hpp"
 
 #include <libwebsockets.h>
-#include <opus.h>
 
 #include <algorithm>
 #include <atomic>
@@ -10,12 +9,14 @@
 #include <deque>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <unordered_map>
 #include <utility>
 
 #include "facecast/codec/fba.hpp"
 #include "facecast/codec/fba_decoder.hpp"
+#include "facecast/formats/opus_decoder.hpp"
 
 namespace facecast::player {
 
@@ -48,13 +49,9 @@ struct LiveSource::State {
     bool rx_binary = false;
     std::uint64_t session = 0;
     std::optional<codec::FbaDecoder> fba;
-    OpusDecoder* opus = nullptr;
+    std::optional<formats::OpusFrameDecoder> opus;
     std::int64_t audio_end = 0;
     bool audio_continuous = false;
-
-    ~State() {
-        if (opus) opus_decoder_destroy(opus);
-    }
 
     void notify() { cv.notify_all(); }
 
@@ -67,7 +64,7 @@ struct LiveSource::State {
     void restart_media() {
         fba.reset();
         audio_continuous = false;
-        if (opus) opus_decoder_ctl(opus, OPUS_RESET_STATE);
+        if (opus) opus->reset();
     }
 
     void ask_intra() {
@@ -170,19 +167,15 @@ struct LiveSource::State {
         a.received = SteadyClock::now();
         bool bad = false;
         if (opt.decode_audio) {
-            if (!opus) {
-                int err = 0;
-                opus = opus_decoder_create(48000, 1, &err);
-                if (err != OPUS_OK) opus = nullptr;
-            }
-            std::vector<float> pcm(5760);
-            const int n = opus ? opus_decode_float(opus, v.payload.data(),
-                                                   static_cast<opus_int32>(v.payload.size()),
-                                                   pcm.data(), 5760, 0)
-                               : -1;
-            if (n < 0) {
+            std::span<const float> pcm;
+            try {
+                if (!opus) opus.emplace(1);
+                pcm = opus->decode(v.payload);
+            } catch (const std::exception&) {
                 bad = true;
-            } else {
+            }
+            const auto n = static_cast<std::int64_t>(pcm.size());
+            if (!bad) {
                 // The decoded samples cover [start, start + n): keep what lies in [0, end).
                 const std::int64_t from = std::max<std::int64_t>(0, start);
                 const std::int64_t to = std::min<std::int64_t>(start + n, end);

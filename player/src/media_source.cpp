@@ -1,20 +1,21 @@
 #include "facecast/player/media_source.hpp"
-#include "facecast/formats/input_file.hpp"
 
-#include <opus.h>
 #include <opusfile.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <optional>
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/formats/fap_file.hpp"
 #include "facecast/formats/fba_file.hpp"
+#include "facecast/formats/input_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
+#include "facecast/formats/opus_decoder.hpp"
 
 namespace facecast::player {
 
@@ -31,9 +32,8 @@ std::string head_bytes(const std::filesystem::path& path, std::size_t n) {
 enum class Kind { Ogg, Fba, Wav, Text };
 Kind sniff(const std::string& b) {
     if (b.starts_with("OggS")) return Kind::Ogg;
-    if (b.size() >= 4 && static_cast<unsigned char>(b[0]) == 0 &&
-        static_cast<unsigned char>(b[1]) == 0 && static_cast<unsigned char>(b[2]) == 1 &&
-        static_cast<unsigned char>(b[3]) == 0xBA)
+    if (codec::starts_with_object_start_code(
+            std::span(reinterpret_cast<const std::uint8_t*>(b.data()), b.size())))
         return Kind::Fba;
     if (b.starts_with("RIFF")) return Kind::Wav;
     return Kind::Text;
@@ -81,13 +81,12 @@ std::vector<FaceFrame> face_frames(const codec::FapTrack& track) {
 // --- Opus packets
 
 struct OpusPacketDecoder::Impl {
-    OpusDecoder* decoder = nullptr;
+    std::optional<formats::OpusFrameDecoder> decoder;
     int channels = 1;
     float gain = 1;
     std::string name;
     bool started = false;
     std::int64_t end = 0;  // presentation time of the last packet's end
-    std::vector<float> pcm;
     AudioClip out;
 };
 
@@ -96,29 +95,30 @@ OpusPacketDecoder::OpusPacketDecoder(int channels, int output_gain_q8, std::stri
     if (channels < 1 || channels > 2)
         throw MediaError(name + ": Opus streams with " + std::to_string(channels) +
                          " channels are not supported");
-    int err = 0;
-    impl_->decoder = opus_decoder_create(48000, channels, &err);
-    if (err != OPUS_OK || !impl_->decoder)
-        throw MediaError(name + ": cannot create an Opus decoder (" + opus_strerror(err) + ")");
+    try {
+        impl_->decoder.emplace(channels);
+    } catch (const std::runtime_error& e) {
+        throw MediaError(name + ": " + e.what());
+    }
     impl_->channels = channels;
     impl_->gain = static_cast<float>(std::pow(10.0, output_gain_q8 / (20.0 * 256.0)));
     impl_->name = std::move(name);
     impl_->out.channels = channels;
-    impl_->out.sample_rate = 48000;
-    impl_->pcm.resize(static_cast<std::size_t>(5760 * channels));
+    impl_->out.sample_rate = static_cast<int>(codec::kClockRate);
 }
 
-OpusPacketDecoder::~OpusPacketDecoder() {
-    if (impl_ && impl_->decoder) opus_decoder_destroy(impl_->decoder);
-}
+OpusPacketDecoder::~OpusPacketDecoder() = default;
 
 void OpusPacketDecoder::push(std::span<const std::uint8_t> packet, std::int64_t time) {
     Impl& d = *impl_;
-    const int n = opus_decode_float(d.decoder, packet.data(),
-                                    static_cast<opus_int32>(packet.size()), d.pcm.data(), 5760, 0);
-    if (n < 0)
-        throw MediaError(d.name + ": Opus packet ending at " + std::to_string(time) +
-                         " does not decode (" + opus_strerror(n) + ")");
+    std::span<const float> pcm;
+    try {
+        pcm = d.decoder->decode(packet);
+    } catch (const std::runtime_error& e) {
+        throw MediaError(d.name + ": the packet ending at " + std::to_string(time) + ": " +
+                         e.what());
+    }
+    const auto n = static_cast<std::int64_t>(pcm.size()) / d.channels;
     const std::int64_t start = d.started ? d.end : time - n;
     d.started = true;
     const std::int64_t count = std::min<std::int64_t>(n, time - start);  // end trimming
@@ -131,7 +131,7 @@ void OpusPacketDecoder::push(std::span<const std::uint8_t> packet, std::int64_t 
             d.out.samples.resize(at + static_cast<std::size_t>(ch), 0.0f);
         for (int c = 0; c < ch; ++c)
             d.out.samples[at + static_cast<std::size_t>(c)] =
-                d.pcm[static_cast<std::size_t>(i * ch + c)] * d.gain;
+                pcm[static_cast<std::size_t>(i * ch + c)] * d.gain;
     }
     d.end = std::max(d.end, time);
 }
@@ -240,9 +240,9 @@ AudioClip read_opusfile(const std::filesystem::path& path) {
                                      : ": cannot read it as Ogg Opus (opusfile error " +
                                            std::to_string(err) + ")"));
     AudioClip clip;
-    clip.sample_rate = 48000;
+    clip.sample_rate = static_cast<int>(codec::kClockRate);
     clip.channels = std::clamp(op_channel_count(of, -1), 1, 2);
-    std::vector<float> buf(static_cast<std::size_t>(5760 * 2));
+    std::vector<float> buf(static_cast<std::size_t>(formats::kMaxOpusPacketSamples * 2));
     for (;;) {
         // Stereo streams are read as stereo, anything else downmixed by opusfile.
         const int n = clip.channels == 2

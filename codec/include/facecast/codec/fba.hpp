@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -17,6 +18,12 @@ namespace facecast::codec {
 inline constexpr std::uint32_t kFbaObjectStartCode = 0x000001BA;
 inline constexpr std::uint32_t kFbaObjectPlaneStartCode = 0x000001BB;
 inline constexpr std::uint32_t kSequenceEndCode = 0x000001B1;  // visual_object_sequence_end_code
+
+// Whether bytes begin with the fba_object start code (a raw .fba stream, or its first plane).
+inline bool starts_with_object_start_code(std::span<const std::uint8_t> bytes) {
+    return bytes.size() >= 4 && bytes[0] == 0 && bytes[1] == 0 && bytes[2] == 1 &&
+           bytes[3] == (kFbaObjectStartCode & 0xff);
+}
 
 inline constexpr int kMaxFapQuant = 31;
 inline constexpr int kMaxBoundCode = 31;  // new min/max bounds are 5-bit codes b: range b*60

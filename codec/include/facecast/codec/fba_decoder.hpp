@@ -23,6 +23,8 @@ struct FbaDecoderOptions {
     bool trace = false;
 };
 
+// Threading: one thread at a time (it holds the stream's state); decoders of different
+// streams are independent.
 class FbaDecoder {
   public:
     explicit FbaDecoder(const FbaDecoderOptions& options = {});

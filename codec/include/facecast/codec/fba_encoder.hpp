@@ -85,6 +85,8 @@ struct BitChunk {
 // Appends `from` to `to` bit by bit (the chunks of a stream joined back into it).
 void append_bits(BitChunk& to, const BitChunk& from);
 
+// Threading: one thread at a time (it holds the stream's state); encoders of different
+// streams are independent.
 class FbaEncoder {
   public:
     explicit FbaEncoder(const FbaEncoderOptions& options = {});

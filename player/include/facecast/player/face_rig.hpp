@@ -36,6 +36,7 @@ struct DirtyRange {
     bool empty() const { return count == 0; }
 };
 
+// Threading: one thread at a time (apply() rewrites the vertices it holds and hands out).
 class FaceRig {
   public:
     // Throws std::invalid_argument when the head's FAP data point at vertices it does not have.
