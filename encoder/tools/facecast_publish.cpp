@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -93,6 +94,9 @@ bool wait_idle(LiveClient& c, double seconds) {
 }
 
 int publish(const Args& a) {
+    // The recording is opened first: a file that cannot be read fails before a session starts.
+    std::optional<AudioFileReader> reader;
+    if (a.say.empty()) reader.emplace(a.input, kRate);
     LiveClientOptions co;
     co.url = a.url;
     co.role = "publish";
@@ -112,8 +116,7 @@ int publish(const Args& a) {
         return 0;
     }
 
-    AudioFileReader reader(a.input, kRate);
-    const AudioSourceInfo& src = reader.source();
+    const AudioSourceInfo& src = reader->source();
     const bool lossless_s16 = src.sample_rate == kRate && src.channels == 1 &&
                               src.format.find("16 bit PCM") != std::string::npos;
     const bool s16 = a.format == "s16" || (a.format == "auto" && lossless_s16);
@@ -129,7 +132,7 @@ int publish(const Args& a) {
     const auto t0 = std::chrono::steady_clock::now();
     std::int64_t sent = 0;
     for (;;) {
-        const std::vector<float> pcm = reader.read(chunk);
+        const std::vector<float> pcm = reader->read(chunk);
         if (pcm.empty()) break;
         const std::vector<std::uint8_t> payload = wire::encode_pcm(pcm, start.audio);
         if (a.realtime) {

@@ -45,6 +45,13 @@ tools() {  # PREFIX... -- INPUT: runs one_line for each tool
   one_line "encode, $label" "$input" "$why" "$@" "$BIN/facecast-encode" "$input" -o "$o/x.ogg"
   one_line "serve token file, $label" "$input" "$why" "$@" "$BIN/facecast-serve" --port 0 \
     --bind 127.0.0.1 --publish-token-file "$input"
+  one_line "publish, $label" "$input" "$why" "$@" "$BIN/facecast-publish" \
+    ws://127.0.0.1:9/room/x --token t "$input"
+  one_line "encode --text-file, $label" "$input" "$why" "$@" "$BIN/facecast-encode" --say x \
+    --text-file "$input" -o "$o/x.ogg"
+  one_line "fit, $label" "$input" "$why" "$@" "$BIN/facecast-fit" fit --set mpeg4 -o "$o/x.json" \
+    "$input" "$input"
+  one_line "head gltf, $label" "$input" "$why" "$@" "$BIN/facecast-head" gltf "$input" -o "$o/x.glb"
 }
 # encode takes a .fap: the same kinds of input under a .fap name.
 mkdir "$t/dir.fap"; mkfifo "$t/fifo.fap"; cp -p "$t/secret" "$t/secret.fap"
