@@ -7,6 +7,7 @@
 #include <GLFW/glfw3.h>
 
 #include <cstdio>
+#include <mutex>
 #include <string>
 
 namespace facecast::player {
@@ -135,19 +136,38 @@ struct WindowContext::Impl {
 namespace {
 std::string g_glfw_error;
 void on_glfw_error(int, const char* description) { g_glfw_error = description ? description : "?"; }
+
+// GLFW is one per process: the first window initialises it and the last one terminates it, so
+// that two windows can coexist (glfwTerminate destroys every window). GLFW is called from the
+// main thread only; the mutex keeps the count right if that rule is broken.
+std::mutex g_glfw_mutex;
+int g_glfw_windows = 0;
+
+void acquire_glfw() {
+    std::lock_guard lock(g_glfw_mutex);
+    if (g_glfw_windows == 0) {
+        glfwSetErrorCallback(on_glfw_error);
+        if (!glfwInit()) throw GlError("cannot open a window: " + g_glfw_error);
+    }
+    ++g_glfw_windows;
+}
+
+void release_glfw() {
+    std::lock_guard lock(g_glfw_mutex);
+    if (--g_glfw_windows == 0) glfwTerminate();
+}
 }  // namespace
 
 WindowContext::WindowContext(int width, int height, const std::string& title, bool vsync)
     : impl_(std::make_unique<Impl>()) {
-    glfwSetErrorCallback(on_glfw_error);
-    if (!glfwInit()) throw GlError("cannot open a window: " + g_glfw_error);
+    acquire_glfw();
     glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
     glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
     glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
     glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
     impl_->window = glfwCreateWindow(width, height, title.c_str(), nullptr, nullptr);
     if (!impl_->window) {
-        glfwTerminate();
+        release_glfw();
         throw GlError("cannot open a window: " + g_glfw_error);
     }
     make_current();
@@ -156,7 +176,7 @@ WindowContext::WindowContext(int width, int height, const std::string& title, bo
 
 WindowContext::~WindowContext() {
     if (impl_->window) glfwDestroyWindow(impl_->window);
-    glfwTerminate();
+    release_glfw();
 }
 
 void WindowContext::make_current() { glfwMakeContextCurrent(impl_->window); }
