@@ -85,7 +85,7 @@ facecast_test(facecast_player_tests
 # The window tests, under an X server without a screen.
 add_test(NAME facecast_window_contexts
   COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")
-set_tests_properties(facecast_window_contexts PROPERTIES LABELS "unit;cli" TIMEOUT 60)
+set_tests_properties(facecast_window_contexts PROPERTIES LABELS window TIMEOUT 60)
 # The player following a live room of the real server: the one test binary that links both
 # (the player itself never links the encoder).
 facecast_test(facecast_live_tests
