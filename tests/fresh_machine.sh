@@ -7,7 +7,7 @@
 #   sudo tests/fresh_machine.sh [--work DIR] [--root DIR] [--repo REPO] [--commit REV]
 #                               [--shared DIR] [--mirror URL] [--keep]
 #
-#   --work DIR    work folder (the root goes in DIR/root, the logs in DIR/logs);
+#   --work DIR    work folder (the root goes in DIR/root, each run's logs in DIR/logs/run-TIME);
 #                 default: a new mktemp folder under /var/tmp
 #   --root DIR    reuse an already-bootstrapped root (skips debootstrap; e.g. DIR/root of an
 #                 earlier --keep run, to retry); a reused root is never deleted
@@ -60,9 +60,10 @@ fi
 if [ -z "$WORK" ]; then
   WORK="$(mktemp -d /var/tmp/facecast-fresh.XXXXXX)"
 fi
-mkdir -p "$WORK/logs"
+mkdir -p "$WORK"
 WORK="$(cd "$WORK" && pwd)"
-LOGS="$WORK/logs"
+LOGS="$WORK/logs/run-$(date -u +%Y%m%dT%H%M%SZ)"
+mkdir -p "$LOGS"
 REUSED=0
 if [ -n "$ROOT_DIR" ]; then
   [ -x "$ROOT_DIR/usr/bin/apt-get" ] || die "$ROOT_DIR is not a bootstrapped root (no usr/bin/apt-get)"
@@ -207,10 +208,11 @@ in_root() {  # in_root COMMAND: runs it in /src/facecast inside the root, as CI 
 timed "build.sh demo" "$LOGS/demo.log" in_root './build.sh demo'
 timed "build.sh test" "$LOGS/test.log" in_root './build.sh test'
 
-# ctest's own logs are copied out beside ours (the root may be deleted).
-for d in build build-asan; do
-  f="$R/src/facecast/$d/Testing/Temporary/LastTest.log"
-  [ -f "$f" ] && cp "$f" "$LOGS/ctest-$d.log"
+# The root's own logs (apt's, ctest's) are copied out beside ours: the root may be deleted.
+for f in var/log/apt/history.log var/log/apt/term.log \
+         src/facecast/build/Testing/Temporary/LastTest.log \
+         src/facecast/build-asan/Testing/Temporary/LastTest.log; do
+  [ -f "$R/$f" ] && cp "$R/$f" "$LOGS/$(echo "$f" | sed 's|^src/facecast/||; s|/Testing/Temporary/|-|; s|^var/log/||; s|/|-|g')"
 done
 
 table | tee "$LOGS/summary.txt" >&2
