@@ -37,6 +37,7 @@ target_include_directories(facecast_codec_tests PRIVATE ${CMAKE_SOURCE_DIR}/code
 
 facecast_test(facecast_formats_tests
   SOURCES
+    formats/errors_test.cpp
     formats/fap_file_test.cpp
     formats/fba_vectors_test.cpp
     formats/ogg_test.cpp

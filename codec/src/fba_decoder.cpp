@@ -35,9 +35,9 @@ enum class Boundary { Plane, PlaneStartCode, EndCode, NeedMore };
 }  // namespace
 
 FbaError::FbaError(std::uint64_t bit_offset, std::int64_t frame, const std::string& message)
-    : std::runtime_error(
-          "bit " + std::to_string(bit_offset) + " (byte " + std::to_string(bit_offset / 8) + ")" +
-          (frame >= 0 ? ", frame " + std::to_string(frame) : std::string()) + ": " + message),
+    : Error("bit " + std::to_string(bit_offset) + " (byte " + std::to_string(bit_offset / 8) + ")" +
+                (frame >= 0 ? ", frame " + std::to_string(frame) : std::string()) + ": " + message,
+            {}, bit_offset, Unit::Bit),
       bit_offset_(bit_offset),
       frame_(frame),
       message_(message) {}

@@ -287,8 +287,8 @@ FapFile Parser::parse() {
 
 FapParseError::FapParseError(std::string source, int line, std::string message)
     // Line 0: the file as a whole (it cannot be opened, it is empty).
-    : std::runtime_error(source + (line > 0 ? ":" + std::to_string(line) : std::string()) + ": " +
-                         message),
+    : Error(source + (line > 0 ? ":" + std::to_string(line) : std::string()) + ": " + message,
+            source),
       source_(std::move(source)),
       line_(line),
       message_(std::move(message)) {}

@@ -168,7 +168,7 @@ int opus_packet_duration(std::span<const std::uint8_t> packet) {
 }
 
 OggError::OggError(std::string file, std::uint64_t offset, const std::string& message)
-    : std::runtime_error(file + ": byte " + std::to_string(offset) + ": " + message),
+    : Error(file + ": byte " + std::to_string(offset) + ": " + message, file, offset),
       file_(std::move(file)),
       offset_(offset),
       message_(message) {}

@@ -279,7 +279,7 @@ Start parse_start(const json& o) {
 }  // namespace
 
 WireError::WireError(int close_code, const std::string& reason)
-    : std::runtime_error(reason), code_(close_code) {}
+    : Error(reason), code_(close_code) {}
 
 std::string WireError::truncate_reason(std::string_view reason) {
     return utf8_prefix(reason, kMaxReason);

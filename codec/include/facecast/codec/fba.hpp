@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
 
 namespace facecast::codec {
@@ -79,7 +80,7 @@ struct FbaFrame {
 };
 
 // Corrupt or unsupported input. bit_offset is counted from the first bit of the stream.
-class FbaError : public std::runtime_error {
+class FbaError : public Error {
   public:
     FbaError(std::uint64_t bit_offset, std::int64_t frame, const std::string& message);
     std::uint64_t bit_offset() const { return bit_offset_; }

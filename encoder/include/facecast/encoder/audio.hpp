@@ -11,12 +11,14 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
+
 namespace facecast::encoder {
 
 // A sound file that cannot be opened or read. what() names the file and what is wrong with it.
-class AudioError : public std::runtime_error {
+class AudioError : public Error {
   public:
-    using std::runtime_error::runtime_error;
+    using Error::Error;
 };
 
 // What the file holds, as libsndfile reports it.

@@ -43,6 +43,7 @@
 #include <string_view>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/phones.hpp"
 #include "facecast/encoder/recognizer.hpp"
@@ -94,9 +95,9 @@ std::vector<MouthFeatureVector> mouth_features(std::span<const float> pcm16k);
 // The model file.
 
 // A model file that cannot be used. what() names the file and what is wrong with it.
-class MouthModelError : public std::runtime_error {
+class MouthModelError : public Error {
   public:
-    using std::runtime_error::runtime_error;
+    using Error::Error;
 };
 
 struct MouthLayer {

@@ -15,6 +15,7 @@
 #include <string_view>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
 
 namespace facecast::formats {
@@ -46,7 +47,7 @@ struct FapFile {
 };
 
 // A file that cannot be read: where (file, 1-based line) and what was expected.
-class FapParseError : public std::runtime_error {
+class FapParseError : public Error {
   public:
     FapParseError(std::string source, int line, std::string message);
     const std::string& source() const { return source_; }

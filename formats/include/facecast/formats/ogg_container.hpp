@@ -16,13 +16,14 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/codec/fba.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 
 namespace facecast::formats {
 
 // A corrupt, truncated or unreadable file (or a failed write), with the byte offset in the file.
-class OggError : public std::runtime_error {
+class OggError : public Error {
   public:
     OggError(std::string file, std::uint64_t offset, const std::string& message);
     const std::string& file() const { return file_; }

@@ -17,6 +17,7 @@
 #include <variant>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/codec/fba.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 
@@ -44,7 +45,7 @@ enum CloseCode : int {
 
 // A message that breaks the protocol. close_code() is what the receiver closes with; what() is
 // the one-line reason (close_reason() is it cut to fit a close frame).
-class WireError : public std::runtime_error {
+class WireError : public Error {
   public:
     WireError(int close_code, const std::string& reason);
     int close_code() const { return code_; }

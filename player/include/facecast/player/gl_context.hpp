@@ -7,12 +7,14 @@
 #include <string>
 #include <utility>
 
+#include "facecast/codec/error.hpp"
+
 namespace facecast::player {
 
 // No context could be made (no EGL device, no display, no GL 3.3), or GL failed.
-class GlError : public std::runtime_error {
+class GlError : public Error {
   public:
-    using std::runtime_error::runtime_error;
+    using Error::Error;
 };
 
 using GlProc = void (*)();

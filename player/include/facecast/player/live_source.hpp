@@ -29,14 +29,15 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
 #include "facecast/formats/wire.hpp"
 
 namespace facecast::player {
 
-class LiveError : public std::runtime_error {
+class LiveError : public Error {
   public:
-    using std::runtime_error::runtime_error;
+    using Error::Error;
 };
 
 // One service thread (and libwebsockets context) for any number of sources.

@@ -8,8 +8,9 @@
 // fba_object start code, RIFF), not by its name.
 //
 // Face frames come out as the stream's frame numbers say: skipped frames interpolated
-// (codec::fill_skipped_frames), left-out FAPs derived (codec::fill_derived: mirrored sides, the other lip contour), frame n at
-// codec::frame_time(n - first, fps) where `first` is the first frame's number (0 for FBA).
+// (codec::fill_skipped_frames), left-out FAPs derived (codec::fill_derived: mirrored sides, the
+// other lip contour), frame n at codec::frame_time(n - first, fps) where `first` is the first
+// frame's number (0 for FBA).
 #pragma once
 
 #include <cstdint>
@@ -20,15 +21,16 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
 #include "facecast/player/face_rig.hpp"
 
 namespace facecast::player {
 
 // An input that cannot be read: the message names the file and says what is wrong.
-class MediaError : public std::runtime_error {
+class MediaError : public Error {
   public:
-    using std::runtime_error::runtime_error;
+    using Error::Error;
 };
 
 // Interleaved float samples (-1..1).

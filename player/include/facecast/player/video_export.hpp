@@ -17,15 +17,16 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/error.hpp"
 #include "facecast/formats/head.hpp"
 #include "facecast/player/media_source.hpp"
 #include "facecast/player/renderer.hpp"
 
 namespace facecast::player {
 
-class ExportError : public std::runtime_error {
+class ExportError : public Error {
   public:
-    using std::runtime_error::runtime_error;
+    using Error::Error;
 };
 
 struct ExportOptions {
