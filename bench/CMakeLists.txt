@@ -28,5 +28,7 @@ add_executable(facecast-bench-live-latency live_latency_bench.cpp)
 target_link_libraries(facecast-bench-live-latency PRIVATE facecast::encoder facecast::player)
 add_executable(facecast-bench-soak soak_bench.cpp)
 target_link_libraries(facecast-bench-soak PRIVATE facecast::encoder Threads::Threads)
+# Raw sockets for what no well-behaved client does, shared with the server tests.
+target_include_directories(facecast-bench-soak PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_executable(facecast-bench-live-load live_load_bench.cpp)
 target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::player)

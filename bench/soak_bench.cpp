@@ -31,6 +31,7 @@
 
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "raw_socket.hpp"
 #include "server_process.hpp"
 
 namespace {
@@ -47,48 +48,7 @@ const char* const kSentences[] = {
     "Please speak clearly into the microphone so that everyone can follow.",
 };
 
-// A plain TCP connection for what no well-behaved client does.
-class RawSocket {
-  public:
-    RawSocket(int port) {
-        fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-        int small = 4096;  // so that a stalled reader's buffer fills in seconds
-        ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
-        sockaddr_in a{};
-        a.sin_family = AF_INET;
-        a.sin_port = htons(static_cast<std::uint16_t>(port));
-        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        ok_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    }
-    ~RawSocket() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    RawSocket(const RawSocket&) = delete;
-    RawSocket& operator=(const RawSocket&) = delete;
-    void send(const std::string& s) {
-        if (ok_) ::send(fd_, s.data(), s.size(), MSG_NOSIGNAL);
-    }
-    void upgrade(const std::string& path) {
-        send("GET " + path +
-             " HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-             "Sec-WebSocket-Protocol: facecast.v1\r\n\r\n");
-    }
-    void read_some() {
-        char buf[2048];
-        ::recv(fd_, buf, sizeof buf, MSG_DONTWAIT);
-    }
-    void reset() {  // an abrupt end: RST, no close frame
-        linger l{1, 0};
-        ::setsockopt(fd_, SOL_SOCKET, SO_LINGER, &l, sizeof l);
-        ::close(fd_);
-        fd_ = -1;
-    }
-
-  private:
-    int fd_ = -1;
-    bool ok_ = false;
-};
+using RawSocket = test::Raw;  // tests/support/raw_socket.hpp
 
 // A viewer that stays: counts the sessions it saw whole, and what it lost.
 struct SteadyViewer {
@@ -160,7 +120,7 @@ void drive_room(int port, int room, const std::atomic<bool>& stop, std::atomic<l
                 frame += static_cast<char>(json.size() & 0xff);
             }
             frame.append(4, '\0');  // a zero mask leaves the payload as it is
-            pub.send(frame + json);
+            pub.send_str(frame + json);
             std::this_thread::sleep_for(std::chrono::milliseconds(1500));
             pub.reset();
         } else {
@@ -214,24 +174,24 @@ void churn(int port, int rooms, const std::atomic<bool>& stop, std::atomic<long>
                 ++visits;
                 break;
             case 2: {
-                auto s = std::make_unique<RawSocket>(port);
+                auto s = std::make_unique<RawSocket>(port, 4096);
                 s->upgrade(path);
                 held.push_back({std::move(s), Clock::now() + std::chrono::seconds(15), false});
                 break;
             }
             case 3: {
-                auto s = std::make_unique<RawSocket>(port);
+                auto s = std::make_unique<RawSocket>(port, 4096);
                 s->upgrade(path);
                 held.push_back({std::move(s), Clock::now() + std::chrono::milliseconds(700), true});
                 break;
             }
             case 4:
-                held.push_back({std::make_unique<RawSocket>(port),
+                held.push_back({std::make_unique<RawSocket>(port, 4096),
                                 Clock::now() + std::chrono::seconds(8), false});
                 break;
         }
         for (auto& h : held)
-            if (h.reset) h.socket->read_some();
+            if (h.reset) h.socket->recv_some(2048, 0);
         while (!held.empty() && held.front().until <= Clock::now()) {
             if (held.front().reset) held.front().socket->reset();
             held.pop_front();
