@@ -28,3 +28,7 @@ add_executable(facecast-bench-live-latency live_latency_bench.cpp)
 target_link_libraries(facecast-bench-live-latency PRIVATE facecast::encoder facecast::player)
 add_executable(facecast-bench-live-load live_load_bench.cpp)
 target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::player)
+
+# Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader).
+add_executable(facecast-bench-human human_bench.cpp)
+target_link_libraries(facecast-bench-human PRIVATE facecast::encoder facecast::cli Threads::Threads)

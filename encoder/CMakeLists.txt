@@ -24,6 +24,7 @@ add_library(facecast_encoder
   src/pocketsphinx_recognizer.cpp
   src/opus_audio_encoder.cpp
   src/mouth_estimator.cpp
+  src/gcin_voice.cpp
   src/visemes.cpp
   src/dominance.cpp
   src/fitting.cpp

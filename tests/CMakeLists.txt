@@ -60,6 +60,7 @@ facecast_test(facecast_encoder_tests
     encoder/pocketsphinx_test.cpp
     encoder/opus_test.cpp
     encoder/mouth_estimator_test.cpp
+    encoder/gcin_voice_test.cpp
     encoder/visemes_test.cpp
     encoder/dominance_test.cpp
     encoder/fitting_test.cpp

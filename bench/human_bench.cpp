@@ -1,0 +1,315 @@
+// facecast-bench-human: mouth-class agreement on real human speakers the mouth estimator was
+// never trained or tuned on, one table row per held-out speaker, with per-class recall and the
+// confusion matrices.
+//
+//   Mandarin: gcin-voice's speaker (gcin_voice.hpp: syllable recordings joined into sentences,
+//             truth from the energy/voicing labelling documented there);
+//   English:  the librivox reader of pocketsphinx-testdata (truth: PocketSphinx alignment to the
+//             transcription; the trainer uses the cards, goforward and tidigits speakers only).
+// Backends:
+//   (a) a speech/silence detector: frames within 35 dB of the utterance's loudest are speech and
+//       get the commonest speech class of the truth of that language (an oracle choice, so the
+//       baseline is, if anything, flattered);
+//   (b) the acoustic estimator alone (most_likely_track);
+//   (c) PocketSphinx phonetic decoding fused with the estimator (what `facecast-encode --lang zh`
+//       and live rooms do);
+//   (d) English: word recognition, its words aligned (facecast-encode's English default);
+//   (e) text-aligned: PocketSphinx alignment to the text (Mandarin: the pinyin syllables as
+//       words, spelled by the letter rules, what `--lang zh --text PINYIN` does; English: the
+//       truth itself, so not shown).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "facecast/cli/parallel.hpp"
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/evaluation.hpp"
+#include "facecast/encoder/gcin_voice.hpp"
+#include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+
+namespace {
+
+using namespace facecast;
+using namespace facecast::encoder;
+
+constexpr const char* kUsage =
+    "usage: facecast-bench-human [--model FILE] [--gcin DIR] [--librivox DIR] [--sentences N]\n"
+    "                            [--seed N] [--threads N] [--no-english] [--no-mandarin]\n";
+
+struct Options {
+    std::string model;
+    std::string gcin = kGcinVoiceDir.string();
+    std::string librivox = "/usr/share/pocketsphinx/test/data/librivox";
+    int sentences = 60;
+    unsigned seed = 13;
+    int threads = 2;
+    bool english = true, mandarin = true;
+};
+
+constexpr std::size_t kBackends = 5;
+constexpr const char* kBackendNames[kBackends] = {"(a) speech/silence", "(b) estimator alone",
+                                                  "(c) phones + estimator", "(d) word recognition",
+                                                  "(e) text-aligned"};
+
+struct Utt {
+    std::vector<float> audio;
+    std::vector<MouthClass> truth;
+    std::string text;
+};
+
+struct Tally {
+    std::array<Agreement, kBackends> a{};
+    std::array<bool, kBackends> ran{};
+    std::size_t frames = 0;
+    void add(std::size_t b, const Agreement& g) {
+        ran[b] = true;
+        for (std::size_t i = 0; i < kNumMouthClasses; ++i)
+            for (std::size_t j = 0; j < kNumMouthClasses; ++j)
+                a[b].confusion[i][j] += g.confusion[i][j];
+    }
+    double share(std::size_t b) const {
+        std::size_t same = 0, all = 0;
+        for (std::size_t i = 0; i < kNumMouthClasses; ++i)
+            for (std::size_t j = 0; j < kNumMouthClasses; ++j) {
+                all += a[b].confusion[i][j];
+                if (i == j) same += a[b].confusion[i][j];
+            }
+        return all ? static_cast<double>(same) / static_cast<double>(all) : 0;
+    }
+    double recall(std::size_t b, std::size_t c) const {
+        std::size_t all = 0;
+        for (std::size_t j = 0; j < kNumMouthClasses; ++j) all += a[b].confusion[c][j];
+        return all ? static_cast<double>(a[b].confusion[c][c]) / static_cast<double>(all) : -1;
+    }
+};
+
+PhoneSequence recognize(std::span<const float> x, const PocketSphinxOptions& o) {
+    auto r = make_pocketsphinx_recognizer(o);
+    r->push(x);
+    PhoneSequence p = r->take_final();
+    PhoneSequence rest = r->finish();
+    p.insert(p.end(), rest.begin(), rest.end());
+    return p;
+}
+
+std::vector<MouthClass> speech_silence(std::span<const float> x, MouthClass speech) {
+    const std::size_t frames = (x.size() + kMouthFrameSamples - 1) / kMouthFrameSamples;
+    std::vector<double> db(frames, -90);
+    for (std::size_t k = 0; k < frames; ++k) {
+        const std::int64_t s = static_cast<std::int64_t>(k) * kMouthFrameSamples - 120;
+        double e = 0;
+        for (std::int64_t n = s; n < s + 400; ++n)
+            if (n >= 0 && n < static_cast<std::int64_t>(x.size()))
+                e += static_cast<double>(x[static_cast<std::size_t>(n)]) *
+                     x[static_cast<std::size_t>(n)];
+        db[k] = 10 * std::log10(std::max(e / 400, 1e-9));
+    }
+    const double top = frames ? *std::max_element(db.begin(), db.end()) : 0;
+    std::vector<MouthClass> out(frames, MouthClass::Silence);
+    for (std::size_t k = 0; k < frames; ++k)
+        if (db[k] > top - 35) out[k] = speech;
+    return out;
+}
+
+Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<const MouthModel>& mp,
+               bool english, MouthClass commonest) {
+    Tally t;
+    const auto frames =
+        static_cast<std::int64_t>((u.audio.size() + kMouthFrameSamples - 1) / kMouthFrameSamples);
+    std::vector<MouthClass> truth = u.truth;
+    truth.resize(static_cast<std::size_t>(frames), MouthClass::Silence);
+    const std::int64_t duration = frames * kAgreementFrame;
+    t.frames = static_cast<std::size_t>(frames);
+    t.add(0, agreement(truth, speech_silence(u.audio, commonest)));
+    const auto post = estimate_mouth(u.audio, mp);
+    t.add(1, agreement(truth, most_likely_track(post, model)));
+    const PhoneSequence rec = recognize(u.audio, PocketSphinxOptions{});
+    const PhoneSequence fused = fuse_mouth(rec, PhoneSet::Arpabet, post, mp);
+    t.add(2, agreement(truth, mouth_timeline(fused, PhoneSet::Arpabet, duration)));
+    if (english) {
+        PocketSphinxOptions w;
+        w.word_lm = kEnglishWordLm;
+        t.add(3,
+              agreement(truth, mouth_timeline(recognize(u.audio, w), PhoneSet::Arpabet, duration)));
+    } else {
+        PocketSphinxOptions a;
+        a.transcript = u.text;
+        t.add(4,
+              agreement(truth, mouth_timeline(recognize(u.audio, a), PhoneSet::Arpabet, duration)));
+    }
+    return t;
+}
+
+std::string pct(double v) {
+    if (v < 0) return "-";
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f%%", 100 * v);
+    return b;
+}
+
+MouthClass commonest_speech(const std::vector<Utt>& utts) {
+    std::array<std::size_t, kNumMouthClasses> n{};
+    for (const Utt& u : utts)
+        for (MouthClass c : u.truth) ++n[static_cast<std::size_t>(c)];
+    n[0] = 0;
+    return static_cast<MouthClass>(std::max_element(n.begin(), n.end()) - n.begin());
+}
+
+int run(const Options& o) {
+    const auto model = o.model.empty()
+                           ? default_mouth_model()
+                           : std::make_shared<const MouthModel>(load_mouth_model(o.model));
+    struct Speaker {
+        std::string name, material;
+        bool english;
+        std::vector<Utt> utts;
+    };
+    std::vector<Speaker> speakers;
+    if (o.mandarin) {
+        const auto all = list_gcin_voice(o.gcin);
+        if (all.empty()) {
+            std::printf("Mandarin not run: no gcin-voice recordings in %s\n\n", o.gcin.c_str());
+        } else {
+            Speaker s{"gcin-voice (male, Mandarin)",
+                      std::to_string(o.sentences) + " sentences of 4-10 syllables, seed " +
+                          std::to_string(o.seed),
+                      false,
+                      {}};
+            for (GcinSentence& g : make_gcin_sentences(all, o.sentences, o.seed)) {
+                const auto frames = static_cast<std::int64_t>(
+                    (g.audio.size() + kMouthFrameSamples - 1) / kMouthFrameSamples);
+                Utt u;
+                u.truth = mouth_timeline(g.phones, PhoneSet::Pinyin, frames * kAgreementFrame);
+                u.audio = std::move(g.audio);
+                u.text = g.text;
+                s.utts.push_back(std::move(u));
+            }
+            speakers.push_back(std::move(s));
+        }
+    }
+    if (o.english) {
+        std::ifstream tr(std::filesystem::path(o.librivox) / "transcription");
+        Speaker s{
+            "librivox reader (female, English)", "5 sentences of Sense and Sensibility", true, {}};
+        std::string line;
+        while (std::getline(tr, line)) {
+            const auto open = line.rfind('('), close = line.rfind(')');
+            if (open == std::string::npos || close == std::string::npos || close < open) continue;
+            const std::string id = line.substr(open + 1, close - open - 1);
+            const auto wav = std::filesystem::path(o.librivox) / (id + ".wav");
+            if (!std::filesystem::exists(wav)) continue;
+            Utt u;
+            u.audio = read_audio_file(wav, kMouthSampleRate);
+            u.text = line.substr(0, open);
+            PocketSphinxOptions align;
+            align.transcript = u.text;
+            const auto frames = static_cast<std::int64_t>(
+                (u.audio.size() + kMouthFrameSamples - 1) / kMouthFrameSamples);
+            u.truth = mouth_timeline(recognize(u.audio, align), PhoneSet::Arpabet,
+                                     frames * kAgreementFrame);
+            s.utts.push_back(std::move(u));
+        }
+        if (s.utts.empty())
+            std::printf("English not run: no librivox recordings in %s\n\n", o.librivox.c_str());
+        else
+            speakers.push_back(std::move(s));
+    }
+
+    std::printf("## Mouth-class agreement on held-out real human speakers\n\n");
+    std::printf(
+        "Model: `%s`. Six classes per 10 ms frame; no speaker below was used to train or "
+        "tune the model.\n\n",
+        o.model.empty() ? default_mouth_model_path().filename().string().c_str() : o.model.c_str());
+    std::printf("| speaker | material | frames |");
+    for (const char* b : kBackendNames) std::printf(" %s |", b);
+    std::printf("\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+    std::vector<Tally> tallies;
+    for (const Speaker& s : speakers) {
+        const MouthClass common = commonest_speech(s.utts);
+        Tally t;
+        std::mutex mu;
+        cli::parallel_for(s.utts.size(), o.threads, [&](std::size_t i) {
+            const Tally one = evaluate(s.utts[i], *model, model, s.english, common);
+            std::lock_guard<std::mutex> l(mu);
+            t.frames += one.frames;
+            for (std::size_t b = 0; b < kBackends; ++b)
+                if (one.ran[b]) t.add(b, one.a[b]);
+        });
+        std::printf("| %s | %s (speech: %s) | %zu |", s.name.c_str(), s.material.c_str(),
+                    std::string(to_string(common)).c_str(), t.frames);
+        for (std::size_t b = 0; b < kBackends; ++b)
+            std::printf(" %s |", t.ran[b] ? pct(t.share(b)).c_str() : "-");
+        std::printf("\n");
+        tallies.push_back(t);
+    }
+    std::printf("\n### Per class (recall: the share of the class's frames heard as it)\n\n");
+    std::printf("| speaker | backend |");
+    for (int c = 0; c < kNumMouthClasses; ++c)
+        std::printf(" %s |", std::string(to_string(static_cast<MouthClass>(c))).c_str());
+    std::printf("\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+    for (std::size_t s = 0; s < speakers.size(); ++s)
+        for (std::size_t b = 0; b < kBackends; ++b) {
+            if (!tallies[s].ran[b]) continue;
+            std::printf("| %s | %s |", speakers[s].name.c_str(), kBackendNames[b]);
+            for (std::size_t c = 0; c < kNumMouthClasses; ++c)
+                std::printf(" %s |", pct(tallies[s].recall(b, c)).c_str());
+            std::printf("\n");
+        }
+    for (std::size_t s = 0; s < speakers.size(); ++s)
+        for (std::size_t b : {std::size_t{1}, std::size_t{2}}) {
+            std::printf("\n#### Confusion of %s, %s (rows truth, columns heard; frames)\n\n%s",
+                        kBackendNames[b], speakers[s].name.c_str(),
+                        tallies[s].a[b].table().c_str());
+        }
+    std::printf("\n");
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    try {
+        std::vector<std::string> args(argv + 1, argv + argc);
+        for (std::size_t i = 0; i < args.size(); ++i) {
+            auto value = [&]() -> std::string {
+                if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
+                return args[++i];
+            };
+            const std::string& a = args[i];
+            if (a == "--model")
+                o.model = value();
+            else if (a == "--gcin")
+                o.gcin = value();
+            else if (a == "--librivox")
+                o.librivox = value();
+            else if (a == "--sentences")
+                o.sentences = std::stoi(value());
+            else if (a == "--seed")
+                o.seed = static_cast<unsigned>(std::stoul(value()));
+            else if (a == "--threads")
+                o.threads = std::stoi(value());
+            else if (a == "--no-english")
+                o.english = false;
+            else if (a == "--no-mandarin")
+                o.mandarin = false;
+            else if (a == "-h" || a == "--help") {
+                std::cout << kUsage;
+                return 0;
+            } else
+                throw std::invalid_argument("unknown argument '" + a + "'");
+        }
+        return run(o);
+    } catch (const std::exception& e) {
+        std::cerr << "facecast-bench-human: " << e.what() << "\n" << kUsage;
+        return 1;
+    }
+}
