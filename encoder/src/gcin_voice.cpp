@@ -285,8 +285,18 @@ GcinSentence make_gcin_sentence(std::span<const GcinRecording> syllables, std::m
         const auto end = static_cast<std::int64_t>(s.audio.size());
         if (!r.syllable.initial.empty() && f0 > at)
             s.phones.push_back({r.syllable.initial, to_clock(at), to_clock(f0), 1.0f});
-        if (end > f0)
-            s.phones.push_back({r.syllable.final_part, to_clock(f0), to_clock(end), 1.0f});
+        // A nasal coda (-n, -ng) as the pinyin rows name it when spoken apart: the last
+        // kGcinCodaShare of the final.
+        const std::string& fin = r.syllable.final_part;
+        const bool ng = fin.size() > 2 && fin.ends_with("ng");
+        const bool nasal = ng || (fin.size() > 1 && fin.back() == 'n');
+        const std::int64_t coda =
+            nasal ? f0 + static_cast<std::int64_t>(
+                             std::lround(static_cast<double>(end - f0) * (1 - kGcinCodaShare)))
+                  : end;
+        if (coda > f0) s.phones.push_back({fin, to_clock(f0), to_clock(coda), 1.0f});
+        if (end > coda)
+            s.phones.push_back({ng ? "-ng" : "-n", to_clock(coda), to_clock(end), 1.0f});
         if (!s.text.empty()) s.text += ' ';
         s.text += r.syllable.pinyin;
         if (i + 1 < syllables.size())

@@ -117,6 +117,12 @@ TEST_CASE("gcin voice: sentences tile their audio with initials, finals and paus
             CHECK(p[k].start == p[k - 1].end);
             CHECK(p[k].end > p[k].start);
         }
+        // A nasal coda follows its final, which ends in n or ng.
+        for (std::size_t k = 1; k < p.size(); ++k)
+            if (p[k].phone == "-n" || p[k].phone == "-ng") {
+                const std::string& f = p[k - 1].phone;
+                CHECK(f.ends_with(p[k].phone.substr(1)));
+            }
         // Every phone has a pinyin row, so the truth has speech classes.
         const auto truth = mouth_timeline(p, PhoneSet::Pinyin, p.back().end);
         std::size_t speech = 0;

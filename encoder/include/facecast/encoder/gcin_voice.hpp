@@ -14,8 +14,13 @@
 //   - a stop or affricate (b p d t g k j q zh ch z c) has a closure before its burst that the
 //     energy does not show: the initial starts kGcinClosureSeconds (30 ms) earlier, inside the
 //     pause before it;
-//   - the classes: mouth_class_of(initial) and mouth_class_of(final) in PhoneSet::Pinyin, as the
-//     pinyin rows of visemes.hpp give them; time outside syllables is silence.
+//   - a nasal coda (finals ending in n or ng: an en in ian uan van vn un ang eng ing iang uang
+//     ong iong ueng) is the final's last kGcinCodaShare (35%), labelled "-n" or "-ng" as the
+//     pinyin rows name a coda spoken apart (as espeak-ng speaks it, and as PocketSphinx aligns
+//     English N and NG): the tongue closes, the jaw rises, the mouth is no longer open;
+//   - the classes: mouth_class_of(initial), mouth_class_of(final) and of the coda in
+//     PhoneSet::Pinyin, as the pinyin rows of visemes.hpp give them; time outside syllables is
+//     silence.
 // Sentences (make_gcin_sentence): syllables cut at their bounds (plus the closure lead), joined by
 // pauses of 20-120 ms, with a phrase pause of 250-450 ms after one syllable in six, and 200-400 ms
 // of silence at either end; everything drawn from a seeded std::mt19937 (deterministic).
@@ -39,6 +44,7 @@ namespace facecast::encoder {
 
 inline constexpr double kGcinSpeechDb = 35.0;
 inline constexpr double kGcinClosureSeconds = 0.03;
+inline constexpr double kGcinCodaShare = 0.35;
 inline const std::filesystem::path kGcinVoiceDir = "/usr/share/gcin-voice/ogg";
 
 // A zhuyin syllable as pinyin: initial ("" for none), final (as the pinyin rows of visemes.hpp
@@ -76,8 +82,8 @@ struct SyllableBounds {
 // Throws std::invalid_argument when the recording holds no frame above -90 dBFS.
 SyllableBounds label_syllable(std::span<const float> pcm16k, const ZhuyinSyllable& syllable);
 
-// A joined sentence: 16 kHz audio and its pinyin phones ("sil", initials, finals) on the 48 kHz
-// clock, tiling [0, duration).
+// A joined sentence: 16 kHz audio and its pinyin phones ("sil", initials, finals, codas) on the 48
+// kHz clock, tiling [0, duration).
 struct GcinSentence {
     std::vector<float> audio;
     PhoneSequence phones;  // PhoneSet::Pinyin
