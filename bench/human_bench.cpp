@@ -14,9 +14,9 @@
 //   (c) PocketSphinx phonetic decoding fused with the estimator (what `facecast-encode --lang zh`
 //       and live rooms do);
 //   (d) English: word recognition, its words aligned (facecast-encode's English default);
-//   (e) text-aligned: PocketSphinx alignment to the text (Mandarin: the pinyin syllables as
-//       words, spelled by the letter rules, what `--lang zh --text PINYIN` does; English: the
-//       truth itself, so not shown).
+//   (e) text-aligned: PocketSphinx alignment to the text (Mandarin: the pinyin syllables through
+//       make_pinyin_aligned_recognizer, what `--lang zh --text PINYIN` does; English: the truth
+//       itself, so not shown).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -33,6 +33,7 @@
 #include "facecast/encoder/evaluation.hpp"
 #include "facecast/encoder/gcin_voice.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/encoder/pinyin_alignment.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 
 namespace {
@@ -140,10 +141,12 @@ Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<cons
         t.add(3,
               agreement(truth, mouth_timeline(recognize(u.audio, w), PhoneSet::Arpabet, duration)));
     } else {
-        PocketSphinxOptions a;
-        a.transcript = u.text;
-        t.add(4,
-              agreement(truth, mouth_timeline(recognize(u.audio, a), PhoneSet::Arpabet, duration)));
+        auto r = make_pinyin_aligned_recognizer(u.text);
+        r->push(u.audio);
+        PhoneSequence p = r->take_final();
+        const PhoneSequence rest = r->finish();
+        p.insert(p.end(), rest.begin(), rest.end());
+        t.add(4, agreement(truth, mouth_timeline(p, PhoneSet::Pinyin, duration)));
     }
     return t;
 }

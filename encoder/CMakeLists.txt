@@ -25,6 +25,7 @@ add_library(facecast_encoder
   src/opus_audio_encoder.cpp
   src/mouth_estimator.cpp
   src/gcin_voice.cpp
+  src/pinyin_alignment.cpp
   src/visemes.cpp
   src/dominance.cpp
   src/fitting.cpp

@@ -61,6 +61,8 @@ facecast_test(facecast_encoder_tests
     encoder/opus_test.cpp
     encoder/mouth_estimator_test.cpp
     encoder/gcin_voice_test.cpp
+    encoder/pinyin_alignment_test.cpp
+    encoder/mouth_estimator_human_test.cpp
     encoder/visemes_test.cpp
     encoder/dominance_test.cpp
     encoder/fitting_test.cpp

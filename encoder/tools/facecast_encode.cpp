@@ -15,6 +15,7 @@
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/encoder/pinyin_alignment.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/plot.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
@@ -281,7 +282,12 @@ int encode_wav(const Args& a) {
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus.input_rate = kRate;
-    std::unique_ptr<PhoneRecognizer> recognizer = make_pocketsphinx_recognizer(ps);
+    // Mandarin text with the en-us model: aligned to ARPAbet pronunciations of its pinyin
+    // syllables, named back as pinyin (pinyin_alignment.hpp).
+    const bool pinyin =
+        a.lang == "zh" && a.model.empty() && a.dict.empty() && !pinyin_words(a.text).empty();
+    std::unique_ptr<PhoneRecognizer> recognizer =
+        pinyin ? make_pinyin_aligned_recognizer(a.text, ps) : make_pocketsphinx_recognizer(ps);
     if (wants_mouth_estimator(a.mouth, a.lang, !a.text.empty()))
         recognizer = make_mouth_fused_recognizer(std::move(recognizer));
     SpeechEncoder enc(std::move(recognizer), so);

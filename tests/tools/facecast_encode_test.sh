@@ -25,6 +25,12 @@ awk -F'\t' '$3 < 0 || $3 > 14 || $2 < $1 { exit 1 }' "$t/en.tsv" && ok "MPEG-4 v
 awk -F'\t' '$3 > 14 { found = 1 } $3 < 0 || $3 > 19 { exit 1 } END { exit !found }' "$t/zh.tsv" \
   && ok "Table 1 visemes for zh" || bad "zh viseme rows"
 
+# Mandarin text: aligned to the pinyin syllables' own pronunciations, Table 1 visemes of them.
+espeak-ng -v cmn-latn-pinyin -w "$t/zh.wav" "ma1 ma5 mai3 yu2" 2>/dev/null
+"$ENC" "$t/zh.wav" --lang zh --text "ma1 ma5 mai3 yu2" -o "$t/zhtext.ogg" --visemes "$t/zhtext.tsv" --quiet \
+  && ok "--lang zh --text PINYIN" || bad "--lang zh --text"
+awk -F'\t' '$3 == 1 { m = 1 } $3 == 17 { v = 1 } END { exit !(m && v) }' "$t/zhtext.tsv" \
+  && ok "pinyin-aligned visemes: m and yu" || bad "pinyin-aligned visemes: $(cat "$t/zhtext.tsv")"
 "$ENC" "$WAV" -o "$t/rec.ogg" --fap "$t/rec.fap" --quiet && ok "a WAV recording" || bad "WAV"
 "$CONFORM" check "$t/rec.ogg" > /dev/null && ok "the recording's Ogg conforms" || bad "rec.ogg"
 # English without a transcript: word recognition by default, phonetic decoding when asked.

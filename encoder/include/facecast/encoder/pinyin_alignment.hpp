@@ -1,0 +1,73 @@
+// Text-aligned Mandarin with the English acoustic model: pinyin syllables get ARPAbet
+// pronunciations (pinyin_pronunciation), PocketSphinx aligns the audio to them (a dictionary of
+// just those syllables, write_pinyin_dictionary), and the aligned ARPAbet phones are named back
+// as the pinyin initials, finals and nasal codas they stand for (pinyin_phones_of_alignment), so
+// the mouth follows the pinyin rows of visemes.hpp rather than the English phones' classes.
+//
+// Without this, `--lang zh --text PINYIN` spelled each syllable by English letter rules ("zhuang"
+// as a made-up English word), which aligned poorly.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "facecast/encoder/phones.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/encoder/recognizer.hpp"
+
+namespace facecast::encoder {
+
+// ARPAbet phones of a syllable's initial, its final (less the coda) and its nasal coda (N, NG).
+struct PinyinPronunciation {
+    std::string initial;     // pinyin, "" for none
+    std::string final_part;  // pinyin, as visemes.hpp names it ("uang", "-i", "v")
+    std::vector<std::string> initial_phones;
+    std::vector<std::string> final_phones;
+    std::vector<std::string> coda_phones;  // {"N"}, {"NG"} or {}
+};
+
+// "zhuang4", "Zhuang", "lv4", "lü", "yuan2" (tone digits and case ignored); nullopt for a string
+// that is not a pinyin syllable.
+std::optional<PinyinPronunciation> pinyin_pronunciation(std::string_view syllable);
+
+// The syllables of a text as alignment words: lower case, tone digits dropped, ü as v; anything
+// that is not a syllable is dropped.
+std::vector<std::string> pinyin_words(std::string_view text);
+
+// Writes a PocketSphinx dictionary with the pronunciation of every word of pinyin_words(text).
+// Throws std::runtime_error naming the file when it cannot be written.
+void write_pinyin_dictionary(const std::filesystem::path& path, std::string_view text);
+
+// The aligned ARPAbet phones (PocketSphinx aligned to pinyin_words(text) with that dictionary)
+// as pinyin: each word's phones become its initial, final and "-n"/"-ng" coda (PhoneSet::Pinyin),
+// silences "sil". Where the phones stop matching the words' pronunciations (a word the alignment
+// left out), the rest keep their mouth class (representative_phone).
+// Equal neighbours merge.
+PhoneSequence pinyin_phones_of_alignment(const PhoneSequence& aligned, std::string_view text);
+
+// The same, streaming: relabel() takes aligned phones in order, in any pieces, and returns them
+// as pinyin at once (no merging).
+class PinyinRelabeler {
+  public:
+    explicit PinyinRelabeler(std::string_view text);
+    PhoneSequence relabel(const PhoneSequence& aligned);
+    void reset();  // back to the first word
+
+  private:
+    std::vector<PinyinPronunciation> words_;
+    std::size_t word_ = 0, part_ = 0, index_ = 0;  // part 0 initial, 1 final, 2 coda
+    bool matching_ = true;
+};
+
+// PocketSphinx aligned to Mandarin text (pinyin syllables) through a dictionary of the text's
+// syllables (written to a temporary file that lives as long as the recognizer), giving pinyin
+// phones (PhoneSet::Pinyin). `options` gives the model and search settings; its transcript and
+// dictionary are replaced. Throws std::invalid_argument when the text holds no pinyin syllable.
+std::unique_ptr<PhoneRecognizer> make_pinyin_aligned_recognizer(std::string_view text,
+                                                                PocketSphinxOptions options = {});
+
+}  // namespace facecast::encoder

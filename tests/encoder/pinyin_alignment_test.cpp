@@ -1,0 +1,85 @@
+#include "facecast/encoder/pinyin_alignment.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "facecast/encoder/evaluation.hpp"
+#include "facecast/encoder/gcin_voice.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/encoder/visemes.hpp"
+
+using namespace facecast;
+using namespace facecast::encoder;
+
+TEST_CASE("pinyin alignment: syllables get ARPAbet initials, finals and codas", "[pinyin]") {
+    const auto z = pinyin_pronunciation("zhuang4");
+    REQUIRE(z);
+    CHECK(z->initial == "zh");
+    CHECK(z->final_part == "uang");
+    CHECK(z->initial_phones == std::vector<std::string>{"JH"});
+    CHECK(z->final_phones == std::vector<std::string>{"W", "AA"});
+    CHECK(z->coda_phones == std::vector<std::string>{"NG"});
+    const auto c = pinyin_pronunciation("ci2");
+    REQUIRE(c);
+    CHECK(c->initial_phones == std::vector<std::string>{"T", "S"});
+    CHECK(c->final_phones == std::vector<std::string>{"IH"});
+    const auto y = pinyin_pronunciation("yuan2");
+    REQUIRE(y);
+    CHECK(y->initial.empty());
+    CHECK(y->final_part == "van");
+    CHECK(y->coda_phones == std::vector<std::string>{"N"});
+    CHECK_FALSE(pinyin_pronunciation("hello"));
+    CHECK(pinyin_words("Ni3 hao3, shi4jie4! xyz") == std::vector<std::string>{"ni", "hao"});
+}
+
+TEST_CASE("pinyin alignment: aligned phones are named back as pinyin", "[pinyin]") {
+    const PhoneSequence aligned = {{"SIL", 0, 10, 1}, {"M", 10, 20, 1},   {"AA", 20, 40, 1},
+                                   {"N", 40, 50, 1},  {"SIL", 50, 60, 1}, {"Y", 60, 70, 1},
+                                   {"AW", 70, 90, 1}, {"B", 90, 95, 1}};
+    const PhoneSequence p = pinyin_phones_of_alignment(aligned, "man2 yao4");
+    const PhoneSequence want = {{"sil", 0, 10, 1}, {"m", 10, 20, 1},   {"an", 20, 40, 1},
+                                {"-n", 40, 50, 1}, {"sil", 50, 60, 1}, {"iao", 60, 90, 1},
+                                {"m", 90, 95, 1}};  // past the words: its class's phone
+    CHECK(p == want);
+}
+
+TEST_CASE("pinyin alignment: gcin-voice sentences align better than by English letter rules",
+          "[pinyin]") {
+    const auto all = list_gcin_voice();
+    REQUIRE(!all.empty());
+    CHECK_THROWS_AS(make_pinyin_aligned_recognizer("hello world"), std::invalid_argument);
+    // Seed 99: not the sentences facecast-bench-human reports on.
+    const auto sentences = make_gcin_sentences(all, 4, 99);
+    double with = 0, without = 0, frames = 0;
+    for (const GcinSentence& s : sentences) {
+        const std::int64_t duration = static_cast<std::int64_t>(s.audio.size()) * 3;
+        const auto truth = mouth_timeline(s.phones, PhoneSet::Pinyin, duration);
+        auto align = [&s](const PocketSphinxOptions& o) {
+            auto r = make_pocketsphinx_recognizer(o);
+            r->push(s.audio);
+            PhoneSequence p = r->take_final();
+            const PhoneSequence rest = r->finish();
+            p.insert(p.end(), rest.begin(), rest.end());
+            return p;
+        };
+        auto r = make_pinyin_aligned_recognizer(s.text);
+        CHECK(r->phone_set() == PhoneSet::Pinyin);
+        r->push(s.audio);
+        PhoneSequence got = r->take_final();
+        const PhoneSequence rest = r->finish();
+        got.insert(got.end(), rest.begin(), rest.end());
+        const auto a = agreement(truth, mouth_timeline(got, PhoneSet::Pinyin, duration));
+        PocketSphinxOptions l;
+        l.transcript = s.text;
+        const auto b = agreement(truth, mouth_timeline(align(l), PhoneSet::Arpabet, duration));
+        with += a.share * static_cast<double>(a.frames);
+        without += b.share * static_cast<double>(b.frames);
+        frames += static_cast<double>(a.frames);
+    }
+    INFO("pinyin dictionary " << with / frames << ", letter rules " << without / frames);
+    CHECK(with > without + 0.1 * frames);
+}
