@@ -2,7 +2,7 @@
 # Runs the benchmarks and prints their tables (markdown). Build first: ./build.sh build
 #   bench/run.sh            all benchmarks (about 15 minutes on 2 cores)
 #   bench/run.sh fba        the FBA codec only (issue 2)
-#   bench/run.sh speech     the recognizer and the viseme agreement (issue 3)
+#   bench/run.sh speech     the recognizer and the viseme agreement (issues 3 and 13)
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
 #   bench/run.sh hour       facecast-encode's peak memory on 25 s and on an hour of speech (~16 min)
@@ -50,6 +50,10 @@ if [ "$what" = all ] || [ "$what" = speech ]; then
   echo "# Agreement: viseme classes against reference phones (espeak-ng and librivox)"
   echo
   "$BIN/facecast-bench-agreement" --sentences 40
+  echo
+  echo "# Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader)"
+  echo
+  "$BIN/facecast-bench-human" --sentences 60
   echo
 fi
 if [ "$what" = all ] || [ "$what" = player ]; then

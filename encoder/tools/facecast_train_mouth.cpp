@@ -4,11 +4,15 @@
 //
 //   1. speech: every training sentence (encoder/data/mouth-train-{en,zh}.txt) spoken by
 //      --takes random training voices (kTrainingVoices, never the bench's held-out ones) at random
-//      rates (140..220 wpm), resampled to 16 kHz, then augmented (gain, spectral tilt, coloured
-//      noise at 15-45 dB SNR, leading and trailing pauses); the truth of every 10 ms frame is
-//      mouth_class_of(espeak phone) at the frame's centre;
-//   2. features (MouthFeatures), their normalisation, and an MLP over the context frames, trained
-//      by Adam on cross-entropy; one sentence in --validation-every is kept out of it;
+//      rates (--min-rate..220 wpm), resampled to 16 kHz with vocal tract, pitch and tempo
+//      scaled together by x0.88-1.12, then augmented (gain, spectral tilt, coloured noise at 15-45
+//      dB SNR, rooms, echo, leading and trailing pauses); the truth of every 10 ms frame is
+//      mouth_class_of(espeak phone) at the frame's centre. Real English recordings (kRealClips,
+//      never the librivox reader, and never gcin-voice's Mandarin speaker: both measure the
+//      model) join them, labelled by PocketSphinx alignment;
+//   2. features (MouthFeatures), their normalisation (--drop-features: scale 0, unseen), and an
+//      MLP over the context frames, trained by Adam on cross-entropy; one sentence in
+//      --validation-every is kept out of it;
 //   3. the causal smoothing penalty of the estimator alone, chosen on the validation sentences;
 //   4. fusion: PocketSphinx (when the build has it) decodes the validation speech; a multinomial
 //      logistic regression of the truth on log P_acoustic and the recognised phone gives the
@@ -103,7 +107,8 @@ constexpr const char* kUsage =
     "usage: facecast-train-mouth [--data DIR] [--out FILE] [--seed N] [--takes N] [--epochs N]\n"
     "                            [--hidden N,N] [--context A..B|LIST] [--validation-every N]\n"
     "                            [--threads N] [--no-fusion] [--cache FILE] [--dropout P]\n"
-    "                            [--real DIR] [--real-copies N]\n"
+    "                            [--real DIR] [--real-copies N] [--drop-features A,B,C*]\n"
+    "                            [--min-rate WPM]\n"
     "  --data DIR   where mouth-train-en.txt and mouth-train-zh.txt are (default encoder/data)\n"
     "  --out FILE   the model to write (default DIR/mouth-estimator.json)\n"
     "  --cache FILE keep the synthesised features there (reused when the settings match)\n"
@@ -125,6 +130,9 @@ struct Options {
     std::string real = "/usr/share/pocketsphinx/test/data";
     int real_copies = 16;
     float dropout = 0.1f;
+    int min_rate = 140;  // espeak-ng words per minute: min_rate..220
+    // Features the MLP does not see (their scale is 0, so their normalised input is always 0).
+    std::vector<std::string> drop_features;
     std::string command;  // as given, for "source"
 };
 
@@ -328,8 +336,9 @@ struct Corpus {
 
 std::string cache_key(const Options& o) {
     std::ostringstream s;
-    s << "v6 seed " << o.seed << " takes " << o.takes << " real " << o.real << " x" << o.real_copies
-      << " vevery " << o.validation_every << " features " << kMouthFeatureCount;
+    s << "v7 seed " << o.seed << " takes " << o.takes << " real " << o.real << " x" << o.real_copies
+      << " vevery " << o.validation_every << " rate " << o.min_rate << " features "
+      << kMouthFeatureCount;
     return s.str();
 }
 
@@ -425,7 +434,8 @@ Corpus make_corpus(const Options& o) {
                 j.language = lang;
                 j.text = sentences[s];
                 j.voice = base + kTrainingVariants[order[static_cast<std::size_t>(t)]];
-                j.rate = 140 + static_cast<int>(rng() % 81);
+                j.rate =
+                    o.min_rate + static_cast<int>(rng() % static_cast<unsigned>(221 - o.min_rate));
                 j.sentence = static_cast<int>(s);
                 j.validation = static_cast<int>(s) % o.validation_every == o.validation_every - 1;
                 j.seed = static_cast<unsigned>(rng());
@@ -826,6 +836,14 @@ int run(const Options& o) {
         model->feature_mean.push_back(static_cast<float>(m));
         model->feature_scale.push_back(static_cast<float>(1.0 / std::sqrt(std::max(var, 1e-8))));
     }
+    for (const std::string& name : o.drop_features) {
+        const auto names = mouth_feature_names();
+        const auto it = std::find(names.begin(), names.end(), name);
+        if (it == names.end()) throw UsageError("--drop-features: no feature '" + name + "'");
+        const auto i = static_cast<std::size_t>(it - names.begin());
+        model->feature_mean[i] = 0;
+        model->feature_scale[i] = 0;
+    }
     std::vector<std::vector<MouthFeatureVector>> norm(utts.size());
     for (std::size_t u = 0; u < utts.size(); ++u)
         for (const auto& f : utts[u].features) {
@@ -1014,6 +1032,12 @@ int run(const Options& o) {
     }
 #endif
 
+    std::string dropped;
+    if (!o.drop_features.empty()) {
+        dropped = "features not used:";
+        for (const std::string& f : o.drop_features) dropped += " " + f;
+        dropped += "; ";
+    }
     std::ostringstream src;
     src << "facecast-train-mouth (encoder/tools/facecast_train_mouth.cpp), run from the source "
            "root as: "
@@ -1023,14 +1047,16 @@ int run(const Options& o) {
         << o.takes << " random takes per sentence from the variants";
     for (const std::string& v : kTrainingVariants)
         src << " '" << (v.empty() ? "(default)" : v.substr(1)) << "'";
-    src << " at 140..220 wpm, augmented (vocal tract x0.88-1.12, pauses, room reflections, echo, "
+    src << " at " << o.min_rate
+        << "..220 wpm, augmented (vocal tract x0.88-1.12, pauses, room "
+           "reflections, echo, "
            "equalisation, "
            "low-pass, tilt, gain, noise 15-45 dB SNR); every "
         << o.validation_every << "th sentence held out for validation; real recordings of "
         << o.real << " (cards/001-003, goforward: " << o.real_copies
         << " augmented copies for the MLP; cards/004-005, tidigits: the fusion), labelled by "
            "PocketSphinx alignment; "
-        << "MLP dropout " << o.dropout << ", " << o.epochs << " epochs; " << fusion_note
+        << dropped << "MLP dropout " << o.dropout << ", " << o.epochs << " epochs; " << fusion_note
         << "; seed " << o.seed << ".";
     model->source = src.str();
     const std::string out = o.out.empty() ? o.data + "/mouth-estimator.json" : o.out;
@@ -1101,6 +1127,20 @@ Options parse(int argc, char** argv) {
             o.real = args.value();
         else if (args.is("--real-copies"))
             o.real_copies = static_cast<int>(args.integer(0, 1000));
+        else if (args.is("--drop-features")) {
+            std::stringstream ss(args.value());
+            std::string item;
+            while (std::getline(ss, item, ','))
+                if (item.size() > 1 && item.back() == '*') {
+                    // A prefix: "cmn_mfcc*".
+                    for (std::string_view n : mouth_feature_names())
+                        if (n.substr(0, item.size() - 1) == item.substr(0, item.size() - 1))
+                            o.drop_features.emplace_back(n);
+                } else {
+                    o.drop_features.push_back(item);
+                }
+        } else if (args.is("--min-rate"))
+            o.min_rate = static_cast<int>(args.integer(80, 220));
         else if (args.is("--dropout"))
             o.dropout = static_cast<float>(args.number(0, 0.9));
         else if (args.is_option())
