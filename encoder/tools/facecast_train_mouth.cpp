@@ -1148,6 +1148,10 @@ Options parse(int argc, char** argv) {
         else
             throw UsageError("unknown argument '" + args.arg() + "'");
     }
+    const auto names = mouth_feature_names();
+    for (const std::string& f : o.drop_features)
+        if (std::find(names.begin(), names.end(), f) == names.end())
+            throw UsageError("--drop-features: no feature '" + f + "'");
     std::sort(o.context.begin(), o.context.end());
     return o;
 }
