@@ -16,7 +16,8 @@
 //   (d) English: word recognition, its words aligned (facecast-encode's English default);
 //   (e) text-aligned: PocketSphinx alignment to the text (Mandarin: the pinyin syllables through
 //       make_pinyin_aligned_recognizer, what `--lang zh --text PINYIN` does; English: the truth
-//       itself, so not shown).
+//       itself, so not shown);
+//   (f) PocketSphinx phonetic decoding alone, its phones' classes (no estimator).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -55,10 +56,10 @@ struct Options {
     bool english = true, mandarin = true;
 };
 
-constexpr std::size_t kBackends = 5;
-constexpr const char* kBackendNames[kBackends] = {"(a) speech/silence", "(b) estimator alone",
+constexpr std::size_t kBackends = 6;
+constexpr const char* kBackendNames[kBackends] = {"(a) speech/silence",     "(b) estimator alone",
                                                   "(c) phones + estimator", "(d) word recognition",
-                                                  "(e) text-aligned"};
+                                                  "(e) text-aligned",       "(f) phones alone"};
 
 struct Utt {
     std::vector<float> audio;
@@ -135,6 +136,7 @@ Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<cons
     const PhoneSequence rec = recognize(u.audio, PocketSphinxOptions{});
     const PhoneSequence fused = fuse_mouth(rec, PhoneSet::Arpabet, post, mp);
     t.add(2, agreement(truth, mouth_timeline(fused, PhoneSet::Arpabet, duration)));
+    t.add(5, agreement(truth, mouth_timeline(rec, PhoneSet::Arpabet, duration)));
     if (english) {
         PocketSphinxOptions w;
         w.word_lm = kEnglishWordLm;
@@ -233,7 +235,7 @@ int run(const Options& o) {
         o.model.empty() ? default_mouth_model_path().filename().string().c_str() : o.model.c_str());
     std::printf("| speaker | material | frames |");
     for (const char* b : kBackendNames) std::printf(" %s |", b);
-    std::printf("\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+    std::printf("\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
     std::vector<Tally> tallies;
     for (const Speaker& s : speakers) {
         const MouthClass common = commonest_speech(s.utts);
@@ -267,7 +269,8 @@ int run(const Options& o) {
             std::printf("\n");
         }
     for (std::size_t s = 0; s < speakers.size(); ++s)
-        for (std::size_t b : {std::size_t{1}, std::size_t{2}}) {
+        for (std::size_t b = 1; b < kBackends; ++b) {
+            if (!tallies[s].ran[b]) continue;
             std::printf("\n#### Confusion of %s, %s (rows truth, columns heard; frames)\n\n%s",
                         kBackendNames[b], speakers[s].name.c_str(),
                         tallies[s].a[b].table().c_str());
