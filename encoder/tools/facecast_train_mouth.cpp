@@ -17,7 +17,8 @@
 //   4. fusion: PocketSphinx (when the build has it) decodes the validation speech; a multinomial
 //      logistic regression of the truth on log P_acoustic and the recognised phone gives the
 //      fusion weights (MouthFusionParams), then its smoothing penalty.
-// Everything is seeded: the same command on the same espeak-ng gives the same file.
+// Everything is seeded, and espeak-ng speaks in one fixed order whatever --threads: the same
+// command on the same espeak-ng and PocketSphinx gives the same file.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -336,7 +337,7 @@ struct Corpus {
 
 std::string cache_key(const Options& o) {
     std::ostringstream s;
-    s << "v7 seed " << o.seed << " takes " << o.takes << " real " << o.real << " x" << o.real_copies
+    s << "v8 seed " << o.seed << " takes " << o.takes << " real " << o.real << " x" << o.real_copies
       << " vevery " << o.validation_every << " rate " << o.min_rate << " features "
       << kMouthFeatureCount;
     return s.str();
@@ -474,6 +475,16 @@ Corpus make_corpus(const Options& o) {
         }
     }
 #endif
+    // espeak-ng keeps state from one utterance to the next (its noise sources among it), and
+    // runs one utterance at a time anyway: speak them all in job order first, so the corpus does
+    // not depend on how threads interleave.
+    std::vector<SpeechSynthesis> spoken(jobs.size());
+    for (std::size_t i = 0; i < jobs.size(); ++i)
+        if (jobs[i].clip < 0) try {
+                spoken[i] = synthesize_speech(jobs[i].text, jobs[i].voice, jobs[i].rate);
+            } catch (const std::exception& e) {
+                throw std::runtime_error(jobs[i].voice + " \"" + jobs[i].text + "\": " + e.what());
+            }
     Corpus c;
     c.utterances.resize(jobs.size());
     cli::parallel_for(jobs.size(), o.threads, [&](std::size_t i) {
@@ -487,7 +498,7 @@ Corpus make_corpus(const Options& o) {
                 s.phones = clip_phones[static_cast<std::size_t>(j.clip)];
                 set = PhoneSet::Arpabet;
             } else {
-                s = synthesize_speech(j.text, j.voice, j.rate);
+                s = std::move(spoken[i]);
             }
             std::mt19937 r(j.seed);
             // Vocal tract (and pitch) scaled by `warp`: the samples are read as if taken at
