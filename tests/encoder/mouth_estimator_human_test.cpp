@@ -12,6 +12,7 @@
 #include "facecast/encoder/evaluation.hpp"
 #include "facecast/encoder/gcin_voice.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/encoder/pinyin_alignment.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 
 using namespace facecast;
@@ -51,7 +52,7 @@ TEST_CASE("mouth estimator: held-out real human Mandarin (gcin-voice) above its 
     // The first 30 of facecast-bench-human's 60 sentences (seed 13).
     const auto sentences = make_gcin_sentences(all, 30, 13);
     const auto model = default_mouth_model();
-    Count alone, fused;
+    Count alone, fused, text;
     for (const GcinSentence& s : sentences) {
         const std::int64_t duration = frames_of(s.audio.size()) * kAgreementFrame;
         const auto truth = mouth_timeline(s.phones, PhoneSet::Pinyin, duration);
@@ -60,10 +61,20 @@ TEST_CASE("mouth estimator: held-out real human Mandarin (gcin-voice) above its 
         const PhoneSequence f =
             fuse_mouth(recognize(s.audio, PocketSphinxOptions{}), PhoneSet::Arpabet, post, model);
         fused.add(agreement(truth, mouth_timeline(f, PhoneSet::Arpabet, duration)));
+        auto aligned = make_pinyin_aligned_recognizer(s.text);
+        aligned->push(s.audio);
+        PhoneSequence a = aligned->take_final();
+        const PhoneSequence rest = aligned->finish();
+        a.insert(a.end(), rest.begin(), rest.end());
+        text.add(agreement(truth, mouth_timeline(a, PhoneSet::Pinyin, duration)));
     }
-    INFO("estimator alone " << alone.share() << ", phones + estimator " << fused.share());
+    INFO("estimator alone " << alone.share() << ", phones + estimator " << fused.share()
+                            << ", text-aligned " << text.share());
     CHECK(alone.share() >= 0.64);
     CHECK(fused.share() >= 0.65);
+    // --lang zh --text: at least as good as speech only (the issue's goal).
+    CHECK(text.share() >= fused.share());
+    CHECK(text.share() >= 0.74);
 }
 
 TEST_CASE("mouth estimator: held-out real human English (librivox) above its floors",
