@@ -32,3 +32,7 @@ target_link_libraries(facecast-bench-soak PRIVATE facecast::encoder Threads::Thr
 target_include_directories(facecast-bench-soak PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_executable(facecast-bench-live-load live_load_bench.cpp)
 target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::player)
+
+# Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader).
+add_executable(facecast-bench-human human_bench.cpp)
+target_link_libraries(facecast-bench-human PRIVATE facecast::encoder facecast::cli Threads::Threads)
