@@ -82,7 +82,8 @@ def used_files(build):
         for f in files:
             for p in pattern.findall(open(f, errors="replace").read()):
                 p = p.rstrip("./")
-                if os.path.exists(p) and not os.path.isdir(p):
+                # A file, or a package's own folder (/usr/share/gcin-voice/ogg), not a shared one.
+                if os.path.isfile(p) or (os.path.isdir(p) and p.count("/") >= 4):
                     used.add(p)
     return used
 
