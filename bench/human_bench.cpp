@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "facecast/cli/args.hpp"
 #include "facecast/cli/parallel.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/evaluation.hpp"
@@ -282,40 +283,31 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    Options o;
-    try {
-        std::vector<std::string> args(argv + 1, argv + argc);
-        for (std::size_t i = 0; i < args.size(); ++i) {
-            auto value = [&]() -> std::string {
-                if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-                return args[++i];
-            };
-            const std::string& a = args[i];
-            if (a == "--model")
-                o.model = value();
-            else if (a == "--gcin")
-                o.gcin = value();
-            else if (a == "--librivox")
-                o.librivox = value();
-            else if (a == "--sentences")
-                o.sentences = std::stoi(value());
-            else if (a == "--seed")
-                o.seed = static_cast<unsigned>(std::stoul(value()));
-            else if (a == "--threads")
-                o.threads = std::stoi(value());
-            else if (a == "--no-english")
+    return facecast::cli::run_tool("facecast-bench-human", kUsage, [&] {
+        Options o;
+        facecast::cli::ArgReader args(argc, argv);
+        while (args.next()) {
+            if (args.is("--model"))
+                o.model = args.value();
+            else if (args.is("--gcin"))
+                o.gcin = args.value();
+            else if (args.is("--librivox"))
+                o.librivox = args.value();
+            else if (args.is("--sentences"))
+                o.sentences = static_cast<int>(args.integer(1, 100000));
+            else if (args.is("--seed"))
+                o.seed = static_cast<unsigned>(args.integer(0, 4294967295LL));
+            else if (args.is("--threads"))
+                o.threads = static_cast<int>(args.integer(1, 256));
+            else if (args.is("--no-english"))
                 o.english = false;
-            else if (a == "--no-mandarin")
+            else if (args.is("--no-mandarin"))
                 o.mandarin = false;
-            else if (a == "-h" || a == "--help") {
-                std::cout << kUsage;
-                return 0;
-            } else
-                throw std::invalid_argument("unknown argument '" + a + "'");
+            else if (args.is_option())
+                args.unknown();
+            else
+                throw facecast::cli::UsageError("unknown argument '" + args.arg() + "'");
         }
         return run(o);
-    } catch (const std::exception& e) {
-        std::cerr << "facecast-bench-human: " << e.what() << "\n" << kUsage;
-        return 1;
-    }
+    });
 }
