@@ -1,5 +1,7 @@
 #include "facecast/encoder/opus_audio_encoder.hpp"
 
+#include "facecast/codec/clock.hpp"
+
 #include <opus.h>
 
 #include <algorithm>
@@ -10,7 +12,7 @@ namespace facecast::encoder {
 
 namespace {
 
-constexpr int kClock = 48000;
+constexpr int kClock = static_cast<int>(codec::kClockRate);
 constexpr int kMaxPacketBytes = 4000;  // libopus's recommended output buffer
 
 [[noreturn]] void opus_fail(const char* what, int err) {

@@ -1,5 +1,7 @@
 #include "facecast/formats/wire.hpp"
 
+#include "facecast/codec/clock.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -225,8 +227,9 @@ Hello parse_hello(const json& o) {
     if (!a.is_object()) policy("hello: \"audio\" must be an object");
     h.audio.codec = get_string(required(a, t, "codec"), t, "audio.codec", 16);
     if (h.audio.codec != "opus") policy("hello: unknown audio codec " + quote(h.audio.codec));
-    h.audio.sample_rate = static_cast<int>(
-        get_int(required(a, t, "sample_rate"), t, "audio.sample_rate", 48000, 48000));
+    h.audio.sample_rate =
+        static_cast<int>(get_int(required(a, t, "sample_rate"), t, "audio.sample_rate",
+                                 codec::kClockRate, codec::kClockRate));
     h.audio.channels =
         static_cast<int>(get_int(required(a, t, "channels"), t, "audio.channels", 1, 2));
     h.audio.pre_skip =
@@ -260,8 +263,9 @@ Start parse_start(const json& o) {
     else
         policy("start: \"audio\" must be pcm_s16le, pcm_f32le or opus, not " + quote(audio));
     if (s.audio == PublishAudio::Opus) {
-        s.sample_rate = 48000;
-        if (const json* f = field(o, "sample_rate")) get_int(*f, t, "sample_rate", 48000, 48000);
+        s.sample_rate = static_cast<int>(codec::kClockRate);
+        if (const json* f = field(o, "sample_rate"))
+            get_int(*f, t, "sample_rate", codec::kClockRate, codec::kClockRate);
     } else {
         s.sample_rate =
             static_cast<int>(get_int(required(o, t, "sample_rate"), t, "sample_rate", 8000, 48000));

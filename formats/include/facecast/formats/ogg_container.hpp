@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/clock.hpp"
 #include "facecast/codec/error.hpp"
 #include "facecast/codec/fba.hpp"
 #include "facecast/codec/fba_encoder.hpp"
@@ -54,7 +55,7 @@ struct OggWriterOptions {
     // The longest span of presentation time (48 kHz samples) one page of either stream may
     // cover: a reader that streams the file never buffers much more than this of the other
     // stream. Shorter pages cost more overhead (27 bytes + 1 per packet each).
-    std::int64_t max_page_duration = 48000;
+    std::int64_t max_page_duration = codec::kClockRate;
     std::string name = "<output>";  // names the output in error messages
 };
 

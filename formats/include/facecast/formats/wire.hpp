@@ -17,6 +17,7 @@
 #include <variant>
 #include <vector>
 
+#include "facecast/codec/clock.hpp"
 #include "facecast/codec/error.hpp"
 #include "facecast/codec/fba.hpp"
 #include "facecast/codec/fba_encoder.hpp"
@@ -140,7 +141,7 @@ std::string_view to_string(PublisherState s);
 
 struct AudioInfo {
     std::string codec = "opus";
-    int sample_rate = 48000;
+    int sample_rate = static_cast<int>(codec::kClockRate);
     int channels = 1;
     int pre_skip = 0;  // 48 kHz samples
     friend bool operator==(const AudioInfo&, const AudioInfo&) = default;
