@@ -51,10 +51,10 @@ COMMIT="$(git -C "$REPO" rev-parse --verify "$COMMIT^{commit}")" || die "no comm
 SHARED="${SHARED:-$(cd "$REPO/.." && pwd)/shared}"
 [ -d "$SHARED" ] || die "no shared folder at $SHARED (give --shared DIR)"
 if [ -z "$MIRROR" ]; then
-  # The URIs of the deb822 source that carries the plain bookworm suite (deb.debian.org here).
+  # The URIs of the host's deb822 source that carries the plain bookworm suite.
   MIRROR="$(awk '/^URIs:/{u=$2} /^Suites:/{for(i=2;i<=NF;i++) if($i=="'"$SUITE"'") print u}' \
             /etc/apt/sources.list.d/*.sources 2>/dev/null | head -n 1)"
-  MIRROR="${MIRROR:-http://deb.debian.org/debian}"
+  [ -n "$MIRROR" ] || die "no $SUITE source in /etc/apt/sources.list.d/*.sources (give --mirror URL)"
 fi
 
 if [ -z "$WORK" ]; then
