@@ -90,12 +90,7 @@ void add_noise(std::vector<float>& x, double snr_db, unsigned seed) {
 }
 
 PhoneSequence recognize(std::span<const float> x, const PocketSphinxOptions& o) {
-    auto r = make_pocketsphinx_recognizer(o);
-    r->push(x);
-    PhoneSequence p = r->take_final();
-    PhoneSequence rest = r->finish();
-    p.insert(p.end(), rest.begin(), rest.end());
-    return p;
+    return recognize_all(*make_pocketsphinx_recognizer(o), x);
 }
 
 // Frame counts per backend, summed over utterances.

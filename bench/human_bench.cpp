@@ -95,12 +95,7 @@ struct Tally {
 };
 
 PhoneSequence recognize(std::span<const float> x, const PocketSphinxOptions& o) {
-    auto r = make_pocketsphinx_recognizer(o);
-    r->push(x);
-    PhoneSequence p = r->take_final();
-    PhoneSequence rest = r->finish();
-    p.insert(p.end(), rest.begin(), rest.end());
-    return p;
+    return recognize_all(*make_pocketsphinx_recognizer(o), x);
 }
 
 std::vector<MouthClass> speech_silence(std::span<const float> x, MouthClass speech) {
@@ -144,11 +139,7 @@ Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<cons
         t.add(3,
               agreement(truth, mouth_timeline(recognize(u.audio, w), PhoneSet::Arpabet, duration)));
     } else {
-        auto r = make_pinyin_aligned_recognizer(u.text);
-        r->push(u.audio);
-        PhoneSequence p = r->take_final();
-        const PhoneSequence rest = r->finish();
-        p.insert(p.end(), rest.begin(), rest.end());
+        const PhoneSequence p = recognize_all(*make_pinyin_aligned_recognizer(u.text), u.audio);
         t.add(4, agreement(truth, mouth_timeline(p, PhoneSet::Pinyin, duration)));
     }
     return t;

@@ -955,12 +955,8 @@ int run(const Options& o) {
                      val.size());
         std::vector<PhoneSequence> rec(val.size());
         cli::parallel_for(val.size(), o.threads, [&](std::size_t i) {
-            auto r = make_pocketsphinx_recognizer(PocketSphinxOptions{});
-            r->push(val[i]->audio);
-            PhoneSequence p = r->take_final();
-            PhoneSequence rest = r->finish();
-            p.insert(p.end(), rest.begin(), rest.end());
-            rec[i] = std::move(p);
+            rec[i] =
+                recognize_all(*make_pocketsphinx_recognizer(PocketSphinxOptions{}), val[i]->audio);
         });
         std::map<std::string, int> phone_index;
         std::vector<std::string> phones;

@@ -34,4 +34,13 @@ class PhoneRecognizer {
     virtual PhoneSequence finish() = 0;
 };
 
+// A whole recording through a recognizer: its phones, final and finished, in order.
+inline PhoneSequence recognize_all(PhoneRecognizer& r, std::span<const float> pcm) {
+    r.push(pcm);
+    PhoneSequence phones = r.take_final();
+    const PhoneSequence rest = r.finish();
+    phones.insert(phones.end(), rest.begin(), rest.end());
+    return phones;
+}
+
 }  // namespace facecast::encoder
