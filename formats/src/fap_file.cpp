@@ -301,11 +301,8 @@ FapFile read_fap_file(const std::filesystem::path& path, const FapReadOptions& o
     std::string text;
     try {
         text = read_text_file(path);
-    } catch (const std::runtime_error& e) {
-        // The reason without the path, which FapParseError puts in front.
-        const std::string what = e.what(), prefix = path.string() + ": ";
-        throw FapParseError(path.string(), 0,
-                            what.starts_with(prefix) ? what.substr(prefix.size()) : what);
+    } catch (const InputFileError& e) {
+        throw FapParseError(path.string(), 0, e.reason());  // it puts the path in front
     }
     FapReadOptions o = options;
     if (o.source_name.empty()) o.source_name = path.string();

@@ -37,7 +37,7 @@ std::string not_a_file(const std::filesystem::path& path) {
 }
 
 [[noreturn]] void fail(const std::filesystem::path& path, const std::string& why) {
-    throw std::runtime_error(path.string() + ": cannot open: " + why);
+    throw InputFileError(path, "cannot open: " + why);
 }
 
 }  // namespace
@@ -61,9 +61,8 @@ std::ifstream open_within(const std::filesystem::path& path, std::uint64_t max_b
     std::error_code ec;
     const std::uint64_t size = std::filesystem::file_size(path, ec);
     if (!ec && size > max_bytes)
-        throw std::runtime_error(path.string() + ": " + std::to_string(size) +
-                                 " bytes, more than the " + std::to_string(max_bytes) +
-                                 " this reader holds in memory");
+        throw InputFileError(path, std::to_string(size) + " bytes, more than the " +
+                                       std::to_string(max_bytes) + " this reader holds in memory");
     return in;
 }
 
@@ -74,7 +73,7 @@ std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path,
     std::ifstream in = open_within(path, max_bytes);
     std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
                                     std::istreambuf_iterator<char>());
-    if (in.bad()) throw std::runtime_error(path.string() + ": read error");
+    if (in.bad()) throw InputFileError(path, "read error");
     return bytes;
 }
 
@@ -82,7 +81,7 @@ std::string read_text_file(const std::filesystem::path& path, std::uint64_t max_
     std::ifstream in = open_within(path, max_bytes);
     std::ostringstream text;
     text << in.rdbuf();
-    if (in.bad()) throw std::runtime_error(path.string() + ": read error");
+    if (in.bad()) throw InputFileError(path, "read error");
     return text.str();
 }
 

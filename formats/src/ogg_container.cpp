@@ -978,10 +978,8 @@ OggReader::OggReader(const std::filesystem::path& path) : impl_(std::make_unique
     impl_->name = path.string();
     try {
         impl_->file = std::make_unique<std::ifstream>(open_input_file(path));
-    } catch (const std::runtime_error& e) {
-        const std::string what = e.what(), prefix = path.string() + ": ";
-        throw OggError(path.string(), 0,
-                       what.starts_with(prefix) ? what.substr(prefix.size()) : what);
+    } catch (const InputFileError& e) {
+        throw OggError(path.string(), 0, e.reason());  // it puts the path in front
     }
     impl_->open();
 }
