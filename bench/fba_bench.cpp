@@ -15,6 +15,7 @@
 #include "facecast/codec/rate_plan.hpp"
 #include "facecast/formats/fap_file.hpp"
 #include "speech_track.hpp"
+#include "stats.hpp"
 
 using namespace facecast;
 using Clock = std::chrono::steady_clock;
@@ -141,10 +142,7 @@ Result measure(const codec::FapTrack& source, const Config& c) {
     return r;
 }
 
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v[v.size() / 2];
-}
+using bench::median;
 
 struct Speed {
     double encode_planes = 0;       // planes coded per second, median

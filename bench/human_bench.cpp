@@ -11,18 +11,26 @@
 //       get the commonest speech class of the truth of that language (an oracle choice, so the
 //       baseline is, if anything, flattered);
 //   (b) the acoustic estimator alone (most_likely_track);
-//   (c) PocketSphinx phonetic decoding fused with the estimator (what `facecast-encode --lang zh`
-//       and live rooms do);
-//   (d) English: word recognition, its words aligned (facecast-encode's English default);
+//   (c) PocketSphinx phonetic decoding fused with the estimator (what live Mandarin rooms do,
+//       and `facecast-encode --lang zh` did before syllable recognition);
+//   (d) word recognition, its words aligned: English words (facecast-encode's English
+//       default), Mandarin syllables (every toneless syllable equally likely);
 //   (e) text-aligned: PocketSphinx alignment to the text (Mandarin: the pinyin syllables through
 //       make_pinyin_aligned_recognizer, what `--lang zh --text PINYIN` does; English: the truth
 //       itself, so not shown);
-//   (f) PocketSphinx phonetic decoding alone, its phones' classes (no estimator).
+//   (f) PocketSphinx phonetic decoding alone, its phones' classes (no estimator);
+//   (g) (d) fused with the estimator by the calibrated scores (MouthFusion::Scores);
+//   (h) (d) with its pauses filled by the estimator (MouthFusion::Gaps): what
+//       `facecast-encode --lang zh` does (Mandarin (d) is syllable recognition,
+//       make_pinyin_syllable_recognizer).
+// Then the real-time factor of each language's facecast-encode path.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -37,6 +45,7 @@
 #include "facecast/encoder/mouth_estimator.hpp"
 #include "facecast/encoder/pinyin_alignment.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "stats.hpp"
 
 namespace {
 
@@ -57,10 +66,12 @@ struct Options {
     bool english = true, mandarin = true;
 };
 
-constexpr std::size_t kBackends = 6;
-constexpr const char* kBackendNames[kBackends] = {"(a) speech/silence",     "(b) estimator alone",
-                                                  "(c) phones + estimator", "(d) word recognition",
-                                                  "(e) text-aligned",       "(f) phones alone"};
+constexpr std::size_t kBackends = 8;
+constexpr const char* kBackendNames[kBackends] = {
+    "(a) speech/silence",     "(b) estimator alone",
+    "(c) phones + estimator", "(d) word recognition",
+    "(e) text-aligned",       "(f) phones alone",
+    "(g) words + estimator",  "(h) words, gaps by estimator"};
 
 struct Utt {
     std::vector<float> audio;
@@ -133,17 +144,33 @@ Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<cons
     const PhoneSequence fused = fuse_mouth(rec, PhoneSet::Arpabet, post, mp);
     t.add(2, agreement(truth, mouth_timeline(fused, PhoneSet::Arpabet, duration)));
     t.add(5, agreement(truth, mouth_timeline(rec, PhoneSet::Arpabet, duration)));
+    const PhoneSet word_set = english ? PhoneSet::Arpabet : PhoneSet::Pinyin;
+    PhoneSequence words;
     if (english) {
         PocketSphinxOptions w;
         w.word_lm = kEnglishWordLm;
-        t.add(3,
-              agreement(truth, mouth_timeline(recognize(u.audio, w), PhoneSet::Arpabet, duration)));
+        words = recognize(u.audio, w);
     } else {
+        words = recognize_all(*make_pinyin_syllable_recognizer(), u.audio);
+    }
+    t.add(3, agreement(truth, mouth_timeline(words, word_set, duration)));
+    t.add(6, agreement(truth,
+                       mouth_timeline(fuse_mouth(words, word_set, post, mp), word_set, duration)));
+    t.add(7,
+          agreement(truth, mouth_timeline(fuse_mouth(words, word_set, post, mp, MouthFusion::Gaps),
+                                          word_set, duration)));
+    if (!english) {
         const PhoneSequence p = recognize_all(*make_pinyin_aligned_recognizer(u.text), u.audio);
         t.add(4, agreement(truth, mouth_timeline(p, PhoneSet::Pinyin, duration)));
     }
     return t;
 }
+
+double seconds_since(std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+using bench::median;
 
 std::string pct(double v) {
     if (v < 0) return "-";
@@ -158,6 +185,55 @@ MouthClass commonest_speech(const std::vector<Utt>& utts) {
         for (MouthClass c : u.truth) ++n[static_cast<std::size_t>(c)];
     n[0] = 0;
     return static_cast<MouthClass>(std::max_element(n.begin(), n.end()) - n.begin());
+}
+
+// Real-time factors of what facecast-encode runs, one utterance at a time on one thread.
+template <typename Speakers>
+void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthModel>& model) {
+    struct Path {
+        const char* name;
+        bool english;
+        std::function<std::unique_ptr<PhoneRecognizer>()> make;
+    };
+    const std::vector<Path> paths = {
+        {"`--lang zh` before: phonetic decoding + estimator (c)", false,
+         [&] { return make_mouth_fused_recognizer(make_pocketsphinx_recognizer({}), model); }},
+        {"`--lang zh` now: syllables, pauses by the estimator (h)", false,
+         [&] {
+             return make_mouth_fused_recognizer(make_pinyin_syllable_recognizer(), model,
+                                                MouthFusion::Gaps);
+         }},
+        {"English default: word recognition (d)", true,
+         [&] {
+             PocketSphinxOptions w;
+             w.word_lm = kEnglishWordLm;
+             return make_pocketsphinx_recognizer(w);
+         }},
+    };
+    std::printf(
+        "### Speed (one thread; the recognizer made once per speaker, its load time apart)\n\n");
+    std::printf(
+        "| path | speaker | audio (s) | load (s) | real-time factor (median of utterances) |\n");
+    std::printf("|---|---|---:|---:|---:|\n");
+    for (const Path& p : paths)
+        for (const auto& s : speakers) {
+            if (s.english != p.english) continue;
+            const auto t0 = std::chrono::steady_clock::now();
+            auto r = p.make();
+            const double load = seconds_since(t0);
+            std::vector<double> rtf;
+            double audio = 0;
+            for (const Utt& u : s.utts) {
+                const auto t = std::chrono::steady_clock::now();
+                (void)recognize_all(*r, u.audio);
+                const double a = static_cast<double>(u.audio.size()) / kMouthSampleRate;
+                rtf.push_back(seconds_since(t) / a);
+                audio += a;
+            }
+            std::printf("| %s | %s | %.1f | %.2f | %.3f |\n", p.name, s.name.c_str(), audio, load,
+                        median(rtf));
+        }
+    std::printf("\n");
 }
 
 int run(const Options& o) {
@@ -227,7 +303,9 @@ int run(const Options& o) {
         o.model.empty() ? default_mouth_model_path().filename().string().c_str() : o.model.c_str());
     std::printf("| speaker | material | frames |");
     for (const char* b : kBackendNames) std::printf(" %s |", b);
-    std::printf("\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    std::printf("\n|---|---|---:|");
+    for (std::size_t b = 0; b < kBackends; ++b) std::printf("---:|");
+    std::printf("\n");
     std::vector<Tally> tallies;
     for (const Speaker& s : speakers) {
         const MouthClass common = commonest_speech(s.utts);
@@ -268,6 +346,7 @@ int run(const Options& o) {
                         tallies[s].a[b].table().c_str());
         }
     std::printf("\n");
+    print_speed(speakers, model);
     return 0;
 }
 

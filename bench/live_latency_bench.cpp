@@ -43,6 +43,7 @@
 #include "facecast/formats/wire.hpp"
 #include "facecast/player/live_source.hpp"
 #include "live_publish_realtime.hpp"
+#include "stats.hpp"
 
 namespace {
 
@@ -69,14 +70,7 @@ std::string num(double v) {
 
 double ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
 
-double pct(std::vector<double> v, double p) {
-    if (v.empty()) return NAN;
-    std::sort(v.begin(), v.end());
-    const double at = p / 100 * static_cast<double>(v.size() - 1);
-    const auto i = static_cast<std::size_t>(at);
-    const double f = at - static_cast<double>(i);
-    return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
-}
+double pct(std::vector<double> v, double p) { return bench::percentile(std::move(v), p / 100); }
 
 std::vector<std::string> file_ids() {
     std::vector<std::string> ids;

@@ -34,6 +34,7 @@
 #include "facecast/player/live_source.hpp"
 #include "live_publish_realtime.hpp"
 #include "server_process.hpp"
+#include "stats.hpp"
 
 namespace {
 
@@ -46,12 +47,7 @@ using Clock = std::chrono::steady_clock;
 
 const std::filesystem::path kData = "/usr/share/pocketsphinx/test/data/librivox";
 
-double pct(std::vector<double>& v, double p) {
-    if (v.empty()) return NAN;
-    const auto i = static_cast<std::size_t>(p / 100 * static_cast<double>(v.size() - 1));
-    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(i), v.end());
-    return v[i];
-}
+double pct(const std::vector<double>& v, double p) { return bench::percentile(v, p / 100); }
 
 }  // namespace
 

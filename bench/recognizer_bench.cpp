@@ -32,6 +32,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "stats.hpp"
 
 using namespace facecast;
 using Clock = std::chrono::steady_clock;
@@ -134,17 +135,8 @@ std::vector<std::string> non_silence(const encoder::PhoneSequence& s) {
     return out;
 }
 
-double median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
-
-double percentile(std::vector<double> v, double q) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
-}
+using bench::median;
+using bench::percentile;
 
 struct Mode {
     std::string name;

@@ -894,6 +894,8 @@ struct MouthFuser::Impl {
     std::int64_t decided = 0;
     std::vector<MouthClass> classes;
     SwitchSmoother smoother;
+    SwitchSmoother acoustic;  // MouthFusion::Gaps: the estimator's own track, every frame
+    MouthFusion mode = MouthFusion::Scores;
     bool acoustic_only = false;
 
     // The segment being built, and what is closed.
@@ -972,8 +974,18 @@ struct MouthFuser::Impl {
         const PhoneSegment* ph = phone_at(centre, index);
         const MouthPosterior p = posts.front();
         posts.pop_front();
-        const auto s = scores(p, ph);
-        const int c = smoother.step(s);
+        std::array<double, kNumMouthClasses> s{};
+        int c = 0;
+        if (mode == MouthFusion::Gaps && !acoustic_only) {
+            for (int j = 0; j < kNumMouthClasses; ++j)
+                s[static_cast<std::size_t>(j)] = safe_log(p[static_cast<std::size_t>(j)]);
+            const int heard = acoustic.step(s);
+            const MouthClass own = ph ? mouth_class_of(ph->phone, set) : MouthClass::Silence;
+            c = own != MouthClass::Silence ? static_cast<int>(own) : heard;
+        } else {
+            s = scores(p, ph);
+            c = smoother.step(s);
+        }
         const MouthClass mc = static_cast<MouthClass>(c);
         classes.push_back(mc);
         // Fused probability of the decided class (softmax of the scores).
@@ -987,6 +999,9 @@ struct MouthFuser::Impl {
         // Equal neighbours merge, also two equal phones of the recognizer in a row (a pause it
         // reported in two pieces is one pause).
         if (open.active && open.phone == label) {
+            // A kept phone that the fusion carries on past its end is no longer the recognizer's
+            // segment: the next kept phone's start must not cut it back.
+            if (!keep) open.kept = false;
             open.end = edge + kAgreementFrame;
             open.confidence_sum += prob;
             ++open.frames;
@@ -1020,11 +1035,13 @@ struct MouthFuser::Impl {
     }
 };
 
-MouthFuser::MouthFuser(PhoneSet set, std::shared_ptr<const MouthModel> model)
+MouthFuser::MouthFuser(PhoneSet set, std::shared_ptr<const MouthModel> model, MouthFusion mode)
     : impl_(std::make_unique<Impl>()) {
     impl_->set = set;
+    impl_->mode = mode;
     impl_->model = model ? std::move(model) : default_mouth_model();
     impl_->smoother.penalty = impl_->model->fusion.switch_penalty;
+    impl_->acoustic.penalty = impl_->model->fusion.acoustic_switch_penalty;
     auto it = impl_->model->fusion.by_phone.find(set_key(set));
     if (it != impl_->model->fusion.by_phone.end()) impl_->phone_table = &it->second;
 }
@@ -1064,8 +1081,8 @@ const std::vector<MouthClass>& MouthFuser::classes() const { return impl_->class
 
 PhoneSequence fuse_mouth(const PhoneSequence& phones, PhoneSet set,
                          std::span<const MouthPosterior> posteriors,
-                         std::shared_ptr<const MouthModel> model) {
-    MouthFuser f(set, std::move(model));
+                         std::shared_ptr<const MouthModel> model, MouthFusion mode) {
+    MouthFuser f(set, std::move(model), mode);
     f.push_phones(phones);
     f.push_posteriors(posteriors);
     PhoneSequence out = f.take_final();
@@ -1081,11 +1098,13 @@ namespace {
 
 class FusedRecognizer final : public PhoneRecognizer {
   public:
-    FusedRecognizer(std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model)
+    FusedRecognizer(std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model,
+                    MouthFusion mode)
         : base_(std::move(base)),
           model_(model ? std::move(model) : default_mouth_model()),
+          mode_(mode),
           estimator_(model_),
-          fuser_(base_->phone_set(), model_) {
+          fuser_(base_->phone_set(), model_, mode_) {
         if (base_->sample_rate() != kMouthSampleRate)
             resampler_ = std::make_unique<Resampler>(base_->sample_rate(), kMouthSampleRate);
     }
@@ -1128,7 +1147,7 @@ class FusedRecognizer final : public PhoneRecognizer {
         }
         fuser_.push_posteriors(estimator_.finish());
         PhoneSequence out = fuser_.finish();
-        fuser_ = MouthFuser(base_->phone_set(), model_);
+        fuser_ = MouthFuser(base_->phone_set(), model_, mode_);
         fused_end_ = 0;
         return out;
     }
@@ -1136,6 +1155,7 @@ class FusedRecognizer final : public PhoneRecognizer {
   private:
     std::unique_ptr<PhoneRecognizer> base_;
     std::shared_ptr<const MouthModel> model_;
+    MouthFusion mode_;
     MouthEstimator estimator_;
     MouthFuser fuser_;
     std::unique_ptr<Resampler> resampler_;
@@ -1149,9 +1169,10 @@ bool wants_mouth_estimator(std::string_view setting, std::string_view lang, bool
 }
 
 std::unique_ptr<PhoneRecognizer> make_mouth_fused_recognizer(
-    std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model) {
+    std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model,
+    MouthFusion mode) {
     if (!base) throw std::invalid_argument("make_mouth_fused_recognizer: no base recognizer");
-    return std::make_unique<FusedRecognizer>(std::move(base), std::move(model));
+    return std::make_unique<FusedRecognizer>(std::move(base), std::move(model), mode);
 }
 
 }  // namespace facecast::encoder

@@ -4,6 +4,8 @@
 
 #include <atomic>
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <set>
@@ -83,7 +85,76 @@ std::string word_of(std::string_view syllable) {
     return s;
 }
 
+// Standard Mandarin's syllables without tones, as pinyin spells them (the common syllable
+// table, by initial); rare interjections (hm, ng, yo, ê) are left out.
+constexpr std::string_view kSyllables =
+    "a o e ai ei ao ou an en ang eng er "
+    "yi ya ye yao you yan yin yang ying yong wu wa wo wai wei wan wen wang weng yu yue yuan yun "
+    "ba bo bai bei bao ban ben bang beng bi bie biao bian bin bing bu "
+    "pa po pai pei pao pou pan pen pang peng pi pie piao pian pin ping pu "
+    "ma mo me mai mei mao mou man men mang meng mi mie miao miu mian min ming mu "
+    "fa fo fei fou fan fen fang feng fu "
+    "da de dai dei dao dou dan den dang deng dong di die diao diu dian ding du duo dui duan dun "
+    "ta te tai tao tou tan tang teng tong ti tie tiao tian ting tu tuo tui tuan tun "
+    "na ne nai nei nao nou nan nen nang neng nong ni nie niao niu nian nin niang ning nu nuo "
+    "nuan nv nve "
+    "la le lai lei lao lou lan lang leng long li lia lie liao liu lian lin liang ling lu luo "
+    "luan lun lv lve "
+    "ga ge gai gei gao gou gan gen gang geng gong gu gua guo guai gui guan gun guang "
+    "ka ke kai kei kao kou kan ken kang keng kong ku kua kuo kuai kui kuan kun kuang "
+    "ha he hai hei hao hou han hen hang heng hong hu hua huo huai hui huan hun huang "
+    "ji jia jie jiao jiu jian jin jiang jing jiong ju jue juan jun "
+    "qi qia qie qiao qiu qian qin qiang qing qiong qu que quan qun "
+    "xi xia xie xiao xiu xian xin xiang xing xiong xu xue xuan xun "
+    "zha zhe zhi zhai zhei zhao zhou zhan zhen zhang zheng zhong zhu zhua zhuo zhuai zhui zhuan "
+    "zhun zhuang "
+    "cha che chi chai chao chou chan chen chang cheng chong chu chua chuo chuai chui chuan chun "
+    "chuang "
+    "sha she shi shai shei shao shou shan shen shang sheng shu shua shuo shuai shui shuan shun "
+    "shuang "
+    "re ri rao rou ran ren rang reng rong ru ruo rui ruan run "
+    "za ze zi zai zei zao zou zan zen zang zeng zong zu zuo zui zuan zun "
+    "ca ce ci cai cao cou can cen cang ceng cong cu cuo cui cuan cun "
+    "sa se si sai sao sou san sen sang seng song su suo sui suan sun";
+
+// A file in the temporary directory, removed with this object.
+class TemporaryFile {
+  public:
+    explicit TemporaryFile(std::string_view what) {
+        static std::atomic<unsigned> serial{0};
+        path_ = std::filesystem::temp_directory_path() /
+                ("facecast-" + std::string(what) + "-" + std::to_string(::getpid()) + "-" +
+                 std::to_string(serial++));
+    }
+    ~TemporaryFile() {
+        std::error_code ec;
+        std::filesystem::remove(path_, ec);
+    }
+    TemporaryFile(const TemporaryFile&) = delete;
+    TemporaryFile& operator=(const TemporaryFile&) = delete;
+    const std::filesystem::path& path() const { return path_; }
+
+  private:
+    std::filesystem::path path_;
+};
+
 }  // namespace
+
+std::vector<std::string> pinyin_syllables() {
+    std::vector<std::string> out;
+    std::istringstream in{std::string(kSyllables)};
+    for (std::string w; in >> w;) out.push_back(w);
+    return out;
+}
+
+std::vector<std::string> pinyin_phone_labels(std::string_view syllable) {
+    const auto p = pinyin_pronunciation(syllable);
+    if (!p) return {};
+    std::vector<std::string> out(p->initial_phones.size(), p->initial);
+    out.insert(out.end(), p->final_phones.size(), p->final_part);
+    for (const std::string& c : p->coda_phones) out.push_back(c == "NG" ? "-ng" : "-n");
+    return out;
+}
 
 std::optional<PinyinPronunciation> pinyin_pronunciation(std::string_view syllable) {
     PinyinPronunciation p;
@@ -132,6 +203,20 @@ void write_pinyin_dictionary(const std::filesystem::path& path, std::string_view
         out << '\n';
     }
     if (!out) throw std::runtime_error(path.string() + ": cannot write the pinyin dictionary");
+}
+
+void write_uniform_syllable_lm(const std::filesystem::path& path,
+                               std::span<const std::string> words) {
+    std::ofstream out(path);
+    if (!out) throw std::runtime_error(path.string() + ": cannot write the syllable model");
+    // Every syllable and the sentence end equally likely: no Mandarin text to learn more from.
+    char logp[32];
+    std::snprintf(logp, sizeof logp, "%.6f", -std::log10(static_cast<double>(words.size() + 1)));
+    out << "\\data\\\nngram 1=" << words.size() + 2 << "\n\n\\1-grams:\n";
+    out << "-99.000000 <s>\n" << logp << " </s>\n";
+    for (const std::string& w : words) out << logp << ' ' << w << '\n';
+    out << "\n\\end\\\n";
+    if (!out) throw std::runtime_error(path.string() + ": cannot write the syllable model");
 }
 
 PinyinRelabeler::PinyinRelabeler(std::string_view text) {
@@ -239,7 +324,30 @@ class PinyinAlignedRecognizer final : public PhoneRecognizer {
     PinyinRelabeler relabeler_;
 };
 
+// Syllable recognition: the word search over every syllable (a dictionary and a uniform
+// unigram model of them, in temporary files that PocketSphinx has read once it is made).
+std::unique_ptr<PhoneRecognizer> syllable_recognizer(PocketSphinxOptions options) {
+    const std::vector<std::string> syllables = pinyin_syllables();
+    std::string all;
+    for (const std::string& w : syllables) all += w + ' ';
+    TemporaryFile dictionary("syllables-dict"), lm("syllables-lm");
+    write_pinyin_dictionary(dictionary.path(), all);
+    write_uniform_syllable_lm(lm.path(), syllables);
+    options.dictionary = dictionary.path();
+    options.word_lm = lm.path();
+    options.transcript.reset();
+    options.phone_set = PhoneSet::Pinyin;
+    options.phone_labels = [](std::string_view word, std::span<const std::string>) {
+        return pinyin_phone_labels(word);
+    };
+    return make_pocketsphinx_recognizer(options);
+}
+
 }  // namespace
+
+std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOptions options) {
+    return syllable_recognizer(std::move(options));
+}
 
 std::unique_ptr<PhoneRecognizer> make_pinyin_aligned_recognizer(std::string_view text,
                                                                 PocketSphinxOptions options) {

@@ -502,8 +502,13 @@ class EnergyVad {
         while (!floor_.empty() && floor_.back().second >= level) floor_.pop_back();
         floor_.emplace_back(frame_, level);
         while (floor_.front().first <= frame_ - window_) floor_.pop_front();
+        // Until a whole window has been heard, the floor may be silence not heard yet: a stream
+        // that starts in speech would otherwise wait for its first pause (or 3 s) to be speech.
+        const double floor = frame_ < window_
+                                 ? std::min(floor_.front().second, min_level_dbfs_ - threshold_db_)
+                                 : floor_.front().second;
         ++frame_;
-        return level > min_level_dbfs_ && level > floor_.front().second + threshold_db_;
+        return level > min_level_dbfs_ && level > floor + threshold_db_;
     }
     void reset() {
         floor_.clear();
@@ -606,6 +611,8 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
     std::vector<Seg> align_words(std::vector<Word> words, std::span<const std::int16_t> audio);
     void add_dictionary_word(const std::string& name, const std::string& phones);
     std::string output_phone(const std::string& model_phone) const;
+    // The output name options_.phone_labels gives an aligned transcript phone, if any.
+    std::optional<std::string> labelled_phone(const PhoneKey& key) const;
 
     void process_frame(const std::int16_t* frame);
     void start_utterance(std::int64_t start);
@@ -901,6 +908,18 @@ std::string PocketSphinxRecognizer::output_phone(const std::string& model_phone)
     return p;
 }
 
+std::optional<std::string> PocketSphinxRecognizer::labelled_phone(const PhoneKey& key) const {
+    if (!options_.phone_labels) return std::nullopt;
+    const Word& w = words_[static_cast<std::size_t>(key.word)];
+    const auto& pron = w.prons[static_cast<std::size_t>(key.pron)];
+    std::string_view text = w.text;
+    if (const auto paren = text.find('('); paren != std::string_view::npos && paren > 0)
+        text = text.substr(0, paren);
+    std::vector<std::string> labels = options_.phone_labels(text, pron);
+    if (labels.size() != pron.size()) return std::nullopt;
+    return std::move(labels[static_cast<std::size_t>(key.phone)]);
+}
+
 // ------------------------------------------------------------------------------------------
 // Streaming.
 // ------------------------------------------------------------------------------------------
@@ -1061,7 +1080,7 @@ std::vector<Seg> PocketSphinxRecognizer::hypothesis() {
             const auto slot = static_cast<std::size_t>(std::stoul(r.word.substr(hash + 1)));
             if (slot >= chain_.size()) continue;
             s.key = chain_[slot];
-            s.phone = output_phone(r.word.substr(0, hash));
+            s.phone = labelled_phone(*s.key).value_or(output_phone(r.word.substr(0, hash)));
         } else {
             s.phone = output_phone(r.word);
         }

@@ -47,8 +47,9 @@ constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
 struct Args {
     std::string input, out, say, text, fap, fba, visemes, plot, params;
     std::string model, dict, phone_lm, phone_map, word_lm;
-    // Without a transcript: word recognition (its words aligned) or phonetic decoding; auto is
-    // words for English with the default model (or any model given a --word-lm).
+    // Without a transcript: word recognition (its words aligned: English words, or Mandarin
+    // syllables) or phonetic decoding; auto is words with the default model (or any model given
+    // a --word-lm).
     std::string recognizer = "auto";
     std::string lang = "en";
     std::string mouth = "auto";  // fuse the acoustic mouth estimator with the phones
@@ -119,9 +120,8 @@ Args parse(int argc, char** argv) {
     if (a.say.empty() == a.input.empty()) throw UsageError("give either IN.wav or --say \"text\"");
     if (!a.say.empty() && !a.text.empty())
         throw UsageError("--text aligns a recording; --say needs no recording");
-    if (a.recognizer == "words" && a.word_lm.empty() && (a.lang != "en" || !a.model.empty()))
-        throw UsageError(
-            "--recognizer words needs --word-lm for a model other than the English default");
+    if (a.recognizer == "words" && a.word_lm.empty() && !a.model.empty())
+        throw UsageError("--recognizer words needs --word-lm for a model other than the default");
     if (a.recognizer == "phones" && !a.word_lm.empty())
         throw UsageError("--word-lm is for --recognizer words, not phones");
     return a;
@@ -268,8 +268,12 @@ int encode_text(const Args& a) {
     return 0;
 }
 
-int encode_wav(const Args& a) {
-    AudioFileReader reader(a.input, kRate);
+// What recognizes the recording: alignment to --text; else word recognition for English with
+// the default model (or any model given a --word-lm), syllable recognition for Mandarin with
+// the default model, phonetic decoding otherwise (or for --recognizer phones). The acoustic
+// estimator joins Mandarin without text (wants_mouth_estimator): in the pauses of recognized
+// words or syllables, or weighed against every phone of phonetic decoding.
+std::unique_ptr<PhoneRecognizer> make_recognizer(const Args& a) {
     PocketSphinxOptions ps;
     if (!a.model.empty()) ps.model_dir = a.model;
     if (!a.dict.empty()) ps.dictionary = a.dict;
@@ -279,19 +283,29 @@ int encode_wav(const Args& a) {
     const bool words =
         a.recognizer == "words" ||
         (a.recognizer == "auto" && (!a.word_lm.empty() || (a.lang == "en" && a.model.empty())));
-    if (words && a.text.empty()) ps.word_lm = a.word_lm.empty() ? kEnglishWordLm : a.word_lm;
+    // Mandarin with the en-us model: pinyin syllables with ARPAbet pronunciations, named back
+    // as pinyin (pinyin_alignment.hpp).
+    const bool pinyin_model = a.lang == "zh" && a.model.empty() && a.dict.empty();
+    const bool syllables =
+        pinyin_model && a.text.empty() && a.word_lm.empty() && a.recognizer != "phones";
+    if (words && a.text.empty() && !syllables)
+        ps.word_lm = a.word_lm.empty() ? kEnglishWordLm : a.word_lm;
+    std::unique_ptr<PhoneRecognizer> recognizer = syllables ? make_pinyin_syllable_recognizer(ps)
+                                                  : pinyin_model && !pinyin_words(a.text).empty()
+                                                      ? make_pinyin_aligned_recognizer(a.text, ps)
+                                                      : make_pocketsphinx_recognizer(ps);
+    if (!wants_mouth_estimator(a.mouth, a.lang, !a.text.empty())) return recognizer;
+    const bool found_words = syllables || !ps.word_lm.empty();
+    return make_mouth_fused_recognizer(std::move(recognizer), nullptr,
+                                       found_words ? MouthFusion::Gaps : MouthFusion::Scores);
+}
+
+int encode_wav(const Args& a) {
+    AudioFileReader reader(a.input, kRate);
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus.input_rate = kRate;
-    // Mandarin text with the en-us model: aligned to ARPAbet pronunciations of its pinyin
-    // syllables, named back as pinyin (pinyin_alignment.hpp).
-    const bool pinyin =
-        a.lang == "zh" && a.model.empty() && a.dict.empty() && !pinyin_words(a.text).empty();
-    std::unique_ptr<PhoneRecognizer> recognizer =
-        pinyin ? make_pinyin_aligned_recognizer(a.text, ps) : make_pocketsphinx_recognizer(ps);
-    if (wants_mouth_estimator(a.mouth, a.lang, !a.text.empty()))
-        recognizer = make_mouth_fused_recognizer(std::move(recognizer));
-    SpeechEncoder enc(std::move(recognizer), so);
+    SpeechEncoder enc(make_recognizer(a), so);
     Outputs out(a, enc.face(), enc.opus_pre_skip());
     LevelMeter levels;
     const double total =

@@ -52,7 +52,7 @@ TEST_CASE("mouth estimator: held-out real human Mandarin (gcin-voice) above its 
     // The first 30 of facecast-bench-human's 60 sentences (seed 13).
     const auto sentences = make_gcin_sentences(all, 30, 13);
     const auto model = default_mouth_model();
-    Count alone, fused, text;
+    Count alone, fused, text, syllables;
     for (const GcinSentence& s : sentences) {
         const std::int64_t duration = frames_of(s.audio.size()) * kAgreementFrame;
         const auto truth = mouth_timeline(s.phones, PhoneSet::Pinyin, duration);
@@ -67,11 +67,20 @@ TEST_CASE("mouth estimator: held-out real human Mandarin (gcin-voice) above its 
         const PhoneSequence rest = aligned->finish();
         a.insert(a.end(), rest.begin(), rest.end());
         text.add(agreement(truth, mouth_timeline(a, PhoneSet::Pinyin, duration)));
+        // What `facecast-encode --lang zh` does: syllables, their pauses filled by the estimator.
+        auto syl = make_mouth_fused_recognizer(make_pinyin_syllable_recognizer(), model,
+                                               MouthFusion::Gaps);
+        syllables.add(agreement(
+            truth, mouth_timeline(recognize_all(*syl, s.audio), PhoneSet::Pinyin, duration)));
     }
     INFO("estimator alone " << alone.share() << ", phones + estimator " << fused.share()
-                            << ", text-aligned " << text.share());
+                            << ", text-aligned " << text.share() << ", syllables "
+                            << syllables.share());
     CHECK(alone.share() >= 0.64);
     CHECK(fused.share() >= 0.65);
+    // The default of --lang zh, well ahead of the phonetic decoding it replaced.
+    CHECK(syllables.share() >= 0.71);
+    CHECK(syllables.share() >= fused.share() + 0.03);
     // --lang zh --text: at least as good as speech only (the issue's goal).
     CHECK(text.share() >= fused.share());
     CHECK(text.share() >= 0.74);

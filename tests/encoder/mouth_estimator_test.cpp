@@ -259,6 +259,33 @@ TEST_CASE("mouth fusion: keeps the recognizer's phones where the classes agree",
     CHECK(py.front().phone == "sil");
 }
 
+TEST_CASE("mouth fusion: gaps mode keeps speech phones, and hears the pauses acoustically",
+          "[mouth]") {
+    const auto m = default_mouth_model();
+    auto sure = [](MouthClass c) {
+        MouthPosterior p{};
+        p.fill(0.01f);
+        p[static_cast<std::size_t>(c)] = 0.95f;
+        return p;
+    };
+    // The recognizer: 10 frames "a" then 20 of silence; the estimator: 10 rounded (disagreeing
+    // with "a"), then 10 open and 10 silence.
+    const PhoneSequence rec = {{"a", 0, 4800, 1}, {"sil", 4800, 14400, 1}};
+    std::vector<MouthPosterior> post;
+    for (int k = 0; k < 10; ++k) post.push_back(sure(MouthClass::Rounded));
+    for (int k = 0; k < 10; ++k) post.push_back(sure(MouthClass::Open));
+    for (int k = 0; k < 10; ++k) post.push_back(sure(MouthClass::Silence));
+    const auto classes =
+        mouth_timeline(fuse_mouth(rec, PhoneSet::Pinyin, post, m, MouthFusion::Gaps),
+                       PhoneSet::Pinyin, 30 * kAgreementFrame);
+    // The estimator's own track (with its switch penalty) decides only inside the pause.
+    const auto heard = most_likely_track(post, *m);
+    for (std::size_t k = 0; k < 30; ++k)
+        CHECK(classes[k] == (k < 10 ? MouthClass::Open : heard[k]));
+    CHECK(classes[15] == MouthClass::Open);
+    CHECK(classes[29] == MouthClass::Silence);
+}
+
 #if FACECAST_TEST_POCKETSPHINX
 TEST_CASE("mouth fusion: on held-out Mandarin speech, fused beats the naive recognizer",
           "[mouth]") {

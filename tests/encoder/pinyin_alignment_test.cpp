@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,38 @@ TEST_CASE("pinyin alignment: syllables get ARPAbet initials, finals and codas", 
     CHECK(y->coda_phones == std::vector<std::string>{"N"});
     CHECK_FALSE(pinyin_pronunciation("hello"));
     CHECK(pinyin_words("Ni3 hao3, shi4jie4! xyz") == std::vector<std::string>{"ni", "hao"});
+}
+
+TEST_CASE("pinyin syllables: the table spells real syllables, and covers gcin-voice's",
+          "[pinyin]") {
+    const std::vector<std::string> table = pinyin_syllables();
+    CHECK(table.size() >= 390);
+    CHECK(table.size() <= 420);
+    std::set<std::string> known;
+    for (const std::string& w : table) {
+        INFO(w);
+        CHECK(pinyin_pronunciation(w));
+        CHECK(known.insert(w).second);  // no repeats
+        const auto labels = pinyin_phone_labels(w);
+        const auto p = pinyin_pronunciation(w);
+        CHECK(labels.size() ==
+              p->initial_phones.size() + p->final_phones.size() + p->coda_phones.size());
+    }
+    CHECK(pinyin_phone_labels("zhuang3") == std::vector<std::string>{"zh", "uang", "uang", "-ng"});
+    CHECK(pinyin_phone_labels("ci") == std::vector<std::string>{"c", "c", "i"});
+    CHECK(pinyin_phone_labels("hello").empty());
+    // Every syllable the speaker recorded (but for interjections) is in the table.
+    std::size_t found = 0, all = 0;
+    for (const GcinRecording& r : list_gcin_voice()) {
+        const std::vector<std::string> w = pinyin_words(r.syllable.pinyin);  // toneless, ü as v
+        ++all;
+        if (w.size() == 1 && known.count(w[0]) != 0)
+            ++found;
+        else
+            UNSCOPED_INFO("not in the table: " << r.syllable.pinyin);
+    }
+    REQUIRE(all > 1000);
+    CHECK(static_cast<double>(found) >= 0.95 * static_cast<double>(all));
 }
 
 TEST_CASE("pinyin alignment: aligned phones are named back as pinyin", "[pinyin]") {

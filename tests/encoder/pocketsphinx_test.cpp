@@ -5,7 +5,9 @@
 #include <sndfile.h>
 
 #include <unistd.h>
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -18,7 +20,9 @@
 #include <vector>
 
 #include "facecast/codec/clock.hpp"
+#include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/evaluation.hpp"
+#include "facecast/encoder/gcin_voice.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/encoder/visemes.hpp"
 #include "phone_text.hpp"
@@ -454,6 +458,47 @@ TEST_CASE("pocketsphinx: silence and faint noise give only silence", "[pocketsph
         }
         CHECK(r->finish().empty());  // no audio: nothing
     }
+}
+
+TEST_CASE("pocketsphinx: a recording that starts in speech is heard from its first frame",
+          "[pocketsphinx]") {
+    // Three syllables of gcin-voice's speaker (ma3 ba4 yu2), each from its first loud frame: no
+    // pause before the speech, none quiet enough inside it for the noise floor.
+    Audio a{{}, 16000};
+    for (const char* zhuyin : {"ㄇㄚ3", "ㄅㄚ4", "ㄩ2"}) {
+        const auto x = read_audio_file(kGcinVoiceDir / zhuyin / "3.ogg", 16000);
+        const auto all = list_gcin_voice();
+        const auto it = std::find_if(all.begin(), all.end(),
+                                     [&](const GcinRecording& r) { return r.zhuyin == zhuyin; });
+        REQUIRE(it != all.end());
+        const SyllableBounds b = label_syllable(x, it->syllable);
+        a.samples.insert(a.samples.end(), x.begin() + b.start, x.begin() + b.end);
+    }
+    for (const bool words : {false, true}) {
+        PocketSphinxOptions o;
+        if (words) o.word_lm = kEnglishWordLm;
+        auto r = make_pocketsphinx_recognizer(o);
+        const PhoneSequence phones = decode_whole(*r, a);
+        INFO(describe(phones));
+        const auto speech = std::find_if(phones.begin(), phones.end(),
+                                         [](const PhoneSegment& p) { return p.phone != "SIL"; });
+        REQUIRE(speech != phones.end());
+        // Not a pause (or the 3 s noise-floor window) late.
+        CHECK(speech->start < facecast::codec::kClockRate / 10);
+    }
+}
+
+TEST_CASE("pocketsphinx: steady noise from the first frame gives next to no phones",
+          "[pocketsphinx]") {
+    std::mt19937 rng(11);
+    std::normal_distribution<float> noise(0.0f, 0.006f);  // about -45 dBFS
+    Audio hiss{std::vector<float>(16000 * 6), 16000};
+    for (float& x : hiss.samples) x = noise(rng);
+    auto r = make_pocketsphinx_recognizer({});
+    const PhoneSequence phones = decode_whole(*r, hiss);
+    INFO(describe(phones));
+    check_tiling(phones, clock_duration(hiss));
+    CHECK(speech_phones(phones).size() <= 3);
 }
 
 TEST_CASE("pocketsphinx: a missing or broken model is an exception naming the path",

@@ -37,7 +37,21 @@ awk -F'\t' '$3 == 1 { m = 1 } $3 == 17 { v = 1 } END { exit !(m && v) }' "$t/zht
 "$ENC" "$WAV" -o "$t/words.ogg" --visemes "$t/words.tsv" --quiet && ok "a WAV recording, word recognition" || bad "WAV, words"
 "$ENC" "$WAV" -o "$t/phones.ogg" --visemes "$t/phones.tsv" --recognizer phones --quiet && ok "--recognizer phones" || bad "--recognizer phones"
 cmp -s "$t/words.tsv" "$t/phones.tsv" && bad "--recognizer phones gave the visemes of word recognition"
-"$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --lang zh 2> /dev/null; [ $? -eq 2 ] && ok "--recognizer words for zh without --word-lm: usage" || bad "words for zh"
+# Mandarin without text: syllable recognition by default (Table 1 visemes of pinyin), phonetic
+# decoding when asked; another model needs its own --word-lm for words. A human voice (gcin-voice:
+# ma3 ba4 yu2), speaking from its first sample on.
+G=/usr/share/gcin-voice/ogg
+ffmpeg -v error -y -i "$G/ㄇㄚ3/3.ogg" -i "$G/ㄅㄚ4/3.ogg" -i "$G/ㄩ2/3.ogg" \
+  -filter_complex "[0:a][1:a][2:a]concat=n=3:v=0:a=1" -ar 16000 -ac 1 "$t/mabayu.wav" || bad "ffmpeg"
+"$ENC" "$t/mabayu.wav" --lang zh -o "$t/zhsyl.ogg" --visemes "$t/zhsyl.tsv" --quiet \
+  && ok "--lang zh: syllable recognition" || bad "--lang zh"
+awk -F'\t' 'NR == 1 && $3 != 1 { exit 1 } $3 > 14 { t = 1 } END { exit !t }' "$t/zhsyl.tsv" \
+  && ok "syllable visemes: m from the first frame, Table 1 rows" || bad "syllable visemes: $(cat "$t/zhsyl.tsv")"
+"$ENC" "$t/mabayu.wav" --lang zh --recognizer phones -o "$t/zhph.ogg" --visemes "$t/zhph.tsv" --quiet \
+  && ok "--lang zh --recognizer phones" || bad "--lang zh --recognizer phones"
+cmp -s "$t/zhsyl.tsv" "$t/zhph.tsv" && bad "--recognizer phones gave the visemes of syllable recognition"
+"$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --model /usr/share/pocketsphinx/model/en-us/en-us 2> /dev/null; [ $? -eq 2 ] \
+  && ok "--recognizer words for another model without --word-lm: usage" || bad "words for --model"
 one_line_error "$ENC" "$WAV" -o "$t/x.ogg" --word-lm /no/such.lm.bin && ok "a missing --word-lm: one line, exit 1" || bad "missing --word-lm: $(cat "$t/err")"
 TEXT=$(grep -i "0870" /usr/share/pocketsphinx/test/data/librivox/transcription | sed 's/ *(.*//')
 "$ENC" "$WAV" --text "$TEXT" -o "$t/aligned.ogg" --quiet && ok "aligned to its transcript" || bad "--text"

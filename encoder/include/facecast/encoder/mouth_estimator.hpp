@@ -207,6 +207,17 @@ std::vector<MouthClass> most_likely_track(std::span<const MouthPosterior> poster
 // Pinyin sil m f u a i.
 std::string_view representative_phone(MouthClass c, PhoneSet set);
 
+// How the fuser weighs the recognizer's phones against the estimator.
+enum class MouthFusion {
+    // The calibrated scores above: suits phonetic decoding, whose phones are often wrong.
+    Scores,
+    // The phones' own classes wherever they are speech, the estimator alone (as
+    // most_likely_track) inside their silences: suits word and syllable recognition, whose
+    // speech classes are mostly right but which hears the quiet ends of syllables spoken apart,
+    // and weak onsets, as pauses (bench/RESULTS.md, issue 13).
+    Gaps,
+};
+
 // Streaming fusion of a recognizer's final phones with the estimator's posteriors (frame k of
 // the posteriors = [480k, 480k + 480) on the 48 kHz clock). push_phones() takes segments in time
 // order as take_final() gives them; push_posteriors() the estimator's output in order. A frame
@@ -214,7 +225,8 @@ std::string_view representative_phone(MouthClass c, PhoneSet set);
 // more; finish() decides the rest (time after the last phone counts as silence) and returns it.
 class MouthFuser {
   public:
-    MouthFuser(PhoneSet set, std::shared_ptr<const MouthModel> model = nullptr);
+    MouthFuser(PhoneSet set, std::shared_ptr<const MouthModel> model = nullptr,
+               MouthFusion mode = MouthFusion::Scores);
     ~MouthFuser();
     MouthFuser(MouthFuser&&) noexcept;
     MouthFuser& operator=(MouthFuser&&) noexcept;
@@ -235,13 +247,15 @@ class MouthFuser {
 // (representative phones only, acoustic weights alone). The result tiles [0, 480 * frames).
 PhoneSequence fuse_mouth(const PhoneSequence& phones, PhoneSet set,
                          std::span<const MouthPosterior> posteriors,
-                         std::shared_ptr<const MouthModel> model = nullptr);
+                         std::shared_ptr<const MouthModel> model = nullptr,
+                         MouthFusion mode = MouthFusion::Scores);
 
 // A PhoneRecognizer that runs `base` and a MouthEstimator on the same pushed audio (resampled to
 // 16 kHz for the estimator when the base runs at another rate) and returns the fused phones, in
 // the base's PhoneSet, incrementally: take_final() gives what is settled, finish() the rest.
 std::unique_ptr<PhoneRecognizer> make_mouth_fused_recognizer(
-    std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model = nullptr);
+    std::unique_ptr<PhoneRecognizer> base, std::shared_ptr<const MouthModel> model = nullptr,
+    MouthFusion mode = MouthFusion::Scores);
 
 // Whether the encoders fuse the estimator with the phones (facecast-encode --mouth-estimator,
 // ServerOptions::mouth_estimator): "on"; "off"; "auto" for Mandarin phonetic decoding, where an

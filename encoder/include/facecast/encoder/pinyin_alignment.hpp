@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -33,6 +34,18 @@ struct PinyinPronunciation {
 // "zhuang4", "Zhuang", "lv4", "lü", "yuan2" (tone digits and case ignored); nullopt for a string
 // that is not a pinyin syllable.
 std::optional<PinyinPronunciation> pinyin_pronunciation(std::string_view syllable);
+
+// Standard Mandarin's toneless syllables as pinyin ("a", "zhuang", "lv"), about 400.
+std::vector<std::string> pinyin_syllables();
+
+// A syllable's ARPAbet phones (initial, final, coda of pinyin_pronunciation) named as the pinyin
+// parts they stand for: "zhuang" -> {"zh", "uang", "uang", "-ng"}; {} for a non-syllable.
+std::vector<std::string> pinyin_phone_labels(std::string_view syllable);
+
+// Writes an ARPA unigram model in which each of `words` and the sentence end are equally likely.
+// Throws std::runtime_error naming the file when it cannot be written.
+void write_uniform_syllable_lm(const std::filesystem::path& path,
+                               std::span<const std::string> words);
 
 // The syllables of a text as alignment words: lower case, tone digits dropped, ü as v; anything
 // that is not a syllable is dropped.
@@ -67,6 +80,14 @@ class PinyinRelabeler {
 // syllables (written to a temporary file that lives as long as the recognizer), giving pinyin
 // phones (PhoneSet::Pinyin). `options` gives the model and search settings; its transcript and
 // dictionary are replaced. Throws std::invalid_argument when the text holds no pinyin syllable.
+// Mandarin from speech alone with the en-us model: PocketSphinx's word search with every
+// syllable of pinyin_syllables() as a word (equally likely, no tones), each utterance's
+// syllables then aligned to it, as English word recognition does, and named as pinyin
+// (PhoneSet::Pinyin). A wrong syllable mostly looks like the right one. Phones are final when an
+// utterance ends. `options` gives the model and streaming settings; its dictionary, word model
+// and transcript are replaced.
+std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOptions options = {});
+
 std::unique_ptr<PhoneRecognizer> make_pinyin_aligned_recognizer(std::string_view text,
                                                                 PocketSphinxOptions options = {});
 

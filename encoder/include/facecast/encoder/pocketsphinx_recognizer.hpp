@@ -58,9 +58,12 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -105,6 +108,13 @@ struct PocketSphinxOptions {
     //     sil      sil
     std::filesystem::path phone_map;
     PhoneSet phone_set = PhoneSet::Arpabet;  // what the output phones are (and their silence)
+    // Optional, for alignment and word recognition: the output names of one pronunciation of a
+    // word, a label per phone (a pinyin syllable's ARPAbet phones named as its initial, final and
+    // coda: pinyin_alignment.hpp). `word` is as the dictionary spells it, less a "(2)" variant
+    // mark. An answer of another length than `pron` (an empty one) keeps the phones' own names.
+    std::function<std::vector<std::string>(std::string_view word,
+                                           std::span<const std::string> pron)>
+        phone_labels;
 
     // Phonetic search tuning, measured with bench/recognizer_bench.cpp on the ten
     // pocketsphinx-testdata utterances (34 s, 324 dictionary phones): PocketSphinx's allphone
