@@ -219,122 +219,27 @@ void write_uniform_syllable_lm(const std::filesystem::path& path,
     if (!out) throw std::runtime_error(path.string() + ": cannot write the syllable model");
 }
 
-PinyinRelabeler::PinyinRelabeler(std::string_view text) {
-    for (const std::string& w : pinyin_words(text)) words_.push_back(*pinyin_pronunciation(w));
-}
-
-void PinyinRelabeler::reset() {
-    word_ = part_ = index_ = 0;
-    matching_ = true;
-}
-
-PhoneSequence PinyinRelabeler::relabel(const PhoneSequence& aligned) {
-    PhoneSequence out;
-    for (const PhoneSegment& seg : aligned) {
-        const std::string ph = normalize_phone(seg.phone, PhoneSet::Arpabet);
-        PhoneSegment o = seg;
-        if (ph == "SIL") {
-            o.phone = "sil";
-            out.push_back(std::move(o));
-            continue;
-        }
-        auto parts = [this](std::size_t p) -> const std::vector<std::string>& {
-            const PinyinPronunciation& w = words_[word_];
-            return p == 0 ? w.initial_phones : p == 1 ? w.final_phones : w.coda_phones;
-        };
-        // Past the parts already used up.
-        while (matching_ && word_ < words_.size() && index_ >= parts(part_).size()) {
-            index_ = 0;
-            if (++part_ == 3) {
-                part_ = 0;
-                ++word_;
-            }
-        }
-        if (matching_ && word_ < words_.size() && parts(part_)[index_] == ph) {
-            const PinyinPronunciation& w = words_[word_];
-            o.phone = part_ == 0   ? w.initial
-                      : part_ == 1 ? w.final_part
-                      : ph == "NG" ? "-ng"
-                                   : "-n";
-            ++index_;
-        } else {
-            matching_ = false;
-            o.phone = std::string(
-                representative_phone(mouth_class_of(ph, PhoneSet::Arpabet), PhoneSet::Pinyin));
-        }
-        out.push_back(std::move(o));
-    }
-    return out;
-}
-
-PhoneSequence pinyin_phones_of_alignment(const PhoneSequence& aligned, std::string_view text) {
-    PinyinRelabeler r(text);
-    PhoneSequence out;
-    for (PhoneSegment& seg : r.relabel(aligned)) {
-        if (seg.end <= seg.start) continue;
-        if (!out.empty() && out.back().phone == seg.phone && out.back().end == seg.start)
-            out.back().end = seg.end;
-        else
-            out.push_back(std::move(seg));
-    }
-    return out;
-}
-
 namespace {
 
-class PinyinAlignedRecognizer final : public PhoneRecognizer {
-  public:
-    PinyinAlignedRecognizer(std::string_view text, PocketSphinxOptions options) : relabeler_(text) {
-        static std::atomic<unsigned> serial{0};
-        dictionary_ = std::filesystem::temp_directory_path() /
-                      ("facecast-pinyin-" + std::to_string(::getpid()) + "-" +
-                       std::to_string(serial++) + ".dict");
-        write_pinyin_dictionary(dictionary_, text);
-        std::string words;
-        for (const std::string& w : pinyin_words(text)) words += (words.empty() ? "" : " ") + w;
-        options.dictionary = dictionary_;
-        options.transcript = words;
-        try {
-            base_ = make_pocketsphinx_recognizer(options);
-        } catch (...) {
-            std::error_code ec;
-            std::filesystem::remove(dictionary_, ec);
-            throw;
-        }
+// The word model of syllable recognition: a dictionary and a uniform unigram model of every
+// syllable, in temporary files that PocketSphinx has read once the recognizer is made.
+struct SyllableModelFiles {
+    TemporaryFile dictionary{"syllables-dict"}, lm{"syllables-lm"};
+    SyllableModelFiles() {
+        const std::vector<std::string> syllables = pinyin_syllables();
+        std::string all;
+        for (const std::string& w : syllables) all += w + ' ';
+        write_pinyin_dictionary(dictionary.path(), all);
+        write_uniform_syllable_lm(lm.path(), syllables);
     }
-    ~PinyinAlignedRecognizer() override {
-        base_.reset();
-        std::error_code ec;
-        std::filesystem::remove(dictionary_, ec);
-    }
-    int sample_rate() const override { return base_->sample_rate(); }
-    PhoneSet phone_set() const override { return PhoneSet::Pinyin; }
-    void push(std::span<const float> pcm) override { base_->push(pcm); }
-    PhoneSequence take_final() override { return relabeler_.relabel(base_->take_final()); }
-    std::optional<PhoneSegment> heard() const override { return std::nullopt; }
-    PhoneSequence finish() override {
-        PhoneSequence out = relabeler_.relabel(base_->finish());
-        relabeler_.reset();
-        return out;
-    }
-
-  private:
-    std::filesystem::path dictionary_;
-    std::unique_ptr<PhoneRecognizer> base_;
-    PinyinRelabeler relabeler_;
 };
 
-// Syllable recognition: the word search over every syllable (a dictionary and a uniform
-// unigram model of them, in temporary files that PocketSphinx has read once it is made).
-std::unique_ptr<PhoneRecognizer> syllable_recognizer(PocketSphinxOptions options) {
-    const std::vector<std::string> syllables = pinyin_syllables();
-    std::string all;
-    for (const std::string& w : syllables) all += w + ' ';
-    TemporaryFile dictionary("syllables-dict"), lm("syllables-lm");
-    write_pinyin_dictionary(dictionary.path(), all);
-    write_uniform_syllable_lm(lm.path(), syllables);
-    options.dictionary = dictionary.path();
-    options.word_lm = lm.path();
+}  // namespace
+
+std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOptions options) {
+    const SyllableModelFiles files;
+    options.dictionary = files.dictionary.path();
+    options.word_lm = files.lm.path();
     options.transcript.reset();
     options.phone_set = PhoneSet::Pinyin;
     options.phone_labels = [](std::string_view word, std::span<const std::string>) {
@@ -343,18 +248,25 @@ std::unique_ptr<PhoneRecognizer> syllable_recognizer(PocketSphinxOptions options
     return make_pocketsphinx_recognizer(options);
 }
 
-}  // namespace
-
-std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOptions options) {
-    return syllable_recognizer(std::move(options));
-}
-
 std::unique_ptr<PhoneRecognizer> make_pinyin_aligned_recognizer(std::string_view text,
                                                                 PocketSphinxOptions options) {
-    if (pinyin_words(text).empty())
+    const std::vector<std::string> words = pinyin_words(text);
+    if (words.empty())
         throw std::invalid_argument("make_pinyin_aligned_recognizer: no pinyin syllable in \"" +
                                     std::string(text) + "\"");
-    return std::make_unique<PinyinAlignedRecognizer>(text, std::move(options));
+    // PocketSphinx reads the dictionary (of just these words) while the recognizer is made.
+    const TemporaryFile dictionary("pinyin-dict");
+    write_pinyin_dictionary(dictionary.path(), text);
+    std::string transcript;
+    for (const std::string& w : words) transcript += (transcript.empty() ? "" : " ") + w;
+    options.dictionary = dictionary.path();
+    options.transcript = transcript;
+    options.word_lm.clear();
+    options.phone_set = PhoneSet::Pinyin;
+    options.phone_labels = [](std::string_view word, std::span<const std::string>) {
+        return pinyin_phone_labels(word);
+    };
+    return make_pocketsphinx_recognizer(options);
 }
 
 }  // namespace facecast::encoder

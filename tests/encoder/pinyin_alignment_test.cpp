@@ -69,15 +69,25 @@ TEST_CASE("pinyin syllables: the table spells real syllables, and covers gcin-vo
     CHECK(static_cast<double>(found) >= 0.95 * static_cast<double>(all));
 }
 
-TEST_CASE("pinyin alignment: aligned phones are named back as pinyin", "[pinyin]") {
-    const PhoneSequence aligned = {{"SIL", 0, 10, 1}, {"M", 10, 20, 1},   {"AA", 20, 40, 1},
-                                   {"N", 40, 50, 1},  {"SIL", 50, 60, 1}, {"Y", 60, 70, 1},
-                                   {"AW", 70, 90, 1}, {"B", 90, 95, 1}};
-    const PhoneSequence p = pinyin_phones_of_alignment(aligned, "man2 yao4");
-    const PhoneSequence want = {{"sil", 0, 10, 1}, {"m", 10, 20, 1},   {"an", 20, 40, 1},
-                                {"-n", 40, 50, 1}, {"sil", 50, 60, 1}, {"iao", 60, 90, 1},
-                                {"m", 90, 95, 1}};  // past the words: its class's phone
-    CHECK(p == want);
+TEST_CASE("pinyin alignment: aligned phones are named as the text's initials and finals",
+          "[pinyin]") {
+    // Seed 98: not the sentences facecast-bench-human reports on.
+    const GcinSentence s = make_gcin_sentences(list_gcin_voice(), 1, 98).at(0);
+    // The names the text allows, in order: each syllable's initial, final, coda.
+    std::vector<std::string> want;
+    for (const std::string& w : pinyin_words(s.text))
+        for (const std::string& label : pinyin_phone_labels(w))
+            if (want.empty() || want.back() != label) want.push_back(label);
+    const PhoneSequence got = recognize_all(*make_pinyin_aligned_recognizer(s.text), s.audio);
+    INFO(s.text);
+    std::size_t at = 0;
+    for (const PhoneSegment& p : got) {
+        if (p.phone == "sil") continue;
+        while (at < want.size() && want[at] != p.phone) ++at;
+        INFO("phone " << p.phone);
+        REQUIRE(at < want.size());  // a name of the text's, in the text's order
+    }
+    CHECK(at + 3 >= want.size());  // and it got near the end
 }
 
 TEST_CASE("pinyin alignment: gcin-voice sentences align better than by English letter rules",

@@ -1,11 +1,15 @@
-// Text-aligned Mandarin with the English acoustic model: pinyin syllables get ARPAbet
-// pronunciations (pinyin_pronunciation), PocketSphinx aligns the audio to them (a dictionary of
-// just those syllables, write_pinyin_dictionary), and the aligned ARPAbet phones are named back
-// as the pinyin initials, finals and nasal codas they stand for (pinyin_phones_of_alignment), so
-// the mouth follows the pinyin rows of visemes.hpp rather than the English phones' classes.
+// Mandarin with the English acoustic model: pinyin syllables get ARPAbet pronunciations
+// (pinyin_pronunciation), PocketSphinx aligns the audio to them (a dictionary of syllables,
+// write_pinyin_dictionary) and the aligned ARPAbet phones are named as the pinyin initials,
+// finals and nasal codas they stand for (pinyin_phone_labels, through
+// PocketSphinxOptions::phone_labels), so the mouth follows the pinyin rows of visemes.hpp rather
+// than the English phones' classes. Two recognizers:
+//   - text-aligned (`--lang zh --text PINYIN`): the audio aligned to the text's syllables;
+//   - syllable recognition (`--lang zh`): PocketSphinx's word search with every syllable a word,
+//     each utterance then aligned to the syllables it found.
 //
 // Without this, `--lang zh --text PINYIN` spelled each syllable by English letter rules ("zhuang"
-// as a made-up English word), which aligned poorly.
+// as a made-up English word), which aligned poorly, and `--lang zh` decoded English phones.
 #pragma once
 
 #include <filesystem>
@@ -55,31 +59,6 @@ std::vector<std::string> pinyin_words(std::string_view text);
 // Throws std::runtime_error naming the file when it cannot be written.
 void write_pinyin_dictionary(const std::filesystem::path& path, std::string_view text);
 
-// The aligned ARPAbet phones (PocketSphinx aligned to pinyin_words(text) with that dictionary)
-// as pinyin: each word's phones become its initial, final and "-n"/"-ng" coda (PhoneSet::Pinyin),
-// silences "sil". Where the phones stop matching the words' pronunciations (a word the alignment
-// left out), the rest keep their mouth class (representative_phone).
-// Equal neighbours merge.
-PhoneSequence pinyin_phones_of_alignment(const PhoneSequence& aligned, std::string_view text);
-
-// The same, streaming: relabel() takes aligned phones in order, in any pieces, and returns them
-// as pinyin at once (no merging).
-class PinyinRelabeler {
-  public:
-    explicit PinyinRelabeler(std::string_view text);
-    PhoneSequence relabel(const PhoneSequence& aligned);
-    void reset();  // back to the first word
-
-  private:
-    std::vector<PinyinPronunciation> words_;
-    std::size_t word_ = 0, part_ = 0, index_ = 0;  // part 0 initial, 1 final, 2 coda
-    bool matching_ = true;
-};
-
-// PocketSphinx aligned to Mandarin text (pinyin syllables) through a dictionary of the text's
-// syllables (written to a temporary file that lives as long as the recognizer), giving pinyin
-// phones (PhoneSet::Pinyin). `options` gives the model and search settings; its transcript and
-// dictionary are replaced. Throws std::invalid_argument when the text holds no pinyin syllable.
 // Mandarin from speech alone with the en-us model: PocketSphinx's word search with every
 // syllable of pinyin_syllables() as a word (equally likely, no tones), each utterance's
 // syllables then aligned to it, as English word recognition does, and named as pinyin
@@ -88,6 +67,10 @@ class PinyinRelabeler {
 // and transcript are replaced.
 std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOptions options = {});
 
+// PocketSphinx aligned to Mandarin text (pinyin syllables) through a dictionary of the text's
+// syllables, giving pinyin phones (PhoneSet::Pinyin), heard() too. `options` gives the model
+// and search settings; its transcript and dictionary are replaced. Throws std::invalid_argument
+// when the text holds no pinyin syllable.
 std::unique_ptr<PhoneRecognizer> make_pinyin_aligned_recognizer(std::string_view text,
                                                                 PocketSphinxOptions options = {});
 
