@@ -693,6 +693,9 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         !std::isfinite(options_.vad_threshold_db) || !std::isfinite(options_.vad_min_level_dbfs)) {
         throw std::invalid_argument("PocketSphinx: non-finite streaming option");
     }
+    if (options_.word_max_hmms_per_frame < 100) {
+        throw std::invalid_argument("PocketSphinx: word_max_hmms_per_frame must be at least 100");
+    }
     if (options_.align_window_words < 0) {
         throw std::invalid_argument("PocketSphinx: align_window_words must not be negative");
     }
@@ -747,6 +750,7 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         set_option(c, "-lm", options_.word_lm.string());
         set_option(c, "-dict", options_.dictionary.string());
         set_option(c, "-bestpath", "yes");  // PocketSphinx's defaults, as set aside above
+        set_option(c, "-maxhmmpf", std::to_string(options_.word_max_hmms_per_frame));
     } else {
         set_option(c, "-allphone", options_.phone_lm.string());
         set_option(c, "-allphone_ci", options_.context_dependent ? "no" : "yes");

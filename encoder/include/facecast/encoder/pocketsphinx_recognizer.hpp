@@ -137,8 +137,12 @@ struct PocketSphinxOptions {
     double align_wbeam = 7e-29;
     double align_silence_probability = 0.2;  // of an optional silence between two words
     // The word search runs with PocketSphinx's own defaults (beams, -lw 6.5, the flat second
-    // pass and the best-path search), untuned: the speech facecast measures its agreement on
-    // is what tuning would be done on. extra_args reach it (and not the aligner).
+    // pass and the best-path search) but for a cap on the HMMs searched per frame (-maxhmmpf,
+    // default 30000): on the development speakers (cards and goforward of pocketsphinx-testdata,
+    // not the librivox reader that measures it) 2000 kept the agreement (93.8%) at half the
+    // time (RTF 0.316 -> 0.165 on a loaded machine), 1500 too, 1000 lost 0.9 points; 2000
+    // keeps a margin. extra_args reach the word search (and not the aligner).
+    int word_max_hmms_per_frame = 2000;
     int align_window_words = 0;  // words per utterance grammar; 0: from max utterance
 
     // Streaming (see above). stability_lag_seconds <= 0: only ended utterances are final.
