@@ -545,6 +545,10 @@ TEST_CASE("pocketsphinx: a missing or broken model is an exception naming the pa
         PocketSphinxOptions o;
         o.max_utterance_seconds = 0;
         REQUIRE_THROWS_AS(make_pocketsphinx_recognizer(o), std::invalid_argument);
+        PocketSphinxOptions h;
+        h.word_lm = kEnglishWordLm;
+        h.word_max_hmms_per_frame = 0;
+        REQUIRE_THROWS_AS(make_pocketsphinx_recognizer(h), std::invalid_argument);
         PocketSphinxOptions e;
         e.extra_args = {{"-no-such-option", "1"}};
         REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(e), Contains("-no-such-option"));
