@@ -1,4 +1,6 @@
-# formats/: files and containers. Depends on codec/.
+# formats/: files and containers. Depends on codec/. Two libraries: facecast::formats reads
+# (and links only Draco's decoder), facecast::head_writer writes heads, the one part that uses
+# Draco's encoder, so that what only reads heads (the player) links no encoder.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OGG REQUIRED IMPORTED_TARGET ogg)
 pkg_check_modules(FORMATS_OPUS REQUIRED IMPORTED_TARGET opus)
@@ -22,6 +24,12 @@ target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig:
 # Debian's libtinygltf is built without Draco: tiny_gltf.h is compiled here, in one file, with
 # TINYGLTF_ENABLE_DRACO.
 target_include_directories(facecast_formats SYSTEM PRIVATE /usr/include/stb /usr/include/nlohmann)
+
+add_library(facecast_head_writer src/head_writer.cpp)
+add_library(facecast::head_writer ALIAS facecast_head_writer)
+target_include_directories(facecast_head_writer PRIVATE src)
+target_link_libraries(facecast_head_writer PUBLIC facecast::formats PRIVATE draco::draco)
+target_include_directories(facecast_head_writer SYSTEM PRIVATE /usr/include/nlohmann)
 
 add_executable(facecast-fba tools/facecast_fba.cpp)
 target_link_libraries(facecast-fba PRIVATE facecast::formats facecast::cli)

@@ -31,7 +31,7 @@ find_package(ZLIB REQUIRED)
 target_link_libraries(facecast_player PRIVATE ZLIB::ZLIB)
 
 add_executable(facecast-head tools/facecast_head.cpp)
-target_link_libraries(facecast-head PRIVATE facecast::player facecast::cli)
+target_link_libraries(facecast-head PRIVATE facecast::player facecast::head_writer facecast::cli)
 add_executable(facecast-play tools/facecast_play.cpp)
 target_link_libraries(facecast-play PRIVATE facecast::player facecast::cli)
 install(TARGETS facecast-head facecast-play)

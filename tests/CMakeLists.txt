@@ -44,7 +44,7 @@ facecast_test(facecast_formats_tests
     formats/head_test.cpp
     formats/wire_test.cpp
     formats/fuzz_regression_test.cpp
-  LIBS facecast::formats)
+  LIBS facecast::formats facecast::head_writer)
 
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_OPUS REQUIRED IMPORTED_TARGET opus)
@@ -85,7 +85,7 @@ facecast_test(facecast_player_tests
     player/render_test.cpp
     player/av_sync_test.cpp
     player/window_context_test.cpp
-  LIBS facecast::player)
+  LIBS facecast::player facecast::head_writer)
 # The window tests, under an X server without a screen.
 add_test(NAME facecast_window_contexts
   COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")
@@ -111,6 +111,11 @@ add_test(NAME facecast_play_live_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_play_live_test.sh $<TARGET_FILE:facecast-serve>
           $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)
 set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180)
+# facecast-play reads heads and links no Draco encoder (formats' head_writer is apart).
+add_test(NAME facecast_play_links_no_encoder_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/play_links_no_encoder_test.sh $<TARGET_FILE:facecast-play>
+          $<TARGET_FILE:facecast-head>)
+set_tests_properties(facecast_play_links_no_encoder_cli PROPERTIES LABELS "unit;cli")
 
 # The web client (web/; web/build.sh makes build/web, ./build.sh runs it first, the fixture makes
 # it when ctest runs alone): the WebAssembly FBA decoder against the conformance vectors and

@@ -12,7 +12,7 @@ set(_fuzz_common -fsanitize=${FACECAST_FUZZ_SANITIZERS} -fno-sanitize-recover=al
 
 # The libraries under test get the coverage instrumentation (so that libFuzzer is guided by
 # their branches, not only the harness's) and the sanitizers.
-foreach(lib facecast_codec facecast_formats)
+foreach(lib facecast_codec facecast_formats facecast_head_writer)
   target_compile_options(${lib} PRIVATE -fsanitize=fuzzer-no-link ${_fuzz_common})
 endforeach()
 
@@ -57,7 +57,7 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
 
 # The seed corpora (make_seeds.cpp): an ordinary program, sanitized like the libraries it links.
 add_executable(facecast-fuzz-seeds make_seeds.cpp)
-target_link_libraries(facecast-fuzz-seeds PRIVATE facecast::formats)
+target_link_libraries(facecast-fuzz-seeds PRIVATE facecast::formats facecast::head_writer)
 target_compile_options(facecast-fuzz-seeds PRIVATE ${_fuzz_common})
 target_link_options(facecast-fuzz-seeds PRIVATE -fsanitize=${FACECAST_FUZZ_SANITIZERS})
 if(FACECAST_FUZZ_HEAD)

@@ -28,6 +28,7 @@
 #include "facecast/formats/fap_file.hpp"
 #ifdef FACECAST_FUZZ_HEAD
 #include "facecast/formats/head.hpp"
+#include "facecast/formats/head_writer.hpp"
 #endif
 #ifdef FACECAST_FUZZ_WIRE
 #include "facecast/formats/wire.hpp"

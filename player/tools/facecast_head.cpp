@@ -18,6 +18,7 @@
 
 #include "facecast/cli/args.hpp"
 #include "facecast/formats/head.hpp"
+#include "facecast/formats/head_writer.hpp"
 #include "facecast/player/head_builder.hpp"
 
 using namespace facecast;

@@ -11,6 +11,7 @@
 
 #include "../../conformance/fuzz/head_entry.hpp"
 #include "facecast/formats/head.hpp"
+#include "facecast/formats/head_writer.hpp"
 #include "test_tracks.hpp"
 
 using namespace facecast;

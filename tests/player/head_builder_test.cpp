@@ -10,6 +10,7 @@
 #include <string>
 
 #include "facecast/formats/head.hpp"
+#include "facecast/formats/head_writer.hpp"
 #include "facecast/player/head_builder.hpp"
 
 using namespace facecast;

@@ -11,6 +11,9 @@
 // How a player uses it (player/face_rig.hpp): for low-level values v (FAPU),
 //   p = p0 + sum over fields of (v > 0 ? v * positive[i] : -v * negative[i]),
 // then the rotations in FAP order, each vertex turned by weight * v * radians_per_unit.
+//
+// This header reads heads (facecast::formats); head_writer.hpp writes them (facecast::head_writer,
+// the only part that links Draco's encoder, as Draco keeps its decoder and encoder apart).
 #pragma once
 
 #include <array>
@@ -92,19 +95,6 @@ struct HeadAsset {
     codec::FapMask covered() const;
 };
 
-struct HeadWriteOptions {
-    int position_quantization_bits = 14;  // Draco, over the whole head's bounding box
-    int normal_quantization_bits = 10;
-    int compression_level = 7;  // Draco speed 10 - level (0..10)
-    // Displacement vectors are integers of a step per field: the largest component of a field
-    // is 2^(bits - 1) - 1 steps (12 bits: 1/2047 of it).
-    int displacement_quantization_bits = 12;
-    // Draco's edgebreaker reorders vertices; write_head then renumbers every vertex reference
-    // (feature points, fields, rotations) to the file's order. true keeps the asset's order
-    // (Draco's sequential coder: larger files).
-    bool preserve_vertex_order = false;
-};
-
 // Throws std::invalid_argument naming what is inconsistent: indices, parts, fields or
 // rotations that point at vertices the mesh does not have, sizes that disagree, values that
 // are not finite, FAP numbers out of range, duplicate feature points or visemes.
@@ -113,27 +103,17 @@ void validate_head(const HeadAsset& head);
 // Throws std::runtime_error naming the file and what is wrong. Reading checks everything (the
 // container, every index and size, a CRC-32 of every buffer view) before using it.
 HeadAsset read_head(const std::filesystem::path& path);
+// The same in memory; `name` stands for the file in messages.
+HeadAsset decode_head(std::span<const std::uint8_t> glb, const std::string& name = "<memory>");
 
 // The checksum of a head's buffer views (FACECAST_face_animation.bufferViewCrc32): CRC-32/ISO-HDLC,
 // the one of zlib and PNG. Public for tools that edit a head's bytes and must keep it readable
 // (the fuzz target's mutator).
 std::uint32_t crc32(std::span<const std::uint8_t> data);
-void write_head(const std::filesystem::path& path, const HeadAsset& head,
-                const HeadWriteOptions& options = {});
-
-// The same in memory; `name` stands for the file in messages.
-HeadAsset decode_head(std::span<const std::uint8_t> glb, const std::string& name = "<memory>");
-std::vector<std::uint8_t> encode_head(const HeadAsset& head, const HeadWriteOptions& options = {});
-
-// The reference the compression is measured against: the same mesh and FAP data as a plain
-// glTF binary, nothing compressed (float positions and normals, 16- or 32-bit indices, every
-// displacement field as a float morph target over all vertices, rotation vertex ids and float
-// weights as accessors). A valid .glb, but not one read_head reads.
-std::vector<std::uint8_t> encode_head_uncompressed(const HeadAsset& head);
 
 // A mesh with named morph targets from any glTF 2.0 file (.glb or .gltf, Draco-compressed
 // primitives included), as avatar tools export faces: every triangle primitive of the default
-// scene in world space, one part per primitive. The input of player's blendshape builders.
+// scene in world space, one part per primitive. The input of the blendshape head builders.
 struct MorphTargetMesh {
     HeadMesh mesh;
     std::vector<std::string> target_names;
