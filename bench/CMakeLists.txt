@@ -14,7 +14,7 @@ target_link_libraries(facecast-bench-recognizer PRIVATE facecast::encoder PkgCon
 
 # Player benchmark: decode + deform + render at 512x512 on llvmpipe.
 add_executable(facecast-bench-player player_bench.cpp)
-target_link_libraries(facecast-bench-player PRIVATE facecast_bench_tracks facecast::player)
+target_link_libraries(facecast-bench-player PRIVATE facecast_bench_tracks facecast::player facecast::heads)
 
 # Viseme agreement per voice, language and backend (held-out espeak-ng speech, librivox).
 find_package(Threads REQUIRED)

@@ -29,14 +29,12 @@
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/formats/head.hpp"
+#include "facecast/heads/head_builder.hpp"
+#include "facecast/heads/sample_head.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
 #include "facecast/player/renderer.hpp"
 #include "speech_track.hpp"
-#if __has_include("facecast/player/head_builder.hpp")
-#include "facecast/player/head_builder.hpp"
-#define FACECAST_HAVE_DEFAULT_HEAD 1
-#endif
 
 using namespace facecast;
 using SteadyClock = std::chrono::steady_clock;
@@ -87,14 +85,8 @@ double ms_since(SteadyClock::time_point t) {
 
 formats::HeadAsset load(const Config& c) {
     if (!c.file.empty()) return formats::read_head(c.file);
-    if (c.default_head) {
-#ifdef FACECAST_HAVE_DEFAULT_HEAD
-        return player::default_head();
-#else
-        return player::make_sample_head(96);
-#endif
-    }
-    return player::make_sample_head(c.detail);
+    if (c.default_head) return heads::default_head();
+    return heads::make_sample_head(c.detail);
 }
 
 Result run(const Config& c, double seconds, int width, int height, double display_fps) {

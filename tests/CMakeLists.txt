@@ -78,14 +78,18 @@ add_test(NAME facecast_fba_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_fba_test.sh $<TARGET_FILE:facecast-fba> ${FACECAST_SHARED_DIR})
 set_tests_properties(facecast_fba_cli PROPERTIES LABELS "unit;cli")
 
+facecast_test(facecast_heads_tests
+  SOURCES heads/head_builder_test.cpp
+  LIBS facecast::heads facecast::head_writer)
+
+# The player's tests draw the sample head (heads/): a test may link heads, the player does not.
 facecast_test(facecast_player_tests
   SOURCES
-    player/head_builder_test.cpp
     player/face_rig_test.cpp
     player/render_test.cpp
     player/av_sync_test.cpp
     player/window_context_test.cpp
-  LIBS facecast::player facecast::head_writer)
+  LIBS facecast::player facecast::heads)
 # The window tests, under an X server without a screen.
 add_test(NAME facecast_window_contexts
   COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")

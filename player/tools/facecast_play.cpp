@@ -17,6 +17,7 @@
 
 #include "facecast/cli/args.hpp"
 #include "facecast/codec/clock.hpp"
+#include "facecast/formats/data_dir.hpp"
 #include "facecast/formats/head.hpp"
 #include "facecast/player/audio_output.hpp"
 #include "facecast/player/face_rig.hpp"
@@ -25,10 +26,6 @@
 #include "facecast/player/media_source.hpp"
 #include "facecast/player/renderer.hpp"
 #include "facecast/player/video_export.hpp"
-#if __has_include("facecast/player/head_builder.hpp")
-#include "facecast/player/head_builder.hpp"
-#define FACECAST_HAVE_DEFAULT_HEAD 1
-#endif
 
 using namespace facecast;
 using cli::UsageError;
@@ -46,7 +43,7 @@ constexpr const char* kUsage =
     "  --size WxH      image size (default 512x512)\n"
     "  --fps N         output frame rate (default: the face stream's); in the window, at most N\n"
     "  --samples N     multisampling (default 4 for --render/--frames, 1 in the window)\n"
-    "  --head FILE     a head asset (.glb); default: the built-in head\n"
+    "  --head FILE     a head asset (.glb); default: the data folder's head.glb\n"
     "  a live room (ws:// or wss://) is reconnected whenever the connection drops:\n"
     "  --token T       the room's view token, if it has one\n"
     "  --insecure      wss: accept a self-signed certificate\n"
@@ -146,11 +143,9 @@ formats::HeadAsset load_head(const Args& a) {
             throw std::runtime_error(a.head.string() + ": no such file");
         return formats::read_head(a.head);
     }
-#ifdef FACECAST_HAVE_DEFAULT_HEAD
-    return player::default_head();
-#else
-    return player::make_sample_head(96);
-#endif
+    // The default head as the build makes it (facecast-head default, heads/) and the install ships
+    // it: the player reads heads, it does not build them.
+    return formats::read_head(formats::data_file("head.glb"));
 }
 
 // Set by SIGINT/SIGTERM: a live recording stops and is exported, a live window closes.

@@ -22,6 +22,7 @@
 #include "facecast/formats/fap_file.hpp"
 #include "facecast/formats/fba_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
+#include "facecast/heads/sample_head.hpp"
 #include "facecast/player/audio_output.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
@@ -185,7 +186,7 @@ TEST_CASE("audio clicks and jaw openings stay in sync through an MP4 export", "[
             eo.samples = 1;
             eo.audio_codec = codec_name;
             const player::ExportStats st =
-                player::export_mp4(player::make_sample_head(32), media, mp4, eo);
+                player::export_mp4(heads::make_sample_head(32), media, mp4, eo);
             CHECK(st.frames == kFrames);
 
             // Decode both back.

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "facecast/codec/clock.hpp"
+#include "facecast/heads/sample_head.hpp"
 #include "facecast/player/face_rig.hpp"
 
 using namespace facecast;
@@ -189,7 +190,7 @@ TEST_CASE("heads whose FAP data name missing vertices are refused", "[player][ri
 }
 
 TEST_CASE("the sample head opens its jaw and stretches its lips", "[player][rig]") {
-    player::FaceRig rig(player::make_sample_head(48));
+    player::FaceRig rig(heads::make_sample_head(48));
     const auto fapu = rig.head().fapu();
     for (int fap : {3,  4,  5,  6,  7,  12, 13, 16, 17, 23, 24, 25,
                     26, 31, 36, 48, 49, 50, 51, 52, 53, 54, 59, 60})
@@ -223,7 +224,7 @@ TEST_CASE("a rig deformed frame after frame equals a fresh rig given the last fr
           "[player][rig]") {
     // The rig re-deforms only what moved and keeps the lists of what a set of FAPs touches
     // between frames: whatever came before, a frame must leave the same mesh as on a fresh rig.
-    const formats::HeadAsset head = player::make_sample_head(32);
+    const formats::HeadAsset head = heads::make_sample_head(32);
     player::FaceRig rig(head);
     std::mt19937 rng(7);
     const std::vector<int> faps{3, 4, 5, 6, 7, 12, 13, 16, 17, 23, 48, 51, 52, 53, 59, 60};
@@ -253,7 +254,7 @@ TEST_CASE("a rig deformed frame after frame equals a fresh rig given the last fr
 }
 
 TEST_CASE("FaceAnimation interpolates decoded frames linearly by time", "[player][rig]") {
-    player::FaceRig rig(player::make_sample_head(16));
+    player::FaceRig rig(heads::make_sample_head(16));
     std::vector<player::FaceFrame> frames(3);
     for (int k = 0; k < 3; ++k) frames[static_cast<std::size_t>(k)].time = codec::frame_time(k, 25);
     frames[0].faps.set(3, 0);
@@ -275,7 +276,7 @@ TEST_CASE("FaceAnimation interpolates decoded frames linearly by time", "[player
 
 TEST_CASE("a live FaceAnimation grows by append and forgets what it no longer needs",
           "[player][rig]") {
-    player::FaceRig rig(player::make_sample_head(16));
+    player::FaceRig rig(heads::make_sample_head(16));
     player::FaceAnimation anim;
     auto frame = [](std::int64_t time, int jaw) {
         player::FaceFrame f;

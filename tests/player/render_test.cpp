@@ -14,6 +14,7 @@
 #include <memory>
 #include <optional>
 
+#include "facecast/heads/sample_head.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
 #include "facecast/player/renderer.hpp"
@@ -43,7 +44,7 @@ struct Scene {
     player::FaceRig rig;
     player::Renderer renderer;
     Scene(player::HeadlessContext& ctx, int size, int samples)
-        : rig(player::make_sample_head(48)), renderer(ctx, rig, options(size, samples)) {}
+        : rig(heads::make_sample_head(48)), renderer(ctx, rig, options(size, samples)) {}
     static player::RenderOptions options(int size, int samples) {
         player::RenderOptions o;
         o.width = o.height = size;

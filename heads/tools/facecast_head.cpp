@@ -19,7 +19,7 @@
 #include "facecast/cli/args.hpp"
 #include "facecast/formats/head.hpp"
 #include "facecast/formats/head_writer.hpp"
-#include "facecast/player/head_builder.hpp"
+#include "facecast/heads/head_builder.hpp"
 
 using namespace facecast;
 
@@ -128,18 +128,18 @@ int run(int argc, char** argv) {
         throw UsageError(cmd + (inputs ? " takes one input" : " takes no input"));
     if (!out) throw UsageError(cmd + " needs -o FILE");
     if (cmd == "arkit") {
-        player::write_morph_target_glb(*out, player::ict_blendshapes(pos[0]), 0.01);
+        heads::write_morph_target_glb(*out, heads::ict_blendshapes(pos[0]), 0.01);
         std::printf("%s: ICT-FaceKit with ARKit morph targets, %llu bytes\n", out->string().c_str(),
                     static_cast<unsigned long long>(std::filesystem::file_size(*out)));
         return 0;
     }
     formats::HeadAsset h;
     if (cmd == "default") {
-        h = player::default_head(detail);
+        h = heads::default_head(detail);
     } else if (cmd == "ict") {
-        h = player::ict_head(pos[0]);
+        h = heads::ict_head(pos[0]);
     } else {
-        h = player::gltf_blendshape_head(pos[0]);
+        h = heads::gltf_blendshape_head(pos[0]);
     }
     formats::write_head(*out, h, wo);
     std::printf("%s: %zu vertices, %zu triangles, %zu FAPs, %llu bytes\n", out->string().c_str(),

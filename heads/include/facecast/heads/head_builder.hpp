@@ -1,5 +1,6 @@
-// Heads for the player: the project's own procedural head, and heads built from a neutral mesh
-// with ARKit-named blendshapes (ICT-FaceKit's layout, or any glTF with such morph targets).
+// Building heads: the project's own procedural head, and heads built from a neutral mesh with
+// ARKit-named blendshapes (ICT-FaceKit's layout, or any glTF with such morph targets). What the
+// player reads (formats::read_head) these make (formats::write_head, facecast-head).
 #pragma once
 
 #include <filesystem>
@@ -10,7 +11,7 @@
 
 #include "facecast/formats/head.hpp"
 
-namespace facecast::player {
+namespace facecast::heads {
 
 // The default head, made entirely by code (no third-party data): a stylized head with neck and
 // ears; lips with a mouth opening and inner lip contour, a mouth cavity, upper and lower teeth,
@@ -101,4 +102,4 @@ void write_morph_target_glb(const std::filesystem::path& path, const formats::Mo
 formats::HeadAsset gltf_blendshape_head(const std::filesystem::path& file,
                                         BlendshapeHeadOptions options = {});
 
-}  // namespace facecast::player
+}  // namespace facecast::heads

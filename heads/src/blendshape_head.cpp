@@ -26,9 +26,9 @@
 #include <zlib.h>
 
 #include "facecast/formats/input_file.hpp"
-#include "facecast/player/head_builder.hpp"
+#include "facecast/heads/head_builder.hpp"
 
-namespace facecast::player {
+namespace facecast::heads {
 namespace {
 
 using formats::Vec3;
@@ -1386,4 +1386,4 @@ formats::HeadAsset gltf_blendshape_head(const std::filesystem::path& file,
     }
 }
 
-}  // namespace facecast::player
+}  // namespace facecast::heads

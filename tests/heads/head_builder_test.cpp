@@ -11,7 +11,7 @@
 
 #include "facecast/formats/head.hpp"
 #include "facecast/formats/head_writer.hpp"
-#include "facecast/player/head_builder.hpp"
+#include "facecast/heads/head_builder.hpp"
 
 using namespace facecast;
 using formats::HeadAsset;
@@ -20,7 +20,7 @@ using formats::Vec3;
 namespace {
 
 const HeadAsset& small_default() {
-    static const HeadAsset h = player::default_head(0.5);
+    static const HeadAsset h = heads::default_head(0.5);
     return h;
 }
 
@@ -260,7 +260,7 @@ TEST_CASE("default head: the 15 visemes are defined and read as mouth shapes", "
     CHECK(gap(10) > 0.015);
     CHECK(gap(1) < 0.001);
     CHECK(gap(12) > 0.004);
-    CHECK(player::standard_visemes().size() == 15);
+    CHECK(heads::standard_visemes().size() == 15);
 }
 
 TEST_CASE("default head: written with Draco, read back", "[head_builder]") {
@@ -286,7 +286,7 @@ TEST_CASE("ICT-FaceKit head: mouth FAPs, and at most a fifth of plain glTF", "[h
         WARN("skipped: " << kIct.string() << " is missing");
         return;
     }
-    const HeadAsset h = player::ict_head(kIct);
+    const HeadAsset h = heads::ict_head(kIct);
     const auto c = h.covered();
     for (int f : {3,  4,  5,  6,  7,  10, 11, 12, 13, 14, 16, 17, 18, 51, 52, 53,
                   54, 57, 58, 59, 60, 19, 20, 23, 24, 25, 26, 31, 32, 48, 49, 50}) {
@@ -359,12 +359,12 @@ TEST_CASE("glTF with ARKit morph targets: a head from them", "[head_builder]") {
         mt.targets.push_back(std::move(d));
     }
     const auto file = tmp_dir() / "arkit.glb";
-    player::write_morph_target_glb(file, mt);
+    heads::write_morph_target_glb(file, mt);
     const auto read = formats::read_morph_target_mesh(file);
     CHECK(read.target_names.size() == shapes.size());
     CHECK(read.mesh.positions.size() == h.mesh.positions.size());
 
-    const HeadAsset g = player::gltf_blendshape_head(file);
+    const HeadAsset g = heads::gltf_blendshape_head(file);
     CHECK_NOTHROW(formats::validate_head(g));
     const auto c = g.covered();
     for (int f : {3, 5, 6, 7, 12, 13, 19, 20, 23, 24, 31, 32, 35, 36, 48, 49, 50, 51, 52, 53, 54}) {
@@ -384,30 +384,30 @@ TEST_CASE("glTF with ARKit morph targets: a head from them", "[head_builder]") {
     none.target_names = {"a"};
     none.targets.resize(1);
     const auto bad = tmp_dir() / "no_arkit.glb";
-    player::write_morph_target_glb(bad, none);
-    CHECK_THROWS_WITH(player::gltf_blendshape_head(bad),
+    heads::write_morph_target_glb(bad, none);
+    CHECK_THROWS_WITH(heads::gltf_blendshape_head(bad),
                       Catch::Contains("no_arkit.glb") && Catch::Contains("mouthSmile_L"));
 }
 
 TEST_CASE("head builders: bad input is an error naming the file", "[head_builder]") {
     const auto dir = tmp_dir() / "bad_ict";
     std::filesystem::create_directories(dir);
-    CHECK_THROWS_WITH(player::ict_head(dir), Catch::Contains("generic_neutral_mesh.obj"));
+    CHECK_THROWS_WITH(heads::ict_head(dir), Catch::Contains("generic_neutral_mesh.obj"));
     {
         std::ofstream(dir / "generic_neutral_mesh.obj")
             << "v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl M_Face\nf 1 2 x\n";
     }
-    CHECK_THROWS_WITH(player::ict_head(dir), Catch::Contains("generic_neutral_mesh.obj:5"));
+    CHECK_THROWS_WITH(heads::ict_head(dir), Catch::Contains("generic_neutral_mesh.obj:5"));
     {
         std::ofstream(dir / "generic_neutral_mesh.obj")
             << "v 0 0 0\nv 1 0 0\nusemtl M_Face\nf 1 2 3\n";
     }
-    CHECK_THROWS_WITH(player::ict_head(dir), Catch::Contains("vertex 3 is not defined"));
-    CHECK_THROWS_AS(player::default_head(0.0), std::invalid_argument);
-    CHECK_THROWS_WITH(player::gltf_blendshape_head(dir / "missing.glb"),
+    CHECK_THROWS_WITH(heads::ict_head(dir), Catch::Contains("vertex 3 is not defined"));
+    CHECK_THROWS_AS(heads::default_head(0.0), std::invalid_argument);
+    CHECK_THROWS_WITH(heads::gltf_blendshape_head(dir / "missing.glb"),
                       Catch::Contains("missing.glb"));
     // The table maps the mouth FAPs onto ARKit names.
     std::set<int> mapped;
-    for (const auto& r : player::blendshape_fap_table()) mapped.insert(r.fap);
+    for (const auto& r : heads::blendshape_fap_table()) mapped.insert(r.fap);
     for (int f : {3, 4, 5, 6, 7, 12, 13, 16, 17, 19, 23, 31, 37}) CHECK(mapped.count(f) == 1);
 }
