@@ -10,20 +10,9 @@
 namespace facecast::player {
 
 using formats::Vec3;
+using namespace formats::vec3;
 
 namespace {
-
-Vec3 operator+(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
-Vec3 operator-(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 operator*(const Vec3& a, float s) { return {a[0] * s, a[1] * s, a[2] * s}; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-float dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 normalized(const Vec3& a) {
-    const float l = std::sqrt(dot(a, a));
-    return l > 0 ? a * (1.0f / l) : Vec3{0, 0, 1};
-}
 
 // A rotation matrix (row major) about a unit axis.
 using Mat3 = std::array<float, 9>;

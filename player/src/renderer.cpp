@@ -38,6 +38,7 @@
 namespace facecast::player {
 
 using formats::Vec3;
+using namespace formats::vec3;
 
 namespace {
 // llvmpipe keeps a few bytes per compiled shader variant where LeakSanitizer cannot see them
@@ -79,16 +80,6 @@ Image read_png(const std::filesystem::path& path) {
 
 namespace {
 
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-float dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 normalized(const Vec3& a) {
-    const float l = std::sqrt(dot(a, a));
-    return l > 0 ? Vec3{a[0] / l, a[1] / l, a[2] / l} : Vec3{0, 0, 1};
-}
-
 using Mat4 = std::array<float, 16>;  // column major
 Mat4 mul(const Mat4& a, const Mat4& b) {
     Mat4 r{};
@@ -103,7 +94,7 @@ Mat4 mul(const Mat4& a, const Mat4& b) {
     return r;
 }
 Mat4 look_at(const Vec3& eye, const Vec3& target, const Vec3& up) {
-    const Vec3 f = normalized(sub(target, eye));
+    const Vec3 f = normalized(target - eye);
     const Vec3 s = normalized(cross(f, up));
     const Vec3 u = cross(s, f);
     return {s[0], u[0], -f[0], 0, s[1],         u[1],         -f[1],       0,

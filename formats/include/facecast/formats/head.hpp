@@ -26,10 +26,9 @@
 
 #include "facecast/codec/fap_frame.hpp"
 #include "facecast/codec/fapu.hpp"
+#include "facecast/formats/vec3.hpp"
 
 namespace facecast::formats {
-
-using Vec3 = std::array<float, 3>;
 
 // A part of the mesh with its own look (skin, lips, mouth interior, teeth, tongue, eye white,
 // iris, eyelid, brow, ...): a range of the index buffer. Parts do not overlap and together
