@@ -7,6 +7,7 @@ add_library(facecast_codec
   src/rate_plan.cpp
   src/arith.cpp
   src/syntax.cpp
+  src/bit_chunk.cpp
   src/fba_encoder.cpp
   src/fba_decoder.cpp
 )

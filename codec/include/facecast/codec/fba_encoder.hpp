@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/bit_chunk.hpp"
 #include "facecast/codec/fba.hpp"
 
 namespace facecast::codec {
@@ -76,14 +77,6 @@ struct EncodedFrame {
     FapFrame reconstructed;  // exactly what a decoder will output for this frame
     std::vector<EncodeEvent> events;
 };
-
-// A run of bits that need not end on a byte boundary.
-struct BitChunk {
-    std::vector<std::uint8_t> bytes;  // the last byte zero-padded
-    std::uint64_t bit_count = 0;
-};
-// Appends `from` to `to` bit by bit (the chunks of a stream joined back into it).
-void append_bits(BitChunk& to, const BitChunk& from);
 
 // Threading: one thread at a time (it holds the stream's state); encoders of different
 // streams are independent.

@@ -16,10 +16,10 @@
 #include <string>
 #include <vector>
 
+#include "facecast/codec/bit_chunk.hpp"
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/error.hpp"
 #include "facecast/codec/fba.hpp"
-#include "facecast/codec/fba_encoder.hpp"
 
 namespace facecast::formats {
 
