@@ -25,13 +25,13 @@ target_compile_definitions(facecast-bench-agreement PRIVATE
 
 # Live streaming: end-to-end latency and sync, and 200 viewers on one room.
 add_executable(facecast-bench-live-latency live_latency_bench.cpp)
-target_link_libraries(facecast-bench-live-latency PRIVATE facecast::encoder facecast::player)
+target_link_libraries(facecast-bench-live-latency PRIVATE facecast::encoder facecast::live facecast::player)
 add_executable(facecast-bench-soak soak_bench.cpp)
-target_link_libraries(facecast-bench-soak PRIVATE facecast::encoder Threads::Threads)
+target_link_libraries(facecast-bench-soak PRIVATE facecast::encoder facecast::live Threads::Threads)
 # Raw sockets for what no well-behaved client does, shared with the server tests.
 target_include_directories(facecast-bench-soak PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_executable(facecast-bench-live-load live_load_bench.cpp)
-target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::player)
+target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::live facecast::player)
 
 # Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader).
 add_executable(facecast-bench-human human_bench.cpp)

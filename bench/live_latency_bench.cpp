@@ -41,6 +41,7 @@
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 #include "facecast/player/live_source.hpp"
 #include "live_publish_realtime.hpp"
 #include "stats.hpp"
@@ -145,11 +146,11 @@ Result run(const Config& c, const std::vector<float>& pcm) {
     player::LiveSourceOptions vo;
     vo.url = url;
     player::LiveSource viewer(vo);
-    LiveClientOptions po;
+    live::ClientOptions po;
     po.url = url;
     po.role = "publish";
     po.token = "bench";
-    LiveClient pub(po);
+    live::Client pub(po);
 
     // The publisher, at real-time pace, 20 ms a message.
     std::vector<Clock::time_point> entered = bench::realtime_messages(pcm);

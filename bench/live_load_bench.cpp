@@ -31,6 +31,7 @@
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 #include "facecast/player/live_source.hpp"
 #include "live_publish_realtime.hpp"
 #include "server_process.hpp"
@@ -100,11 +101,11 @@ int main(int argc, char** argv) {
         const double connect_s = std::chrono::duration<double>(Clock::now() - t0).count();
         samples.push_back(sample(child, t0));
 
-        LiveClientOptions po;
+        live::ClientOptions po;
         po.url = url;
         po.role = "publish";
         po.token = "bench";
-        LiveClient pub(po);
+        live::Client pub(po);
         std::vector<Clock::time_point> entered = bench::realtime_messages(pcm);
         std::atomic<bool> published{false};
         std::thread publisher([&] {

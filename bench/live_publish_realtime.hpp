@@ -10,8 +10,8 @@
 #include <thread>
 #include <vector>
 
-#include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 
 namespace facecast::bench {
 
@@ -25,7 +25,7 @@ inline std::vector<std::chrono::steady_clock::time_point> realtime_messages(
 }
 
 // Start, the messages, stop.
-inline void publish_realtime(encoder::LiveClient& pub, const std::vector<float>& pcm,
+inline void publish_realtime(live::Client& pub, const std::vector<float>& pcm,
                              std::vector<std::chrono::steady_clock::time_point>& entered) {
     namespace wire = formats::wire;
     using Clock = std::chrono::steady_clock;

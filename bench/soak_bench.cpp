@@ -31,6 +31,7 @@
 
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 #include "raw_socket.hpp"
 #include "server_process.hpp"
 
@@ -55,11 +56,11 @@ struct SteadyViewer {
     std::atomic<long> sessions{0}, frames{0}, gaps{0}, skips{0}, failures{0};
 
     void run(const std::string& url, const std::atomic<bool>& stop) {
-        LiveClientOptions o;
+        live::ClientOptions o;
         o.url = url;
-        std::unique_ptr<LiveClient> c;
+        std::unique_ptr<live::Client> c;
         try {
-            c = std::make_unique<LiveClient>(o);
+            c = std::make_unique<live::Client>(o);
         } catch (const std::exception&) {
             ++failures;
             return;
@@ -125,11 +126,11 @@ void drive_room(int port, int room, const std::atomic<bool>& stop, std::atomic<l
             pub.reset();
         } else {
             try {
-                LiveClientOptions o;
+                live::ClientOptions o;
                 o.url = url_of(port, room);
                 o.role = "publish";
                 o.token = "soak";
-                LiveClient pub(o);
+                live::Client pub(o);
                 pub.send(wire::Say{text, "en"});
                 ++said;
                 // Real-time pace: about 14 characters a second, and the room's delay.
@@ -163,9 +164,9 @@ void churn(int port, int rooms, const std::atomic<bool>& stop, std::atomic<long>
             case 1:
                 visitors.emplace_back([port, room, secs = 1 + rng() % 4, twice = rng() % 2 == 0] {
                     for (int i = 0; i < (twice ? 2 : 1); ++i) try {
-                            LiveClientOptions o;
+                            live::ClientOptions o;
                             o.url = url_of(port, room);
-                            LiveClient v(o);
+                            live::Client v(o);
                             const auto end = Clock::now() + std::chrono::seconds(secs);
                             while (Clock::now() < end) v.receive(0.1);
                         } catch (const std::exception&) {

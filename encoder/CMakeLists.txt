@@ -39,7 +39,7 @@ add_library(facecast::encoder ALIAS facecast_encoder)
 target_include_directories(facecast_encoder PUBLIC include PRIVATE src /usr/include/stb)
 target_include_directories(facecast_encoder SYSTEM PRIVATE ${POCKETSPHINX_EXISTING_INCLUDE_DIRS})
 target_link_libraries(facecast_encoder
-  PUBLIC facecast::codec facecast::formats
+  PUBLIC facecast::codec facecast::formats facecast::live
   PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS PkgConfig::STB
           nlohmann_json::nlohmann_json websockets_shared)
 # The shipped models (dominance parameters, the mouth estimator) go into the build tree's data
@@ -61,7 +61,7 @@ find_package(Threads REQUIRED)
 add_executable(facecast-train-mouth tools/facecast_train_mouth.cpp)
 target_link_libraries(facecast-train-mouth PRIVATE facecast::encoder facecast::cli PkgConfig::ESPEAK Threads::Threads)
 add_executable(facecast-serve tools/facecast_serve.cpp)
-target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::cli)
+target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::live facecast::cli)
 add_executable(facecast-publish tools/facecast_publish.cpp)
-target_link_libraries(facecast-publish PRIVATE facecast::encoder facecast::cli)
+target_link_libraries(facecast-publish PRIVATE facecast::encoder facecast::live facecast::cli)
 install(TARGETS facecast-encode facecast-fit facecast-train-mouth facecast-serve facecast-publish)

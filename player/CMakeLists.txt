@@ -1,10 +1,9 @@
 # player/: decodes, deforms a Draco-compressed glTF head by the FAPs, renders it (window or
-# headless) and plays the audio in sync. Depends on codec/ and formats/ only: it never links
-# the recognizer or espeak-ng.
+# headless) and plays the audio in sync. Depends on codec/, formats/ and live/ (rooms): it never
+# links the recognizer or espeak-ng.
 find_package(PkgConfig REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(glfw3 3 CONFIG REQUIRED)
-find_package(libwebsockets CONFIG REQUIRED)
 pkg_check_modules(OPUSFILE REQUIRED IMPORTED_TARGET opusfile opus)
 pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
 pkg_check_modules(PLAYER_STB REQUIRED IMPORTED_TARGET stb)
@@ -24,8 +23,8 @@ add_library(facecast_player
 add_library(facecast::player ALIAS facecast_player)
 target_include_directories(facecast_player PUBLIC include PRIVATE src)
 target_link_libraries(facecast_player
-  PUBLIC facecast::codec facecast::formats
-  PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB websockets_shared)
+  PUBLIC facecast::codec facecast::formats facecast::live
+  PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB)
 # The ICT-FaceKit builder reads .gz files (zlib).
 find_package(ZLIB REQUIRED)
 target_link_libraries(facecast_player PRIVATE ZLIB::ZLIB)

@@ -90,11 +90,11 @@ facecast_test(facecast_player_tests
 add_test(NAME facecast_window_contexts
   COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")
 set_tests_properties(facecast_window_contexts PROPERTIES LABELS window TIMEOUT 60)
-# The player following a live room of the real server: the one test binary that links both
-# (the player itself never links the encoder).
+# live/: its client's URL parser; and the player following a live room of the real server, the
+# one test binary that links both (the player itself never links the encoder).
 facecast_test(facecast_live_tests
-  SOURCES player/live_room_test.cpp
-  LIBS facecast::player facecast::encoder)
+  SOURCES live/url_test.cpp player/live_room_test.cpp
+  LIBS facecast::live facecast::player facecast::encoder)
 
 facecast_test(facecast_conformance_tests
   SOURCES conformance/conformance_test.cpp

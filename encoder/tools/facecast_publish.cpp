@@ -11,7 +11,7 @@
 
 #include "facecast/cli/args.hpp"
 #include "facecast/encoder/audio.hpp"
-#include "facecast/encoder/server.hpp"
+#include "facecast/live/client.hpp"
 
 namespace {
 
@@ -74,7 +74,7 @@ Args parse(int argc, char** argv) {
 }
 
 // Waits for the session's end ("idle" or "gone"), reporting errors.
-bool wait_idle(LiveClient& c, double seconds) {
+bool wait_idle(live::Client& c, double seconds) {
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     while (std::chrono::steady_clock::now() < until) {
         auto m = c.receive(0.5);
@@ -97,12 +97,12 @@ int publish(const Args& a) {
     // The recording is opened first: a file that cannot be read fails before a session starts.
     std::optional<AudioFileReader> reader;
     if (a.say.empty()) reader.emplace(a.input, kRate);
-    LiveClientOptions co;
+    live::ClientOptions co;
     co.url = a.url;
     co.role = "publish";
     co.token = a.token;
     co.insecure_tls = a.insecure;
-    LiveClient client(co);
+    live::Client client(co);
     const auto hello = client.receive_control<wire::Hello>(10);
     if (!hello) throw std::runtime_error(a.url + ": no hello from the server");
     if (!a.quiet)

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "facecast/encoder/server.hpp"
+#include "facecast/live/client.hpp"
 #include "live_server.hpp"
 
 using namespace facecast;
@@ -30,7 +31,7 @@ ServerOptions attack_options() {
 // A room "other" speaking kSentence at real-time pace, watched by one viewer; check() asserts
 // that viewer saw a whole healthy session at its pace while the attack went on.
 struct OtherRoom {
-    std::unique_ptr<LiveClient> viewer, publisher;
+    std::unique_ptr<live::Client> viewer, publisher;
     Stream stream;
     explicit OtherRoom(const Server& server) {
         viewer = connect(server, "view", "other");

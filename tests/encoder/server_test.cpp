@@ -1,6 +1,6 @@
 // The live server, for real: libwebsockets on 127.0.0.1 (a free port), in-process on its own
-// thread; real PocketSphinx, espeak-ng and Opus. Native subscribers are LiveClient; the faults use
-// raw sockets that speak just enough HTTP and WebSocket to misbehave.
+// thread; real PocketSphinx, espeak-ng and Opus. Native subscribers are live::Client; the faults
+// use raw sockets that speak just enough HTTP and WebSocket to misbehave.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -30,6 +30,7 @@
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/ogg_container.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 #include "live_publish.hpp"
 #include "live_server.hpp"
 
@@ -114,7 +115,7 @@ TEST_CASE("viewers of a live room get exactly what the offline encoder makes, in
     o.viewer_queue_seconds = 60;  // this test is about the content, not slow viewers
     Server server(o);
     server.start();
-    std::vector<std::unique_ptr<LiveClient>> viewers;
+    std::vector<std::unique_ptr<live::Client>> viewers;
     for (int i = 0; i < 3; ++i) viewers.push_back(connect(server, "view"));
     auto pub = connect(server, "publish");
     const auto hello = pub->receive_control<wire::Hello>(5);
@@ -342,7 +343,7 @@ TEST_CASE("a crowd of late joiners costs a few intra planes, not one each", "[se
     pcm.insert(pcm.end(), pcm.begin(), pcm.end());  // ~6 s: the joins all fall inside it
     std::thread publisher([&] { publish_pcm(*pub, pcm, 1.0); });
     std::this_thread::sleep_for(std::chrono::milliseconds(800));
-    std::vector<std::unique_ptr<LiveClient>> late;
+    std::vector<std::unique_ptr<live::Client>> late;
     const auto joins_start = Clock::now();
     for (int i = 0; i < 20; ++i) {  // one every 100 ms: without a limit, each gets its own
         late.push_back(connect(server, "view"));
@@ -645,24 +646,24 @@ TEST_CASE("TLS with a self-signed certificate", "[server]") {
     o.tls_key = tls->key;
     Server server(o);
     server.start();
-    LiveClientOptions vo;
+    live::ClientOptions vo;
     vo.url = "wss://127.0.0.1:" + std::to_string(server.port()) + "/room/demo";
     vo.insecure_tls = true;
-    LiveClient viewer(vo);
-    LiveClientOptions po = vo;
+    live::Client viewer(vo);
+    live::ClientOptions po = vo;
     po.role = "publish";
     po.token = kToken;
-    LiveClient pub(po);
+    live::Client pub(po);
     pub.send(wire::Say{"Hello over TLS.", "en"});
     Stream s;
     REQUIRE(s.until(viewer, wire::PublisherState::Idle, 30));
     CHECK(s.face.size() > 10);
     CHECK(s.ordered);
     // Plain WebSocket is not spoken on a TLS port.
-    LiveClientOptions plain;
+    live::ClientOptions plain;
     plain.url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/demo";
     plain.connect_timeout_seconds = 3;
-    CHECK_THROWS(LiveClient(plain));
+    CHECK_THROWS(live::Client(plain));
     std::filesystem::remove_all(dir);
 }
 

@@ -15,6 +15,7 @@
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/server.hpp"
+#include "facecast/live/client.hpp"
 #include "facecast/player/live_room.hpp"
 #include "live_publish.hpp"
 
@@ -54,12 +55,12 @@ player::LiveRoomOptions room_options(int port, double first_wait = 0.25, double 
     return o;
 }
 
-std::unique_ptr<encoder::LiveClient> publisher(int port) {
-    encoder::LiveClientOptions o;
+std::unique_ptr<live::Client> publisher(int port) {
+    live::ClientOptions o;
     o.url = room_url(port);
     o.role = "publish";
     o.token = kToken;
-    return std::make_unique<encoder::LiveClient>(o);
+    return std::make_unique<live::Client>(o);
 }
 
 // What a room gave, update by update.
@@ -303,12 +304,12 @@ TEST_CASE("a room over TLS: wss:// with a self-signed certificate needs --insecu
     CHECK_THROWS_AS(player::LiveRoom(ro), player::LiveError);  // the certificate is not trusted
     ro.source.insecure_tls = true;
     player::LiveRoom room(ro);
-    encoder::LiveClientOptions po;
+    live::ClientOptions po;
     po.url = ro.source.url;
     po.role = "publish";
     po.token = kToken;
     po.insecure_tls = true;
-    encoder::LiveClient pub(po);
+    live::Client pub(po);
     pub.send(wire::Say{"Hello over TLS.", "en"});
     Followed f;
     REQUIRE(f.until(room, [&] { return f.ended > 0; }));

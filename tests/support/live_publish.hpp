@@ -19,6 +19,7 @@
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 
 namespace facecast::test {
 
@@ -34,7 +35,7 @@ inline std::vector<std::uint8_t> s16(std::span<const float> pcm) {
 }
 
 // Starts a session of 16-bit PCM at 16 kHz.
-inline void start_pcm(encoder::LiveClient& pub, const std::string& lang = "en") {
+inline void start_pcm(live::Client& pub, const std::string& lang = "en") {
     wire::Start st;
     st.audio = wire::PublishAudio::PcmS16le;
     st.sample_rate = 16000;
@@ -43,7 +44,7 @@ inline void start_pcm(encoder::LiveClient& pub, const std::string& lang = "en") 
 }
 
 // Sends the whole 100 ms messages of pcm[from, to) at once, each stamped with its place in pcm.
-inline void send_pcm(encoder::LiveClient& pub, std::span<const float> pcm, std::size_t from,
+inline void send_pcm(live::Client& pub, std::span<const float> pcm, std::size_t from,
                      std::size_t to) {
     for (std::size_t at = from; at + 1600 <= to; at += 1600)
         pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
@@ -52,7 +53,7 @@ inline void send_pcm(encoder::LiveClient& pub, std::span<const float> pcm, std::
 
 // Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
 // (0: as fast as the server takes it).
-inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0,
+inline void publish_pcm(live::Client& pub, const std::vector<float>& pcm, double speed = 0,
                         const std::string& lang = "en") {
     start_pcm(pub, lang);
     const std::size_t chunk = 1600;

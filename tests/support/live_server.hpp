@@ -24,6 +24,7 @@
 #include "facecast/encoder/server.hpp"
 #include "facecast/formats/ogg_container.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 #include "raw_socket.hpp"
 
 namespace facecast::test {
@@ -54,14 +55,14 @@ inline std::string url(const Server& s, const std::string& room = "demo") {
     return "ws://127.0.0.1:" + std::to_string(s.port()) + "/room/" + room;
 }
 
-inline std::unique_ptr<LiveClient> connect(const Server& s, const std::string& role,
-                                           const std::string& room = "demo",
-                                           const std::string& token = "") {
-    LiveClientOptions o;
+inline std::unique_ptr<live::Client> connect(const Server& s, const std::string& role,
+                                             const std::string& room = "demo",
+                                             const std::string& token = "") {
+    live::ClientOptions o;
     o.url = url(s, room);
     o.role = role;
     o.token = token.empty() && role == "publish" ? kToken : token;
-    return std::make_unique<LiveClient>(o);
+    return std::make_unique<live::Client>(o);
 }
 
 // One viewer's record of a room: what it decoded, in the order it came.
@@ -85,7 +86,7 @@ struct Stream {
     bool ordered = true;
     bool first_face_intra = true;
 
-    void feed(const LiveClient::Message& m) {
+    void feed(const live::Client::Message& m) {
         if (!m.binary) {
             const wire::Control c = wire::parse_control(std::string(m.data.begin(), m.data.end()),
                                                         wire::Sender::Server);
@@ -141,7 +142,7 @@ struct Stream {
     }
 
     // Receives until a publisher message in `state` (or timeout); true if it came.
-    bool until(LiveClient& c, wire::PublisherState state, double timeout = 60) {
+    bool until(live::Client& c, wire::PublisherState state, double timeout = 60) {
         const auto end = Clock::now() + std::chrono::duration<double>(timeout);
         while (Clock::now() < end) {
             auto m = c.receive(0.2);
@@ -164,7 +165,7 @@ inline const std::string kSentence =
     "The quick brown fox jumps over the lazy dog, and then it runs far away into the woods.";
 
 // A healthy viewer must see a whole text session: live, frames from an intra plane, idle.
-inline void check_healthy(LiveClient& viewer, Stream& s) {
+inline void check_healthy(live::Client& viewer, Stream& s) {
     REQUIRE(s.until(viewer, wire::PublisherState::Idle, 60));
     CHECK(s.skips.empty());
     CHECK(s.ordered);

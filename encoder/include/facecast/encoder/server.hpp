@@ -11,8 +11,7 @@
 // (formats/wire.hpp), and a connection that breaks the protocol is closed with a reason without
 // touching any other.
 //
-// LiveClient: a WebSocket client of one room (a publisher or a viewer), with a service thread of
-// its own: for facecast-publish, the tests and the benchmarks.
+// Its client is live/'s (facecast/live/client.hpp).
 #pragma once
 
 #include <chrono>
@@ -143,77 +142,5 @@ class Server {
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };
-
-// ---------------------------------------------------------------------------------------------
-
-struct LiveClientOptions {
-    std::string url;            // ws://HOST:PORT/room/NAME or wss://...
-    std::string role = "view";  // "view" or "publish"
-    std::string token;          // sent as the token query parameter when not empty
-    bool insecure_tls = false;  // wss: accept a self-signed certificate and any host name
-    std::size_t max_message = 4 * 1024 * 1024;  // what this client accepts
-    double connect_timeout_seconds = 10;
-};
-
-// A connection to one room. Received messages are queued in order; receive() takes them.
-class LiveClient {
-  public:
-    // Connects and waits for the upgrade. Throws std::runtime_error naming the URL and why
-    // (refused, HTTP status such as 403, timeout).
-    explicit LiveClient(LiveClientOptions options);
-    ~LiveClient();
-    LiveClient(const LiveClient&) = delete;
-    LiveClient& operator=(const LiveClient&) = delete;
-
-    struct Message {
-        bool binary = false;
-        std::vector<std::uint8_t> data;
-        std::chrono::steady_clock::time_point received;
-    };
-    // The next message, waiting up to timeout_seconds; nothing on timeout or once closed and
-    // drained.
-    std::optional<Message> receive(double timeout_seconds);
-    // Waits for the next text message that parses (as from the server) to a T, skipping others.
-    template <class T>
-    std::optional<T> receive_control(double timeout_seconds);
-
-    void send_text(const std::string& text);
-    void send_binary(std::vector<std::uint8_t> message);
-    void send(const formats::wire::Control& message) {
-        send_text(formats::wire::encode_control(message));
-    }
-    // Bytes given to send_*() and not yet written to the socket.
-    std::size_t unsent_bytes() const;
-    // Blocks until unsent_bytes() <= limit or the connection closed.
-    void wait_unsent_below(std::size_t limit);
-    void close(int code = formats::wire::kCloseNormal, const std::string& reason = "");
-
-    bool closed() const;
-    int close_code() const;  // the peer's close code (0 while open, 1006 if none was sent)
-    std::string close_reason() const;
-
-  private:
-    struct Impl;
-    std::unique_ptr<Impl> impl_;
-};
-
-template <class T>
-std::optional<T> LiveClient::receive_control(double timeout_seconds) {
-    const auto until = std::chrono::steady_clock::now() +
-                       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                           std::chrono::duration<double>(timeout_seconds));
-    for (;;) {
-        const double left =
-            std::chrono::duration<double>(until - std::chrono::steady_clock::now()).count();
-        if (left <= 0) return std::nullopt;
-        std::optional<Message> m = receive(left);
-        if (!m) return std::nullopt;
-        if (m->binary) continue;
-        const std::string text(m->data.begin(), m->data.end());
-        formats::wire::Control c =
-            formats::wire::parse_control(text, formats::wire::Sender::Server, 1u << 30);
-        if (T* t = std::get_if<T>(&c)) return *t;
-    }
-}
 
 }  // namespace facecast::encoder

@@ -1,6 +1,6 @@
 // A live room of facecast-serve as a player's source (docs/protocol.md): a WebSocket client that
-// decodes what the room sends, as it arrives. It needs only codec/ and formats/ (the protocol's
-// messages), libwebsockets and libopus: no encoder.
+// decodes what the room sends, as it arrives. It needs codec/, formats/ (the protocol's
+// messages), live/'s client and libopus: no encoder.
 //
 //   LiveSource src({.url = "ws://host:8080/room/demo"});
 //   for (;;) {
@@ -32,6 +32,7 @@
 #include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
 
 namespace facecast::player {
 
@@ -40,19 +41,8 @@ class LiveError : public Error {
     using Error::Error;
 };
 
-// One service thread (and libwebsockets context) for any number of sources.
-class LiveHub {
-  public:
-    LiveHub();
-    ~LiveHub();  // closes what is still open
-    LiveHub(const LiveHub&) = delete;
-    LiveHub& operator=(const LiveHub&) = delete;
-    struct Impl;
-    Impl& impl() { return *impl_; }
-
-  private:
-    std::unique_ptr<Impl> impl_;
-};
+// One service thread (and libwebsockets context) for any number of sources: live/'s client hub.
+using LiveHub = live::ClientHub;
 
 struct LiveSourceOptions {
     std::string url;            // ws://HOST:PORT/room/NAME or wss://...
@@ -139,7 +129,8 @@ class LiveSource {
 
   private:
     std::shared_ptr<LiveHub> hub_;
-    std::shared_ptr<State> state_;
+    std::shared_ptr<State> state_;  // shared with the client's handlers
+    std::unique_ptr<live::Client> client_;
 };
 
 }  // namespace facecast::player

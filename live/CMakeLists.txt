@@ -1,0 +1,12 @@
+# live/: carries streams: the one WebSocket client every tool uses and its URL parser (the
+# server follows). Depends on formats/ (the wire format) and libwebsockets, never on encoder/.
+find_package(libwebsockets CONFIG REQUIRED)
+
+add_library(facecast_live
+  src/client.cpp
+  src/lws_log.cpp
+  src/url.cpp
+)
+add_library(facecast::live ALIAS facecast_live)
+target_include_directories(facecast_live PUBLIC include PRIVATE src)
+target_link_libraries(facecast_live PUBLIC facecast::codec facecast::formats PRIVATE websockets_shared)
