@@ -11,15 +11,12 @@ foreach(dir IN LISTS POCKETSPHINX_INCLUDE_DIRS)
   endif()
 endforeach()
 pkg_check_modules(ESPEAK REQUIRED IMPORTED_TARGET espeak-ng)
-pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
-pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 pkg_check_modules(OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(libwebsockets CONFIG REQUIRED)
 
 add_library(facecast_encoder
-  src/audio.cpp
   src/espeak_synth.cpp
   src/pocketsphinx_recognizer.cpp
   src/opus_audio_encoder.cpp
@@ -40,7 +37,7 @@ target_include_directories(facecast_encoder PUBLIC include PRIVATE src /usr/incl
 target_include_directories(facecast_encoder SYSTEM PRIVATE ${POCKETSPHINX_EXISTING_INCLUDE_DIRS})
 target_link_libraries(facecast_encoder
   PUBLIC facecast::codec facecast::formats facecast::live
-  PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS PkgConfig::STB
+  PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::OPUS PkgConfig::STB
           nlohmann_json::nlohmann_json websockets_shared)
 # The shipped models (dominance parameters, the mouth estimator) go into the build tree's data
 # folder, which mirrors the installed one (data_dir.hpp): found beside the executables at run
@@ -63,5 +60,7 @@ target_link_libraries(facecast-train-mouth PRIVATE facecast::encoder facecast::c
 add_executable(facecast-serve tools/facecast_serve.cpp)
 target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::live facecast::cli)
 add_executable(facecast-publish tools/facecast_publish.cpp)
-target_link_libraries(facecast-publish PRIVATE facecast::encoder facecast::live facecast::cli)
+# The publisher reads a sound file and speaks the protocol: live/ and formats/, not the encoder
+# (tests/tools/publish_links_test.sh checks it links neither PocketSphinx nor espeak-ng).
+target_link_libraries(facecast-publish PRIVATE facecast::live facecast::formats facecast::cli)
 install(TARGETS facecast-encode facecast-fit facecast-train-mouth facecast-serve facecast-publish)

@@ -1,11 +1,15 @@
-# formats/: files and containers. Depends on codec/.
+# formats/: files and containers, sound files included. Depends on codec/.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OGG REQUIRED IMPORTED_TARGET ogg)
 pkg_check_modules(FORMATS_OPUS REQUIRED IMPORTED_TARGET opus)
+# Sound files (audio.hpp): libsndfile reads them, libsoxr resamples.
+pkg_check_modules(FORMATS_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(FORMATS_SOXR REQUIRED IMPORTED_TARGET soxr)
 
 find_package(draco CONFIG REQUIRED)
 
 add_library(facecast_formats
+  src/audio.cpp
   src/data_dir.cpp
   src/fap_file.cpp
   src/fba_file.cpp
@@ -18,7 +22,8 @@ add_library(facecast_formats
 )
 add_library(facecast::formats ALIAS facecast_formats)
 target_include_directories(facecast_formats PUBLIC include PRIVATE src)
-target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig::OGG PkgConfig::FORMATS_OPUS draco::draco)
+target_link_libraries(facecast_formats PUBLIC facecast::codec PRIVATE PkgConfig::OGG PkgConfig::FORMATS_OPUS PkgConfig::FORMATS_SNDFILE
+          PkgConfig::FORMATS_SOXR draco::draco)
 # Debian's libtinygltf is built without Draco: tiny_gltf.h is compiled here, in one file, with
 # TINYGLTF_ENABLE_DRACO.
 target_include_directories(facecast_formats SYSTEM PRIVATE /usr/include/stb /usr/include/nlohmann)

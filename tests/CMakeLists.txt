@@ -37,6 +37,7 @@ target_include_directories(facecast_codec_tests PRIVATE ${CMAKE_SOURCE_DIR}/code
 
 facecast_test(facecast_formats_tests
   SOURCES
+    formats/audio_test.cpp
     formats/errors_test.cpp
     formats/fap_file_test.cpp
     formats/fba_vectors_test.cpp
@@ -51,12 +52,11 @@ pkg_check_modules(TEST_OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(TEST_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 # The fuzz regressions replay head and wire inputs too.
 target_compile_definitions(facecast_formats_tests PRIVATE FACECAST_FUZZ_HEAD_LOADER FACECAST_FUZZ_WIRE)
-# The container test makes real Opus packets.
-target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS)
+# The container test makes real Opus packets; the audio test writes sound files.
+target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS PkgConfig::TEST_SNDFILE)
 
 facecast_test(facecast_encoder_tests
   SOURCES
-    encoder/audio_test.cpp
     encoder/espeak_test.cpp
     encoder/pocketsphinx_test.cpp
     encoder/opus_test.cpp
@@ -107,6 +107,10 @@ add_test(NAME facecast_encode_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_encode_test.sh $<TARGET_FILE:facecast-encode>
           $<TARGET_FILE:facecast-conform> $<TARGET_FILE:facecast-fba>)
 set_tests_properties(facecast_encode_cli PROPERTIES LABELS "unit;cli")
+# facecast-publish links live/ and formats/, not the recognizer or espeak-ng.
+add_test(NAME facecast_publish_links_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/publish_links_test.sh $<TARGET_FILE:facecast-publish>)
+set_tests_properties(facecast_publish_links_cli PROPERTIES LABELS "unit;cli")
 add_test(NAME facecast_play_live_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_play_live_test.sh $<TARGET_FILE:facecast-serve>
           $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)

@@ -10,13 +10,14 @@
 #include <vector>
 
 #include "facecast/cli/args.hpp"
-#include "facecast/encoder/audio.hpp"
+#include "facecast/formats/audio.hpp"
 #include "facecast/live/client.hpp"
 
 namespace {
 
 using namespace facecast;
-using namespace facecast::encoder;
+using formats::AudioFileReader;
+using formats::AudioSourceInfo;
 namespace wire = formats::wire;
 using cli::UsageError;
 

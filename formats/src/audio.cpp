@@ -1,4 +1,4 @@
-#include "facecast/encoder/audio.hpp"
+#include "facecast/formats/audio.hpp"
 #include "facecast/formats/input_file.hpp"
 
 #include <sndfile.h>
@@ -11,7 +11,7 @@
 #include <system_error>
 #include <utility>
 
-namespace facecast::encoder {
+namespace facecast::formats {
 
 namespace {
 
@@ -331,4 +331,4 @@ std::vector<std::string> LevelMeter::warnings() const {
     return out;
 }
 
-}  // namespace facecast::encoder
+}  // namespace facecast::formats

@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "facecast/encoder/audio.hpp"
+#include "facecast/formats/audio.hpp"
 
 #if defined(__SANITIZE_ADDRESS__)
 #define FACECAST_TEST_ASAN 1
@@ -28,7 +28,7 @@
 #endif
 
 namespace fs = std::filesystem;
-using namespace facecast::encoder;
+using namespace facecast::formats;
 
 namespace {
 
