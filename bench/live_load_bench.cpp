@@ -29,7 +29,7 @@
 #include <vector>
 
 #include "facecast/encoder/audio.hpp"
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
 #include "facecast/player/live_source.hpp"

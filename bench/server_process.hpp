@@ -18,7 +18,7 @@
 #include <thread>
 #include <vector>
 
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 
 namespace facecast::bench {
 

@@ -29,7 +29,7 @@
 #include <thread>
 #include <vector>
 
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
 #include "raw_socket.hpp"

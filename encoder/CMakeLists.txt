@@ -1,5 +1,6 @@
 # encoder/: speech -> phones -> visemes -> FAPs (dominance model) -> FBA + Opus, and the live
-# server. Depends on codec/ and formats/.
+# session a room of live/'s server runs. Depends on codec/, formats/ and live/ (the session
+# interface).
 find_package(PkgConfig REQUIRED)
 # Debian's sphinxbase.pc names /usr/include/sphinxbase, which does not exist (the headers are
 # under the multiarch directory); an IMPORTED_TARGET would refuse it, so keep the paths that do.
@@ -14,7 +15,6 @@ pkg_check_modules(ESPEAK REQUIRED IMPORTED_TARGET espeak-ng)
 pkg_check_modules(OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
-find_package(libwebsockets CONFIG REQUIRED)
 
 add_library(facecast_encoder
   src/espeak_synth.cpp
@@ -30,7 +30,7 @@ add_library(facecast_encoder
   src/plot.cpp
   src/evaluation.cpp
   src/pipeline.cpp
-  src/server.cpp
+  src/live_session.cpp
 )
 add_library(facecast::encoder ALIAS facecast_encoder)
 target_include_directories(facecast_encoder PUBLIC include PRIVATE src /usr/include/stb)
@@ -38,7 +38,7 @@ target_include_directories(facecast_encoder SYSTEM PRIVATE ${POCKETSPHINX_EXISTI
 target_link_libraries(facecast_encoder
   PUBLIC facecast::codec facecast::formats facecast::live
   PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::OPUS PkgConfig::STB
-          nlohmann_json::nlohmann_json websockets_shared)
+          nlohmann_json::nlohmann_json)
 # The shipped models (dominance parameters, the mouth estimator) go into the build tree's data
 # folder, which mirrors the installed one (data_dir.hpp): found beside the executables at run
 # time, never through a path compiled in. Copied at configure time, again whenever one changes.

@@ -1,10 +1,13 @@
-# live/: carries streams: the one WebSocket client every tool uses and its URL parser (the
-# server follows). Depends on formats/ (the wire format) and libwebsockets, never on encoder/.
+# live/: carries streams: the WebSocket server (rooms, queues, tokens, TLS; each room's encoding
+# session comes through room_session.hpp's interface) and the one client every tool uses, with
+# its URL parser. Depends on formats/ (the wire format) and libwebsockets, never on encoder/.
 find_package(libwebsockets CONFIG REQUIRED)
 
 add_library(facecast_live
   src/client.cpp
   src/lws_log.cpp
+  src/room_session.cpp
+  src/server.cpp
   src/url.cpp
 )
 add_library(facecast::live ALIAS facecast_live)

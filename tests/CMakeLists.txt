@@ -69,8 +69,6 @@ facecast_test(facecast_encoder_tests
     encoder/fitting_test.cpp
     encoder/evaluation_test.cpp
     encoder/pipeline_test.cpp
-    encoder/server_test.cpp
-    encoder/server_attack_test.cpp
   LIBS facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 # The command-line tools, run as a user would.
@@ -90,11 +88,12 @@ facecast_test(facecast_player_tests
 add_test(NAME facecast_window_contexts
   COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")
 set_tests_properties(facecast_window_contexts PROPERTIES LABELS window TIMEOUT 60)
-# live/: its client's URL parser; and the player following a live room of the real server, the
-# one test binary that links both (the player itself never links the encoder).
+# live/: its client's URL parser, the server (with the encoder's session, so this binary links
+# both), and the player following a live room of the real server (the player itself never links
+# the encoder).
 facecast_test(facecast_live_tests
-  SOURCES live/url_test.cpp player/live_room_test.cpp
-  LIBS facecast::live facecast::player facecast::encoder)
+  SOURCES live/url_test.cpp live/server_test.cpp live/server_attack_test.cpp player/live_room_test.cpp
+  LIBS facecast::live facecast::player facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 facecast_test(facecast_conformance_tests
   SOURCES conformance/conformance_test.cpp

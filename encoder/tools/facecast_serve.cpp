@@ -7,7 +7,7 @@
 #include <string>
 
 #include "facecast/cli/args.hpp"
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/formats/data_dir.hpp"
 #include "facecast/formats/input_file.hpp"
 
@@ -29,7 +29,7 @@ constexpr const char* kUsage =
     "                      [--max-wait S] [--mouth-estimator auto|on|off] [--model DIR]\n"
     "                      [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n";
 
-Server* g_server = nullptr;
+live::Server* g_server = nullptr;
 
 extern "C" void on_signal(int) {
     if (g_server) g_server->stop();
@@ -136,7 +136,8 @@ ServerOptions parse(int argc, char** argv) {
 int main(int argc, char** argv) {
     return cli::run_tool(kName, kUsage, [&] {
         const ServerOptions o = parse(argc, argv);
-        Server server(o);
+        // live/'s server, its rooms running the encoder's session.
+        live::Server server(o, make_live_session_factory(o, o.log));
         g_server = &server;
         std::signal(SIGINT, on_signal);
         std::signal(SIGTERM, on_signal);

@@ -14,7 +14,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/audio.hpp"
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/live/client.hpp"
 #include "facecast/player/live_room.hpp"
 #include "live_publish.hpp"
@@ -22,10 +22,8 @@
 using namespace facecast;
 namespace wire = formats::wire;
 
-// libwebsockets 4.1 does not free what OpenSSL loads for a TLS client context (the system's CA
-// store) when the context is destroyed; not ours to fix, so LeakSanitizer is told about it (as in
-// the server's tests).
-extern "C" const char* __lsan_default_suppressions() { return "leak:libcrypto.so\n"; }
+// LeakSanitizer is told about libwebsockets' TLS client leak once for this binary, in
+// tests/live/server_test.cpp.
 using Clock = std::chrono::steady_clock;
 
 namespace {

@@ -15,9 +15,9 @@
 #include <vector>
 
 #include "facecast/codec/fba_encoder.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
-#include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
 

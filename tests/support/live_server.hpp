@@ -21,7 +21,7 @@
 
 #include "facecast/codec/fap.hpp"
 #include "facecast/codec/fba_decoder.hpp"
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/formats/ogg_container.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"

@@ -1,11 +1,10 @@
-#include "facecast/encoder/server.hpp"
+#include "facecast/live/server.hpp"
 
 #include <libwebsockets.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <cstdio>
 #include <cstring>
 #include <deque>
@@ -19,24 +18,14 @@
 #include <utility>
 
 #include "facecast/codec/clock.hpp"
-#include "facecast/encoder/audio.hpp"
-#include "facecast/encoder/espeak_synth.hpp"
-#include "facecast/encoder/mouth_estimator.hpp"
-#include "facecast/formats/opus_decoder.hpp"
 #include "facecast/live/lws_log.hpp"
 
-namespace facecast::encoder {
+namespace facecast::live {
 
 namespace wire = formats::wire;
 using SteadyClock = std::chrono::steady_clock;
 
-// ---------------------------------------------------------------------------------------------
-// Settings
-// ---------------------------------------------------------------------------------------------
-
 namespace {
-
-constexpr int kRecognizerRate = 16000;  // PocketSphinx's rate, and Opus wideband input
 
 // 64 random bits in hex: which server instance a viewer is talking to.
 std::string new_instance_id() {
@@ -47,549 +36,10 @@ std::string new_instance_id() {
     return b;
 }
 
-VisemeSet viseme_set_for(const std::string& lang) {
-    return lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4;
+// A publisher's backlog limit: seconds of its audio, in samples at its announced rate.
+std::int64_t throttle_samples(double seconds, const wire::Start& format) {
+    return static_cast<std::int64_t>(seconds * format.sample_rate);
 }
-
-}  // namespace
-
-FaceEncoderOptions live_face_options(const ServerOptions& o, const std::string& lang) {
-    FaceEncoderOptions f;
-    f.viseme_set = viseme_set_for(lang);
-    f.model.fps = o.fps;
-    f.model.lookahead_seconds = o.lookahead_seconds;
-    // Waiting is bounded only where the face goes by what is heard; the decided phones alone
-    // give exactly the offline face.
-    f.model.max_wait_seconds = o.settle_on_heard ? o.max_wait_seconds : 0;
-    f.settle_on_heard = o.settle_on_heard;
-    f.intra_seconds = o.intra_seconds;
-    return f;
-}
-
-SpeechEncoderOptions live_speech_options(const ServerOptions& o, const std::string& lang) {
-    SpeechEncoderOptions s;
-    s.face = live_face_options(o, lang);
-    s.opus.input_rate = kRecognizerRate;
-    return s;
-}
-
-PocketSphinxOptions live_pocketsphinx_options() {
-    PocketSphinxOptions p;
-    p.stability_lag_seconds = 0.02;
-    p.decision_interval_seconds = 0.01;
-    return p;
-}
-
-PocketSphinxOptions live_recognizer_options(const ServerOptions& o,
-                                            const std::optional<std::string>& transcript) {
-    PocketSphinxOptions p = o.recognizer;
-    p.transcript = transcript;
-    return p;
-}
-
-std::unique_ptr<PhoneRecognizer> make_live_recognizer(const ServerOptions& o,
-                                                      const std::optional<std::string>& transcript,
-                                                      const std::string& lang) {
-    std::unique_ptr<PhoneRecognizer> r =
-        make_pocketsphinx_recognizer(live_recognizer_options(o, transcript));
-    if (wants_mouth_estimator(o.mouth_estimator, lang, transcript.has_value()))
-        r = make_mouth_fused_recognizer(std::move(r));
-    return r;
-}
-
-int live_latency_ms(const ServerOptions& o) {
-    // With a bound on waiting, nearly every frame goes out on it: the bound instead of the
-    // look-ahead (whose wait for segment middles is longer).
-    const double wait =
-        o.settle_on_heard && o.max_wait_seconds > 0 ? o.max_wait_seconds : o.lookahead_seconds;
-    return static_cast<int>(std::lround((wait + o.recognizer.stability_lag_seconds +
-                                         o.recognizer.decision_interval_seconds + 1.0 / o.fps) *
-                                        1000));
-}
-
-namespace {
-
-// ---------------------------------------------------------------------------------------------
-// Messages on their way out: one buffer, shared by every queue that holds it.
-// ---------------------------------------------------------------------------------------------
-
-struct OutMsg {
-    std::vector<std::uint8_t> buf;  // LWS_PRE free bytes, then the message
-    bool binary = false;
-    bool media = false;  // audio or face
-    bool face = false;
-    bool intra = false;
-    std::int64_t ts = 0;    // the wire timestamp (media)
-    std::int64_t mono = 0;  // media time on a clock that never restarts (queue spans)
-    std::optional<wire::PublisherMessage> state;  // a publisher state change
-    std::size_t size() const { return buf.size() - LWS_PRE; }
-};
-using OutPtr = std::shared_ptr<const OutMsg>;
-
-OutPtr text_message(const wire::Control& c) {
-    auto m = std::make_shared<OutMsg>();
-    const std::string s = wire::encode_control(c);
-    m->buf.resize(LWS_PRE + s.size());
-    std::memcpy(m->buf.data() + LWS_PRE, s.data(), s.size());
-    if (const auto* p = std::get_if<wire::PublisherMessage>(&c)) m->state = *p;
-    return m;
-}
-
-// What a room's encoder thread hands the service thread.
-struct Outgoing {
-    enum class Kind { Message, ClosePublisher, Done } kind = Kind::Message;
-    OutPtr msg;
-    int code = 0;
-    std::string reason;
-    static Outgoing message(OutPtr m) {
-        Outgoing o;
-        o.msg = std::move(m);
-        return o;
-    }
-    static Outgoing close(int code, std::string reason) {
-        Outgoing o;
-        o.kind = Kind::ClosePublisher;
-        o.code = code;
-        o.reason = std::move(reason);
-        return o;
-    }
-    static Outgoing done() {
-        Outgoing o;
-        o.kind = Kind::Done;
-        return o;
-    }
-};
-
-// What the service thread hands a room's encoder thread.
-struct Incoming {
-    enum class Kind { Start, Audio, Say, Stop, Intra, End };
-    Incoming() = default;
-    explicit Incoming(Kind k) : kind(k) {}
-    Kind kind = Kind::Audio;
-    wire::Start start;
-    wire::Say say;
-    std::vector<std::uint8_t> audio;
-    std::size_t samples = 0;  // per channel, at the session's rate (for the backlog)
-};
-
-template <class F>
-bool ask_intra(F& face) {
-    if constexpr (requires(F & f) { f.request_intra(); }) {
-        face.request_intra();
-        return true;
-    } else {
-        return false;
-    }
-}
-
-// Publisher audio in any announced format -> mono float at 16 kHz, as the offline encoder reads
-// files (libsndfile's scaling, channels averaged, libsoxr).
-class InputConverter {
-  public:
-    explicit InputConverter(const wire::Start& f)
-        : format_(f),
-          resampler_(f.audio == wire::PublishAudio::Opus ? static_cast<int>(codec::kClockRate)
-                                                         : f.sample_rate,
-                     kRecognizerRate) {
-        if (f.audio == wire::PublishAudio::Opus) opus_.emplace(f.channels);
-    }
-
-    std::vector<float> convert(std::span<const std::uint8_t> bytes) {
-        const int ch = format_.channels;
-        std::vector<float> inter;
-        if (format_.audio == wire::PublishAudio::Opus) {
-            try {
-                const std::span<const float> pcm = opus_->decode(bytes);
-                inter.assign(pcm.begin(), pcm.end());
-            } catch (const std::runtime_error& e) {
-                throw wire::WireError(wire::kClosePolicy, e.what());
-            }
-        } else {
-            inter = wire::decode_pcm(bytes, format_.audio);
-        }
-        std::vector<float> mono;
-        if (ch == 1) {
-            mono = std::move(inter);
-        } else {
-            const std::size_t frames = inter.size() / static_cast<std::size_t>(ch);
-            mono.resize(frames);
-            const float scale = 1.0f / static_cast<float>(ch);
-            for (std::size_t i = 0; i < frames; ++i) {
-                float sum = 0.0f;
-                for (int c = 0; c < ch; ++c)
-                    sum += inter[i * static_cast<std::size_t>(ch) + static_cast<std::size_t>(c)];
-                mono[i] = sum * scale;
-            }
-        }
-        for (float& x : mono)
-            if (!std::isfinite(x)) x = 0.0f;
-        return resampler_.process(mono);
-    }
-    std::vector<float> flush() { return resampler_.flush(); }
-
-  private:
-    wire::Start format_;
-    Resampler resampler_;
-    std::optional<formats::OpusFrameDecoder> opus_;
-};
-
-// ---------------------------------------------------------------------------------------------
-// A room's encoder thread: one per publisher connection.
-// ---------------------------------------------------------------------------------------------
-
-// What the encoder threads of one room share (one finishes while the next starts).
-struct RoomClock {
-    std::atomic<std::uint64_t> session{0};  // the last session number given out
-    std::atomic<std::int64_t> mono_end{0};  // the end of the media so far, monotonic clock
-};
-
-class RoomWorker {
-  public:
-    RoomWorker(const ServerOptions& options, std::string room, int pre_skip,
-               std::shared_ptr<RoomClock> clock, std::function<void()> notify)
-        : opt_(options),
-          room_(std::move(room)),
-          pre_skip_(pre_skip),
-          clock_(std::move(clock)),
-          notify_(std::move(notify)) {
-        thread_ = std::thread([this] { loop(); });
-    }
-    ~RoomWorker() {
-        post(Incoming(Incoming::Kind::End));
-        if (thread_.joinable()) thread_.join();
-    }
-
-    void post(Incoming in) {
-        {
-            std::lock_guard lock(m_);
-            if (ended_) return;
-            if (in.kind == Incoming::Kind::End) ended_ = true;
-            backlog_ += static_cast<std::int64_t>(in.samples);
-            in_.push_back(std::move(in));
-        }
-        cv_.notify_one();
-    }
-    std::vector<Outgoing> take() {
-        std::lock_guard lock(m_);
-        return std::exchange(out_, {});
-    }
-    std::int64_t backlog() const {
-        std::lock_guard lock(m_);
-        return backlog_;
-    }
-
-  private:
-    struct Paced {
-        SteadyClock::time_point due;
-        OutPtr msg;
-    };
-
-    void emit(OutPtr m) {
-        {
-            std::lock_guard lock(m_);
-            out_.push_back(Outgoing::message(std::move(m)));
-        }
-    }
-    void close_publisher(int code, const std::string& reason) {
-        std::lock_guard lock(m_);
-        out_.push_back(Outgoing::close(code, reason));
-    }
-    void flush_notify() { notify_(); }
-
-    OutPtr media(std::vector<std::uint8_t> buf, bool face, bool intra, std::int64_t ts) {
-        auto m = std::make_shared<OutMsg>();
-        m->buf = std::move(buf);
-        m->binary = true;
-        m->media = true;
-        m->face = face;
-        m->intra = intra;
-        m->ts = ts;
-        m->mono = mono_base_ + ts;
-        std::int64_t end = clock_->mono_end.load();
-        while (m->mono > end && !clock_->mono_end.compare_exchange_weak(end, m->mono)) {
-        }
-        return m;
-    }
-
-    OutPtr face_message(const FacePlane& p) {
-        codec::BitChunk bits = p.bits;
-        if (first_plane_) {
-            // The first plane carries the fba_object start code: planes travel without it.
-            first_plane_ = false;
-            if (bits.bit_count >= 32 && codec::starts_with_object_start_code(bits.bytes)) {
-                bits.bytes.erase(bits.bytes.begin(), bits.bytes.begin() + 4);
-                bits.bit_count -= 32;
-            }
-        }
-        return media(wire::encode_face(p.time, p.coded.intra,
-                                       static_cast<std::uint32_t>(p.frame.number), bits, LWS_PRE),
-                     true, p.coded.intra, p.time);
-    }
-    OutPtr audio_message(const OpusPacket& p) {
-        const std::int64_t ts = p.end_time - pre_skip_;
-        return media(wire::encode_audio(ts, p.data, LWS_PRE), false, false, ts);
-    }
-
-    // Timestamp order: audio ending at or before a frame's time goes before it; after frame n,
-    // the audio ending before frame n + 1's time follows at once.
-    void merge_face(const std::vector<FacePlane>& planes, std::vector<OutPtr>& out) {
-        for (const FacePlane& p : planes) {
-            while (!held_audio_.empty() && held_audio_.front()->ts <= p.time) {
-                out.push_back(held_audio_.front());
-                held_audio_.pop_front();
-            }
-            out.push_back(face_message(p));
-            release_before_ = codec::frame_time(p.frame.number + 1, opt_.fps);
-            release_audio(out);
-        }
-    }
-    void merge_audio(const std::vector<OpusPacket>& packets, std::vector<OutPtr>& out) {
-        for (const OpusPacket& p : packets) held_audio_.push_back(audio_message(p));
-        release_audio(out);
-    }
-    void release_audio(std::vector<OutPtr>& out) {
-        while (!held_audio_.empty() && held_audio_.front()->ts < release_before_) {
-            out.push_back(held_audio_.front());
-            held_audio_.pop_front();
-        }
-    }
-    void release_all(std::vector<OutPtr>& out) {
-        for (OutPtr& m : held_audio_) out.push_back(std::move(m));
-        held_audio_.clear();
-    }
-
-    void begin_session() {
-        session_ = ++clock_->session;
-        // This session's media follow everything before on the monotonic clock.
-        mono_base_ = clock_->mono_end.load() + codec::kClockRate;
-        first_plane_ = true;
-        held_audio_.clear();
-        release_before_ = 0;
-        intra_wanted_ = false;  // a session starts with an intra plane anyway
-        emit(text_message(wire::PublisherMessage{wire::PublisherState::Live, session_}));
-    }
-    void end_session(wire::PublisherState state) {
-        emit(text_message(wire::PublisherMessage{state, session_}));
-    }
-
-    void start_audio(const wire::Start& s) {
-        begin_session();
-        converter_ = std::make_unique<InputConverter>(s);
-        speech_ = std::make_unique<SpeechEncoder>(make_live_recognizer(opt_, s.text, s.lang),
-                                                  live_speech_options(opt_, s.lang));
-        if (speech_->opus_pre_skip() != pre_skip_)
-            throw std::logic_error("the Opus pre-skip differs from the one announced");
-    }
-    // Viewers ask for intra planes (joining, after a skip, request_intra); the room gets at most
-    // one every kIntraCooldown, so that a crowd joining at once costs a few intra planes, not one
-    // each. A request within the cooldown waits for its end.
-    static constexpr std::chrono::milliseconds kIntraCooldown{250};
-    void serve_intra_request() {
-        if (!intra_wanted_ || !speech_) return;
-        const auto now = SteadyClock::now();
-        if (now - last_requested_intra_ < kIntraCooldown) return;
-        if (ask_intra(speech_->face())) last_requested_intra_ = now;
-        intra_wanted_ = false;
-    }
-
-    void push_audio(std::span<const float> pcm) {
-        serve_intra_request();
-        speech_->push(pcm);
-        SpeechEncoder::Output o = speech_->take();
-        std::vector<OutPtr> out;
-        merge_audio(o.audio, out);
-        merge_face(o.face, out);
-        for (OutPtr& m : out) emit(std::move(m));
-    }
-    void finish_audio(wire::PublisherState state) {
-        if (speech_) {
-            const std::vector<float> tail = converter_->flush();
-            if (!tail.empty()) push_audio(tail);
-            speech_->finish();
-            SpeechEncoder::Output o = speech_->take();
-            std::vector<OutPtr> out;
-            merge_audio(o.audio, out);
-            merge_face(o.face, out);
-            release_all(out);
-            for (OutPtr& m : out) emit(std::move(m));
-        }
-        speech_.reset();
-        converter_.reset();
-        end_session(state);
-    }
-
-    void say(const wire::Say& s) {
-        begin_session();
-        const std::string voice = s.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
-        SpeechSynthesis syn = synthesize_speech(s.text, voice);
-        const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRecognizerRate);
-        FaceEncoder face(PhoneSet::Espeak, live_face_options(opt_, s.lang));
-        OpusAudioEncoder opus;
-        face.push(syn.phones);
-        face.finish();
-        std::vector<OpusPacket> audio = opus.push(pcm);
-        const std::vector<OpusPacket> last = opus.finish();
-        audio.insert(audio.end(), last.begin(), last.end());
-        std::vector<OutPtr> out;
-        merge_audio(audio, out);
-        merge_face(face.take(), out);
-        release_all(out);
-        const SteadyClock::time_point t0 = SteadyClock::now();
-        for (OutPtr& m : out) {
-            const auto due =
-                opt_.pace_text ? t0 + std::chrono::microseconds(m->ts * 1000000 / codec::kClockRate)
-                               : t0;
-            paced_.push_back({due, std::move(m)});
-        }
-        text_session_ = true;
-    }
-
-    void handle(Incoming& in) {
-        using K = Incoming::Kind;
-        switch (in.kind) {
-            case K::Start:
-                start_audio(in.start);
-                break;
-            case K::Audio:
-                if (speech_) {
-                    const std::vector<float> pcm = converter_->convert(in.audio);
-                    push_audio(pcm);
-                }
-                break;
-            case K::Say:
-                say(in.say);
-                break;
-            case K::Stop:
-                if (speech_) finish_audio(wire::PublisherState::Idle);
-                break;
-            case K::Intra:
-                intra_wanted_ = true;
-                serve_intra_request();
-                break;
-            case K::End:
-                break;
-        }
-    }
-
-    void loop() {
-        std::deque<Incoming> deferred;  // what waits for a text session to play out
-        bool failed = false;
-        for (;;) {
-            Incoming in;
-            bool have = false, end = false;
-            {
-                std::unique_lock lock(m_);
-                auto ready = [&] {
-                    if (!in_.empty()) return true;
-                    if (!paced_.empty() && paced_.front().due <= SteadyClock::now()) return true;
-                    if (text_session_ && paced_.empty()) return true;
-                    if (!text_session_ && !deferred.empty()) return true;
-                    return false;
-                };
-                if (!paced_.empty())
-                    cv_.wait_until(lock, paced_.front().due, ready);
-                else
-                    cv_.wait(lock, ready);
-                if (!in_.empty()) {
-                    in = std::move(in_.front());
-                    in_.pop_front();
-                    have = true;
-                }
-            }
-            // Paced text-session media that are due.
-            bool any = false;
-            while (!paced_.empty() && paced_.front().due <= SteadyClock::now()) {
-                emit(std::move(paced_.front().msg));
-                paced_.pop_front();
-                any = true;
-            }
-            if (text_session_ && paced_.empty()) {
-                text_session_ = false;
-                end_session(wire::PublisherState::Idle);
-                any = true;
-            }
-            if (have) {
-                if (in.kind == Incoming::Kind::End) {
-                    end = true;
-                } else if (text_session_ &&
-                           (in.kind == Incoming::Kind::Say || in.kind == Incoming::Kind::Start ||
-                            in.kind == Incoming::Kind::Audio || in.kind == Incoming::Kind::Stop)) {
-                    deferred.push_back(std::move(in));
-                    have = false;
-                }
-            } else if (!text_session_ && !deferred.empty()) {
-                in = std::move(deferred.front());
-                deferred.pop_front();
-                have = true;
-            }
-            if (have && !end && !failed) {
-                try {
-                    handle(in);
-                } catch (const wire::WireError& e) {
-                    close_publisher(e.close_code(), e.what());
-                    failed = true;
-                } catch (const std::exception& e) {
-                    if (opt_.log) opt_.log("room " + room_ + ": encoder error: " + e.what());
-                    close_publisher(1011, std::string("encoder error: ") + e.what());
-                    failed = true;
-                }
-                any = true;
-            }
-            if (have) {
-                std::lock_guard lock(m_);
-                backlog_ -= static_cast<std::int64_t>(in.samples);
-            }
-            if (end) {
-                // The publisher is gone: flush what the encoder holds, then tell the viewers.
-                try {
-                    if (speech_ && !failed) finish_audio(wire::PublisherState::Idle);
-                } catch (const std::exception& e) {
-                    if (opt_.log)
-                        opt_.log("room " + room_ + ": encoder error at the end: " + e.what());
-                }
-                speech_.reset();
-                paced_.clear();
-                text_session_ = false;
-                emit(text_message(wire::PublisherMessage{wire::PublisherState::Gone, session_}));
-                {
-                    std::lock_guard lock(m_);
-                    out_.push_back(Outgoing::done());
-                }
-                flush_notify();
-                return;
-            }
-            if (any) flush_notify();
-        }
-    }
-
-    const ServerOptions& opt_;
-    std::string room_;
-    int pre_skip_;
-    std::shared_ptr<RoomClock> clock_;
-    std::int64_t mono_base_ = 0;
-    std::function<void()> notify_;
-
-    mutable std::mutex m_;
-    std::condition_variable cv_;
-    std::deque<Incoming> in_;
-    std::vector<Outgoing> out_;
-    std::int64_t backlog_ = 0;
-    bool ended_ = false;
-
-    // Encoder-thread state.
-    std::uint64_t session_ = 0;
-    std::unique_ptr<InputConverter> converter_;
-    std::unique_ptr<SpeechEncoder> speech_;
-    bool first_plane_ = true;
-    std::deque<OutPtr> held_audio_;
-    std::int64_t release_before_ = 0;
-    std::deque<Paced> paced_;
-    bool text_session_ = false;
-    bool intra_wanted_ = false;
-    SteadyClock::time_point last_requested_intra_{};
-
-    std::thread thread_;  // last: starts after everything else is set up
-};
 
 // ---------------------------------------------------------------------------------------------
 // Connections and rooms (service thread only).
@@ -626,20 +76,20 @@ struct Conn {
     wire::Start format;
     bool throttled = false;
     SteadyClock::time_point last_intra_request{};
-    RoomWorker* worker = nullptr;  // its encoder thread
+    RoomSession* worker = nullptr;  // its encoding session
 };
 
 struct Room {
     std::string name;
     std::vector<Conn*> viewers;
     Conn* publisher = nullptr;
-    // Encoder threads, oldest first: the front one's output goes out; one that is finishing
+    // Encoding sessions, oldest first: the front one's output goes out; one that is finishing
     // (its publisher left) is followed by the next publisher's.
-    std::deque<std::unique_ptr<RoomWorker>> workers;
+    std::deque<std::unique_ptr<RoomSession>> workers;
     std::shared_ptr<RoomClock> clock = std::make_shared<RoomClock>();
     wire::PublisherState state = wire::PublisherState::None;
     std::uint64_t session = 0;
-    RoomWorker* newest() const { return workers.empty() ? nullptr : workers.back().get(); }
+    RoomSession* newest() const { return workers.empty() ? nullptr : workers.back().get(); }
 };
 
 struct Pss {
@@ -763,6 +213,8 @@ struct Server::Impl {
         Impl* impl;
     };
     ServerOptions opt;
+    std::shared_ptr<SessionFactory> sessions;
+    StreamSettings stream;
     const std::string instance = new_instance_id();  // the hello's "instance"
     std::filesystem::path web_root;                  // canonical
     lws_context* ctx = nullptr;
@@ -770,7 +222,6 @@ struct Server::Impl {
     std::atomic<bool> stopping{false};
     std::atomic<bool> running{false};
     std::thread thread;
-    int pre_skip = 0;
     int port = 0;
     Tick tick{};
 
@@ -802,15 +253,15 @@ struct Server::Impl {
         wire::Hello h;
         h.role = role == Conn::Role::View ? "view" : "publish";
         h.room = r.name;
-        h.fps = opt.fps;
-        h.frame_rate = codec::FrameRate::nearest(opt.fps);
-        h.audio.pre_skip = pre_skip;
-        h.latency_ms = live_latency_ms(opt);
+        h.fps = stream.fps;
+        h.frame_rate = codec::FrameRate::nearest(stream.fps);
+        h.audio.pre_skip = stream.pre_skip;
+        h.latency_ms = stream.latency_ms;
         h.max_message = opt.max_message;
-        h.intra_seconds = opt.intra_seconds;
+        h.intra_seconds = stream.intra_seconds;
         h.publisher = r.state;
         h.session = r.session;
-        h.server = "facecast 0.1";
+        h.server = opt.version;
         h.instance = instance;
         return h;
     }
@@ -962,7 +413,8 @@ struct Server::Impl {
             c.ping_sent = SteadyClock::now();
         }
         std::size_t written = 0, media = 0;
-        while (!c.queue.empty() && written < 256 * 1024 && !lws_send_pipe_choked(c.wsi)) {
+        while (!c.queue.empty() && written < opt.write_budget_bytes &&
+               !lws_send_pipe_choked(c.wsi)) {
             OutPtr m = std::move(c.queue.front());
             c.queue.pop_front();
             c.queued_bytes -= m->size();
@@ -990,13 +442,13 @@ struct Server::Impl {
         return 0;
     }
 
-    // ---- the encoder threads' output ----
+    // ---- the sessions' output ----
 
     void drain() {
         std::vector<Room*> emptied;
         for (auto& [name, r] : rooms) {
             while (!r->workers.empty()) {
-                RoomWorker& w = *r->workers.front();
+                RoomSession& w = *r->workers.front();
                 bool done = false;
                 for (Outgoing& o : w.take()) {
                     switch (o.kind) {
@@ -1031,7 +483,7 @@ struct Server::Impl {
             }
             Conn* p = r->publisher;
             if (p && p->throttled && p->worker &&
-                p->worker->backlog() < static_cast<std::int64_t>(2 * p->format.sample_rate)) {
+                p->worker->backlog() < throttle_samples(opt.throttle_resume_seconds, p->format)) {
                 p->throttled = false;
                 lws_rx_flow_control(p->wsi, 1);
             }
@@ -1089,15 +541,16 @@ struct Server::Impl {
                 wire::parse_control(text, wire::Sender::Viewer, opt.max_message);
             if (std::holds_alternative<wire::RequestIntra>(m)) {
                 const auto now = SteadyClock::now();
-                if (now - c.last_intra_request > std::chrono::milliseconds(500) && c.room &&
-                    c.room->newest()) {
+                if (now - c.last_intra_request >
+                        std::chrono::duration<double>(opt.intra_request_interval_seconds) &&
+                    c.room && c.room->newest()) {
                     c.last_intra_request = now;
                     c.room->newest()->post(Incoming(Incoming::Kind::Intra));
                 }
             }
             return;
         }
-        RoomWorker* w = c.worker;
+        RoomSession* w = c.worker;
         if (!w) throw wire::WireError(wire::kClosePolicy, "the room has no encoder");
         if (c.rx_binary) {
             const wire::MediaView v =
@@ -1108,11 +561,11 @@ struct Server::Impl {
             in.kind = Incoming::Kind::Audio;
             in.samples = wire::check_publish_audio(v.payload, c.format);
             if (c.format.audio == wire::PublishAudio::Opus)
-                in.samples = in.samples * static_cast<std::size_t>(c.format.sample_rate) / 48000;
+                in.samples = in.samples * static_cast<std::size_t>(c.format.sample_rate) /
+                             static_cast<std::size_t>(codec::kClockRate);
             in.audio.assign(v.payload.begin(), v.payload.end());
             w->post(std::move(in));
-            if (!c.throttled &&
-                w->backlog() > static_cast<std::int64_t>(10 * c.format.sample_rate)) {
+            if (!c.throttled && w->backlog() > throttle_samples(opt.throttle_seconds, c.format)) {
                 c.throttled = true;
                 lws_rx_flow_control(c.wsi, 0);
             }
@@ -1234,8 +687,8 @@ struct Server::Impl {
                 return;
             }
             room.publisher = c;
-            room.workers.push_back(std::make_unique<RoomWorker>(
-                opt, room.name, pre_skip, room.clock, [ctx = ctx] { lws_cancel_service(ctx); }));
+            room.workers.push_back(
+                sessions->start(room.name, room.clock, [ctx = ctx] { lws_cancel_service(ctx); }));
             c->worker = room.workers.back().get();
             if (room.workers.size() == 1) room.state = wire::PublisherState::Idle;
             push(*c, text_message(hello(room, Conn::Role::Publish)));
@@ -1368,9 +821,11 @@ struct Server::Impl {
     }
 };
 
-Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
+Server::Server(ServerOptions options, std::shared_ptr<SessionFactory> sessions)
+    : impl_(std::make_unique<Impl>()) {
     Impl& m = *impl_;
     m.opt = std::move(options);
+    m.sessions = std::move(sessions);
     const ServerOptions& o = m.opt;
     if (o.publish_token.empty()) throw std::invalid_argument("the publish token is empty");
     if (o.port < 0 || o.port > 65535) throw std::invalid_argument("bad port");
@@ -1379,11 +834,11 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
     if (o.max_message < wire::kMinMaxMessage)
         throw std::invalid_argument("max_message must be at least " +
                                     std::to_string(wire::kMinMaxMessage));
+    if (!m.sessions) throw std::invalid_argument("no session factory");
     if (!(o.viewer_queue_seconds > 0) || !(o.viewer_timeout_seconds > 0) ||
-        !(o.intra_seconds > 0) || !(o.fps > 0) || o.lookahead_seconds < 0 ||
-        o.recognizer.stability_lag_seconds < 0 || !(o.recognizer.decision_interval_seconds > 0) ||
-        !(o.max_wait_seconds >= 0) || !(o.handshake_timeout_seconds > 0) ||
-        (o.mouth_estimator != "auto" && o.mouth_estimator != "on" && o.mouth_estimator != "off"))
+        !(o.handshake_timeout_seconds > 0) || o.write_budget_bytes == 0 ||
+        !(o.intra_request_interval_seconds >= 0) || !(o.throttle_seconds > 0) ||
+        !(o.throttle_resume_seconds >= 0) || o.throttle_resume_seconds > o.throttle_seconds)
         throw std::invalid_argument("bad live settings");
     for (const auto& [room, token] : o.view_tokens)
         if (!wire::valid_room_name(room) || token.empty())
@@ -1394,7 +849,7 @@ Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {
         if (ec || !std::filesystem::is_directory(m.web_root))
             throw std::runtime_error(o.web_root.string() + ": not a directory");
     }
-    m.pre_skip = OpusAudioEncoder(live_speech_options(o, "en").opus).pre_skip();
+    m.stream = m.sessions->stream();
     live::quiet_libwebsockets();
 
     m.protocols[0].name = wire::kSubprotocol;
@@ -1449,7 +904,7 @@ Server::~Server() {
     stop();
     if (impl_->thread.joinable()) impl_->thread.join();
     Impl& m = *impl_;
-    // The encoder threads end first (they wake the context), then the connections.
+    // The sessions end first (their threads wake the context), then the connections.
     for (auto& c : m.conns) c->worker = nullptr;
     for (auto& [name, r] : m.rooms) r->workers.clear();
     m.stopping = true;
@@ -1483,4 +938,4 @@ ServerStats Server::stats() const {
     return impl_->stats;
 }
 
-}  // namespace facecast::encoder
+}  // namespace facecast::live

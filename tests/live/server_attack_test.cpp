@@ -10,7 +10,7 @@
 #include <thread>
 #include <vector>
 
-#include "facecast/encoder/server.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/live/client.hpp"
 #include "live_server.hpp"
 
