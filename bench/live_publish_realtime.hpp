@@ -12,6 +12,7 @@
 
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
+#include "facecast/live/pace.hpp"
 
 namespace facecast::bench {
 
@@ -35,7 +36,8 @@ inline void publish_realtime(live::Client& pub, const std::vector<float>& pcm,
     const auto t0 = Clock::now() + std::chrono::milliseconds(50);
     for (std::size_t k = 0; k < entered.size(); ++k) {
         const std::size_t at = k * kRealtimeChunk, n = std::min(kRealtimeChunk, pcm.size() - at);
-        std::this_thread::sleep_until(t0 + std::chrono::microseconds((at + n) * 1000000 / 16000));
+        // A microphone's chunk leaves once it has all been spoken: paced to its end.
+        live::pace_until(t0, static_cast<std::int64_t>(at + n), 16000);
         const std::vector<std::uint8_t> b =
             wire::encode_pcm(std::span(pcm).subspan(at, n), wire::PublishAudio::PcmS16le);
         entered[k] = Clock::now();

@@ -6,6 +6,7 @@ find_package(libwebsockets CONFIG REQUIRED)
 add_library(facecast_live
   src/client.cpp
   src/lws_log.cpp
+  src/pace.cpp
   src/room_session.cpp
   src/server.cpp
   src/url.cpp

@@ -12,6 +12,7 @@
 #include "facecast/cli/args.hpp"
 #include "facecast/formats/audio.hpp"
 #include "facecast/live/client.hpp"
+#include "facecast/live/pace.hpp"
 
 namespace {
 
@@ -137,7 +138,7 @@ int publish(const Args& a) {
         if (pcm.empty()) break;
         const std::vector<std::uint8_t> payload = wire::encode_pcm(pcm, start.audio);
         if (a.realtime) {
-            std::this_thread::sleep_until(t0 + std::chrono::microseconds(sent * 1000000 / kRate));
+            live::pace_until(t0, sent, kRate);
         } else {
             client.wait_unsent_below(256 * 1024);
         }

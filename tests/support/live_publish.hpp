@@ -20,6 +20,7 @@
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
+#include "facecast/live/pace.hpp"
 
 namespace facecast::test {
 
@@ -61,8 +62,7 @@ inline void publish_pcm(live::Client& pub, const std::vector<float>& pcm, double
     for (std::size_t at = 0; at < pcm.size(); at += chunk) {
         const std::size_t n = std::min(chunk, pcm.size() - at);
         if (speed > 0)
-            std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<std::int64_t>(
-                                                   at * 1e6 / 16000 / speed)));
+            live::pace_until(t0, static_cast<std::int64_t>(at), 16000, speed);
         else
             pub.wait_unsent_below(128 * 1024);
         pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
