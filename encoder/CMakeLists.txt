@@ -1,5 +1,6 @@
 # encoder/: speech -> phones -> visemes -> FAPs (dominance model) -> FBA + Opus, and the live
-# server. Depends on codec/ and formats/.
+# session a room of live/'s server runs. Depends on codec/, formats/ and live/ (the session
+# interface).
 find_package(PkgConfig REQUIRED)
 # Debian's sphinxbase.pc names /usr/include/sphinxbase, which does not exist (the headers are
 # under the multiarch directory); an IMPORTED_TARGET would refuse it, so keep the paths that do.
@@ -11,15 +12,11 @@ foreach(dir IN LISTS POCKETSPHINX_INCLUDE_DIRS)
   endif()
 endforeach()
 pkg_check_modules(ESPEAK REQUIRED IMPORTED_TARGET espeak-ng)
-pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
-pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 pkg_check_modules(OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
-find_package(libwebsockets CONFIG REQUIRED)
 
 add_library(facecast_encoder
-  src/audio.cpp
   src/espeak_synth.cpp
   src/pocketsphinx_recognizer.cpp
   src/opus_audio_encoder.cpp
@@ -33,15 +30,15 @@ add_library(facecast_encoder
   src/plot.cpp
   src/evaluation.cpp
   src/pipeline.cpp
-  src/server.cpp
+  src/live_session.cpp
 )
 add_library(facecast::encoder ALIAS facecast_encoder)
 target_include_directories(facecast_encoder PUBLIC include PRIVATE src /usr/include/stb)
 target_include_directories(facecast_encoder SYSTEM PRIVATE ${POCKETSPHINX_EXISTING_INCLUDE_DIRS})
 target_link_libraries(facecast_encoder
-  PUBLIC facecast::codec facecast::formats
-  PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::SNDFILE PkgConfig::SOXR PkgConfig::OPUS PkgConfig::STB
-          nlohmann_json::nlohmann_json websockets_shared)
+  PUBLIC facecast::codec facecast::formats facecast::live
+  PRIVATE ${POCKETSPHINX_LINK_LIBRARIES} PkgConfig::ESPEAK PkgConfig::OPUS PkgConfig::STB
+          nlohmann_json::nlohmann_json)
 # The shipped models (dominance parameters, the mouth estimator) go into the build tree's data
 # folder, which mirrors the installed one (data_dir.hpp): found beside the executables at run
 # time, never through a path compiled in. Copied at configure time, again whenever one changes.
@@ -61,7 +58,9 @@ find_package(Threads REQUIRED)
 add_executable(facecast-train-mouth tools/facecast_train_mouth.cpp)
 target_link_libraries(facecast-train-mouth PRIVATE facecast::encoder facecast::cli PkgConfig::ESPEAK Threads::Threads)
 add_executable(facecast-serve tools/facecast_serve.cpp)
-target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::cli)
+target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::live facecast::cli)
 add_executable(facecast-publish tools/facecast_publish.cpp)
-target_link_libraries(facecast-publish PRIVATE facecast::encoder facecast::cli)
+# The publisher reads a sound file and speaks the protocol: live/ and formats/, not the encoder
+# (tests/tools/publish_links_test.sh checks it links neither PocketSphinx nor espeak-ng).
+target_link_libraries(facecast-publish PRIVATE facecast::live facecast::formats facecast::cli)
 install(TARGETS facecast-encode facecast-fit facecast-train-mouth facecast-serve facecast-publish)

@@ -15,10 +15,12 @@
 #include <vector>
 
 #include "facecast/codec/fba_encoder.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
-#include "facecast/encoder/server.hpp"
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/client.hpp"
+#include "facecast/live/pace.hpp"
 
 namespace facecast::test {
 
@@ -34,7 +36,7 @@ inline std::vector<std::uint8_t> s16(std::span<const float> pcm) {
 }
 
 // Starts a session of 16-bit PCM at 16 kHz.
-inline void start_pcm(encoder::LiveClient& pub, const std::string& lang = "en") {
+inline void start_pcm(live::Client& pub, const std::string& lang = "en") {
     wire::Start st;
     st.audio = wire::PublishAudio::PcmS16le;
     st.sample_rate = 16000;
@@ -43,7 +45,7 @@ inline void start_pcm(encoder::LiveClient& pub, const std::string& lang = "en") 
 }
 
 // Sends the whole 100 ms messages of pcm[from, to) at once, each stamped with its place in pcm.
-inline void send_pcm(encoder::LiveClient& pub, std::span<const float> pcm, std::size_t from,
+inline void send_pcm(live::Client& pub, std::span<const float> pcm, std::size_t from,
                      std::size_t to) {
     for (std::size_t at = from; at + 1600 <= to; at += 1600)
         pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
@@ -52,7 +54,7 @@ inline void send_pcm(encoder::LiveClient& pub, std::span<const float> pcm, std::
 
 // Streams pcm (16 kHz) as one session: start, 100 ms messages, stop. speed: times real time
 // (0: as fast as the server takes it).
-inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm, double speed = 0,
+inline void publish_pcm(live::Client& pub, const std::vector<float>& pcm, double speed = 0,
                         const std::string& lang = "en") {
     start_pcm(pub, lang);
     const std::size_t chunk = 1600;
@@ -60,8 +62,7 @@ inline void publish_pcm(encoder::LiveClient& pub, const std::vector<float>& pcm,
     for (std::size_t at = 0; at < pcm.size(); at += chunk) {
         const std::size_t n = std::min(chunk, pcm.size() - at);
         if (speed > 0)
-            std::this_thread::sleep_until(t0 + std::chrono::microseconds(static_cast<std::int64_t>(
-                                                   at * 1e6 / 16000 / speed)));
+            live::pace_until(t0, static_cast<std::int64_t>(at), 16000, speed);
         else
             pub.wait_unsent_below(128 * 1024);
         pub.send_binary(wire::encode_publish_audio(static_cast<std::int64_t>(at) * 3,
