@@ -59,8 +59,4 @@ add_executable(facecast-train-mouth tools/facecast_train_mouth.cpp)
 target_link_libraries(facecast-train-mouth PRIVATE facecast::encoder facecast::cli PkgConfig::ESPEAK Threads::Threads)
 add_executable(facecast-serve tools/facecast_serve.cpp)
 target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::live facecast::cli)
-add_executable(facecast-publish tools/facecast_publish.cpp)
-# The publisher reads a sound file and speaks the protocol: live/ and formats/, not the encoder
-# (tests/tools/publish_links_test.sh checks it links neither PocketSphinx nor espeak-ng).
-target_link_libraries(facecast-publish PRIVATE facecast::live facecast::formats facecast::cli)
-install(TARGETS facecast-encode facecast-fit facecast-train-mouth facecast-serve facecast-publish)
+install(TARGETS facecast-encode facecast-fit facecast-train-mouth facecast-serve)

@@ -14,3 +14,9 @@ add_library(facecast_live
 add_library(facecast::live ALIAS facecast_live)
 target_include_directories(facecast_live PUBLIC include PRIVATE src)
 target_link_libraries(facecast_live PUBLIC facecast::codec facecast::formats PRIVATE websockets_shared)
+
+add_executable(facecast-publish tools/facecast_publish.cpp)
+# The publisher reads a sound file and speaks the protocol: live/ and formats/, not the encoder
+# (tests/tools/publish_links_test.sh checks it links neither PocketSphinx nor espeak-ng).
+target_link_libraries(facecast-publish PRIVATE facecast::live facecast::formats facecast::cli)
+install(TARGETS facecast-publish)
