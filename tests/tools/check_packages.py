@@ -25,7 +25,7 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 COMMANDS = ("cmake ninja g++ pkg-config emcc node npm chromium espeak-ng ffmpeg ffprobe "
             "xvfb-run xauth clang clang++ gzip zstd time dpkg-shlibdeps").split()
-SCANNED = ("encoder", "live", "player", "formats", "codec", "conformance", "bench", "tests", "web/test",
+SCANNED = ("encoder", "live", "heads", "player", "formats", "codec", "conformance", "bench", "tests", "web/test",
            "web/build.sh", "build.sh")
 
 
