@@ -19,6 +19,7 @@ find_package(nlohmann_json 3 CONFIG REQUIRED)
 add_library(facecast_encoder
   src/espeak_synth.cpp
   src/pocketsphinx_recognizer.cpp
+  src/pocketsphinx_support.cpp
   src/opus_audio_encoder.cpp
   src/mouth_estimator.cpp
   src/gcin_voice.cpp
