@@ -22,6 +22,7 @@ add_library(facecast_encoder
   src/pocketsphinx_support.cpp
   src/opus_audio_encoder.cpp
   src/mouth_estimator.cpp
+  src/mouth_fusion.cpp
   src/gcin_voice.cpp
   src/pinyin_alignment.cpp
   src/visemes.cpp
