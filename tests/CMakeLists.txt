@@ -88,10 +88,13 @@ facecast_test(facecast_player_tests
     player/av_sync_test.cpp
     player/window_context_test.cpp
   LIBS facecast::player facecast::heads)
-# The window tests, under an X server without a screen.
+# The window tests, under an X server without a screen. Two `xvfb-run -a` started at once can
+# both take the first free display and one then talks to the other's server, which goes away
+# with it ("Failed to open display :99", seen in CI): the tests with an X server hold one lock.
 add_test(NAME facecast_window_contexts
   COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")
-set_tests_properties(facecast_window_contexts PROPERTIES LABELS window TIMEOUT 60)
+set_tests_properties(facecast_window_contexts PROPERTIES LABELS window TIMEOUT 60
+  RESOURCE_LOCK x_server)
 # live/: its client's URL parser, the server (with the encoder's session, so this binary links
 # both), and the player following a live room of the real server (the player itself never links
 # the encoder).
@@ -117,7 +120,8 @@ set_tests_properties(facecast_publish_links_cli PROPERTIES LABELS "unit;cli")
 add_test(NAME facecast_play_live_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_play_live_test.sh $<TARGET_FILE:facecast-serve>
           $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)
-set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180)
+set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180
+  RESOURCE_LOCK x_server)  # its window player runs under xvfb-run -a (see above)
 # facecast-play reads heads and links no Draco encoder (formats' head_writer is apart).
 add_test(NAME facecast_play_links_no_encoder_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/play_links_no_encoder_test.sh $<TARGET_FILE:facecast-play>
