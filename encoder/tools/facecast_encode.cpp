@@ -120,8 +120,13 @@ Args parse(int argc, char** argv) {
     if (a.say.empty() == a.input.empty()) throw UsageError("give either IN.wav or --say \"text\"");
     if (!a.say.empty() && !a.text.empty())
         throw UsageError("--text aligns a recording; --say needs no recording");
-    if (a.recognizer == "words" && a.word_lm.empty() && !a.model.empty())
-        throw UsageError("--recognizer words needs --word-lm for a model other than the default");
+    // Without --word-lm, words are English words (the default model) or Mandarin syllables (the
+    // default model and dictionary): another model, or Mandarin with another dictionary, would
+    // otherwise get English words silently.
+    if (a.recognizer == "words" && a.word_lm.empty() &&
+        (!a.model.empty() || (a.lang == "zh" && !a.dict.empty())))
+        throw UsageError(
+            "--recognizer words needs --word-lm for a model or dictionary other than the default");
     if (a.recognizer == "phones" && !a.word_lm.empty())
         throw UsageError("--word-lm is for --recognizer words, not phones");
     return a;

@@ -52,6 +52,8 @@ awk -F'\t' 'NR == 1 && $3 != 1 { exit 1 } $3 > 14 { t = 1 } END { exit !t }' "$t
 cmp -s "$t/zhsyl.tsv" "$t/zhph.tsv" && bad "--recognizer phones gave the visemes of syllable recognition"
 "$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --model /usr/share/pocketsphinx/model/en-us/en-us 2> /dev/null; [ $? -eq 2 ] \
   && ok "--recognizer words for another model without --word-lm: usage" || bad "words for --model"
+"$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --lang zh --dict /usr/share/pocketsphinx/model/en-us/cmudict-en-us.dict 2> /dev/null; [ $? -eq 2 ] \
+  && ok "--recognizer words for zh with another dictionary: usage" || bad "words for zh --dict"
 one_line_error "$ENC" "$WAV" -o "$t/x.ogg" --word-lm /no/such.lm.bin && ok "a missing --word-lm: one line, exit 1" || bad "missing --word-lm: $(cat "$t/err")"
 TEXT=$(grep -i "0870" /usr/share/pocketsphinx/test/data/librivox/transcription | sed 's/ *(.*//')
 "$ENC" "$WAV" --text "$TEXT" -o "$t/aligned.ogg" --quiet && ok "aligned to its transcript" || bad "--text"
