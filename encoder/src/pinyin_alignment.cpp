@@ -221,6 +221,14 @@ void write_uniform_syllable_lm(const std::filesystem::path& path,
 
 namespace {
 
+// Aligned phones named as the pinyin initials, finals and codas of their syllables.
+void name_phones_as_pinyin(PocketSphinxOptions& options) {
+    options.phone_set = PhoneSet::Pinyin;
+    options.phone_labels = [](std::string_view word, std::span<const std::string>) {
+        return pinyin_phone_labels(word);
+    };
+}
+
 // The word model of syllable recognition: a dictionary and a uniform unigram model of every
 // syllable, in temporary files that PocketSphinx has read once the recognizer is made.
 struct SyllableModelFiles {
@@ -241,10 +249,7 @@ std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOpt
     options.dictionary = files.dictionary.path();
     options.word_lm = files.lm.path();
     options.transcript.reset();
-    options.phone_set = PhoneSet::Pinyin;
-    options.phone_labels = [](std::string_view word, std::span<const std::string>) {
-        return pinyin_phone_labels(word);
-    };
+    name_phones_as_pinyin(options);
     return make_pocketsphinx_recognizer(options);
 }
 
@@ -262,10 +267,7 @@ std::unique_ptr<PhoneRecognizer> make_pinyin_aligned_recognizer(std::string_view
     options.dictionary = dictionary.path();
     options.transcript = transcript;
     options.word_lm.clear();
-    options.phone_set = PhoneSet::Pinyin;
-    options.phone_labels = [](std::string_view word, std::span<const std::string>) {
-        return pinyin_phone_labels(word);
-    };
+    name_phones_as_pinyin(options);
     return make_pocketsphinx_recognizer(options);
 }
 
