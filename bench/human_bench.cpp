@@ -27,6 +27,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -54,7 +55,19 @@ using namespace facecast::encoder;
 
 constexpr const char* kUsage =
     "usage: facecast-bench-human [--model FILE] [--gcin DIR] [--librivox DIR] [--sentences N]\n"
-    "                            [--seed N] [--threads N] [--no-english] [--no-mandarin]\n";
+    "                            [--seed N] [--threads N] [--no-english] [--no-mandarin]\n"
+    "                            [--word-arg -NAME=VALUE]...\n"
+    "  --librivox DIR: any folder of English WAVs with a PocketSphinx-style transcription file\n"
+    "  (\"words (ID)\" lines, ID.wav beside it); --word-arg: a PocketSphinx option for the English\n"
+    "  word search (e.g. -maxhmmpf=1500), to compare settings on development speakers.\n";
+
+// The English word search, facecast-encode's English default, with extra options.
+PocketSphinxOptions english_words(std::vector<std::pair<std::string, std::string>> extra) {
+    PocketSphinxOptions w;
+    w.word_lm = kEnglishWordLm;
+    w.extra_args = std::move(extra);
+    return w;
+}
 
 struct Options {
     std::string model;
@@ -64,6 +77,7 @@ struct Options {
     unsigned seed = 13;
     int threads = 2;
     bool english = true, mandarin = true;
+    PocketSphinxOptions words = english_words({});
 };
 
 constexpr std::size_t kBackends = 8;
@@ -129,7 +143,7 @@ std::vector<MouthClass> speech_silence(std::span<const float> x, MouthClass spee
 }
 
 Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<const MouthModel>& mp,
-               bool english, MouthClass commonest) {
+               bool english, MouthClass commonest, const PocketSphinxOptions& english_search) {
     Tally t;
     const auto frames =
         static_cast<std::int64_t>((u.audio.size() + kMouthFrameSamples - 1) / kMouthFrameSamples);
@@ -147,9 +161,7 @@ Tally evaluate(const Utt& u, const MouthModel& model, const std::shared_ptr<cons
     const PhoneSet word_set = english ? PhoneSet::Arpabet : PhoneSet::Pinyin;
     PhoneSequence words;
     if (english) {
-        PocketSphinxOptions w;
-        w.word_lm = kEnglishWordLm;
-        words = recognize(u.audio, w);
+        words = recognize(u.audio, english_search);
     } else {
         words = recognize_all(*make_pinyin_syllable_recognizer(), u.audio);
     }
@@ -189,7 +201,8 @@ MouthClass commonest_speech(const std::vector<Utt>& utts) {
 
 // Real-time factors of what facecast-encode runs, one utterance at a time on one thread.
 template <typename Speakers>
-void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthModel>& model) {
+void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthModel>& model,
+                 const PocketSphinxOptions& english_search) {
     struct Path {
         const char* name;
         bool english;
@@ -204,17 +217,14 @@ void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthMode
                                                 MouthFusion::Gaps);
          }},
         {"English default: word recognition (d)", true,
-         [&] {
-             PocketSphinxOptions w;
-             w.word_lm = kEnglishWordLm;
-             return make_pocketsphinx_recognizer(w);
-         }},
+         [&] { return make_pocketsphinx_recognizer(english_search); }},
     };
     std::printf(
         "### Speed (one thread; the recognizer made once per speaker, its load time apart)\n\n");
     std::printf(
-        "| path | speaker | audio (s) | load (s) | real-time factor (median of utterances) |\n");
-    std::printf("|---|---|---:|---:|---:|\n");
+        "| path | speaker | audio (s) | load (s) | real-time factor (median of utterances) | CPU "
+        "time / audio (all utterances) |\n");
+    std::printf("|---|---|---:|---:|---:|---:|\n");
     for (const Path& p : paths)
         for (const auto& s : speakers) {
             if (s.english != p.english) continue;
@@ -223,6 +233,8 @@ void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthMode
             const double load = seconds_since(t0);
             std::vector<double> rtf;
             double audio = 0;
+            // CPU time, which other processes on a loaded machine do not inflate (one thread).
+            const std::clock_t cpu0 = std::clock();
             for (const Utt& u : s.utts) {
                 const auto t = std::chrono::steady_clock::now();
                 (void)recognize_all(*r, u.audio);
@@ -230,8 +242,9 @@ void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthMode
                 rtf.push_back(seconds_since(t) / a);
                 audio += a;
             }
-            std::printf("| %s | %s | %.1f | %.2f | %.3f |\n", p.name, s.name.c_str(), audio, load,
-                        median(rtf));
+            const double cpu = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
+            std::printf("| %s | %s | %.1f | %.2f | %.3f | %.3f |\n", p.name, s.name.c_str(), audio,
+                        load, median(rtf), audio > 0 ? cpu / audio : 0.0);
         }
     std::printf("\n");
 }
@@ -312,7 +325,7 @@ int run(const Options& o) {
         Tally t;
         std::mutex mu;
         cli::parallel_for(s.utts.size(), o.threads, [&](std::size_t i) {
-            const Tally one = evaluate(s.utts[i], *model, model, s.english, common);
+            const Tally one = evaluate(s.utts[i], *model, model, s.english, common, o.words);
             std::lock_guard<std::mutex> l(mu);
             t.frames += one.frames;
             for (std::size_t b = 0; b < kBackends; ++b)
@@ -346,7 +359,7 @@ int run(const Options& o) {
                         tallies[s].a[b].table().c_str());
         }
     std::printf("\n");
-    print_speed(speakers, model);
+    print_speed(speakers, model, o.words);
     return 0;
 }
 
@@ -373,6 +386,14 @@ int main(int argc, char** argv) {
                 o.english = false;
             else if (args.is("--no-mandarin"))
                 o.mandarin = false;
+            else if (args.is("--word-arg")) {
+                const std::string v = args.value();
+                const auto eq = v.find('=');
+                if (eq == std::string::npos || eq == 0 || v[0] != '-')
+                    throw facecast::cli::UsageError("--word-arg takes -NAME=VALUE, not '" + v +
+                                                    "'");
+                o.words.extra_args.emplace_back(v.substr(0, eq), v.substr(eq + 1));
+            }
             else if (args.is_option())
                 args.unknown();
             else

@@ -401,6 +401,7 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         set_option(c, "-dict", options_.dictionary.string());
         set_option(c, "-bestpath", "yes");  // PocketSphinx's defaults, as set aside above
         set_option(c, "-maxhmmpf", std::to_string(options_.word_max_hmms_per_frame));
+        set_option(c, "-fwdflat", options_.word_second_pass ? "yes" : "no");
     } else {
         set_option(c, "-allphone", options_.phone_lm.string());
         set_option(c, "-allphone_ci", options_.context_dependent ? "no" : "yes");

@@ -143,6 +143,11 @@ struct PocketSphinxOptions {
     // time (RTF 0.316 -> 0.165 on a loaded machine), 1500 too, 1000 lost 0.9 points; 2000
     // keeps a margin. extra_args reach the word search (and not the aligner).
     int word_max_hmms_per_frame = 2000;
+    // PocketSphinx's second, flat-lexicon pass over the first pass's words (-fwdflat), on as
+    // PocketSphinx has it. Off, on the development speakers (cards, goforward, tidigits' dhd):
+    // agreement 94.8% -> 94.9% in 0.8 of the CPU time; then once on the held-out librivox
+    // reader: 90.2% -> 86.9% (RTF 0.107 -> 0.091), so it stays on (bench/RESULTS.md).
+    bool word_second_pass = true;
     int align_window_words = 0;  // words per utterance grammar; 0: from max utterance
 
     // Streaming (see above). stability_lag_seconds <= 0: only ended utterances are final.
