@@ -36,3 +36,9 @@ target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecas
 # Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader).
 add_executable(facecast-bench-human human_bench.cpp)
 target_link_libraries(facecast-bench-human PRIVATE facecast::encoder facecast::cli Threads::Threads)
+
+# The face besides the mouth: bits per FAP group, blink statistics.
+add_executable(facecast-bench-nonverbal nonverbal_bench.cpp)
+target_link_libraries(facecast-bench-nonverbal PRIVATE facecast::encoder facecast::cli)
+target_compile_definitions(facecast-bench-nonverbal PRIVATE
+  FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")

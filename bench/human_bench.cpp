@@ -27,8 +27,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <ctime>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -58,7 +58,8 @@ constexpr const char* kUsage =
     "                            [--seed N] [--threads N] [--no-english] [--no-mandarin]\n"
     "                            [--word-arg -NAME=VALUE]...\n"
     "  --librivox DIR: any folder of English WAVs with a PocketSphinx-style transcription file\n"
-    "  (\"words (ID)\" lines, ID.wav beside it); --word-arg: a PocketSphinx option for the English\n"
+    "  (\"words (ID)\" lines, ID.wav beside it); --word-arg: a PocketSphinx option for the "
+    "English\n"
     "  word search (e.g. -maxhmmpf=1500), to compare settings on development speakers.\n";
 
 // The English word search, facecast-encode's English default, with extra options.
@@ -393,8 +394,7 @@ int main(int argc, char** argv) {
                     throw facecast::cli::UsageError("--word-arg takes -NAME=VALUE, not '" + v +
                                                     "'");
                 o.words.extra_args.emplace_back(v.substr(0, eq), v.substr(eq + 1));
-            }
-            else if (args.is_option())
+            } else if (args.is_option())
                 args.unknown();
             else
                 throw facecast::cli::UsageError("unknown argument '" + args.arg() + "'");

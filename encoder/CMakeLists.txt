@@ -31,6 +31,8 @@ add_library(facecast_encoder
   src/training.cpp
   src/plot.cpp
   src/evaluation.cpp
+  src/prosody.cpp
+  src/nonverbal.cpp
   src/pipeline.cpp
   src/live_session.cpp
 )

@@ -69,6 +69,7 @@ facecast_test(facecast_encoder_tests
     encoder/fitting_test.cpp
     encoder/evaluation_test.cpp
     encoder/pipeline_test.cpp
+    encoder/nonverbal_test.cpp
   LIBS facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 # The command-line tools, run as a user would.

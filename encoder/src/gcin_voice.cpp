@@ -8,6 +8,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/prosody.hpp"
 #include "facecast/encoder/visemes.hpp"
 
 namespace facecast::encoder {
@@ -137,15 +138,7 @@ std::vector<FrameInfo> analyse(std::span<const float> x) {
         FrameInfo& f = out[static_cast<std::size_t>(k)];
         f.db = 10 * std::log10(std::max(e / kWindow, 1e-9));
         if (e <= 1e-10) continue;
-        for (int lag = 32; lag <= 200; ++lag) {
-            double r = 0, a = 0, b = 0;
-            for (int i = 0; i + lag < kWindow; ++i) {
-                r += w[static_cast<std::size_t>(i)] * w[static_cast<std::size_t>(i + lag)];
-                a += w[static_cast<std::size_t>(i)] * w[static_cast<std::size_t>(i)];
-                b += w[static_cast<std::size_t>(i + lag)] * w[static_cast<std::size_t>(i + lag)];
-            }
-            if (a > 0 && b > 0) f.voicing = std::max(f.voicing, r / std::sqrt(a * b));
-        }
+        f.voicing = autocorrelation_peak(w, 32, 200).value;
     }
     return out;
 }

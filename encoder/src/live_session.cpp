@@ -349,7 +349,7 @@ class RoomWorker final : public live::RoomSession {
         const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRecognizerRate);
         FaceEncoder face(PhoneSet::Espeak, live_face_options(opt_, s.lang));
         OpusAudioEncoder opus;
-        face.push(syn.phones);
+        push_spoken(face, pcm, kRecognizerRate, syn.phones);
         face.finish();
         std::vector<OpusPacket> audio = opus.push(pcm);
         const std::vector<OpusPacket> last = opus.finish();

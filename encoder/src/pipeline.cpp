@@ -30,18 +30,37 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
         targets.min[i] = static_cast<int>(std::floor(lo));
         targets.max[i] = static_cast<int>(std::ceil(hi));
     }
+    // The non-verbal FAPs: their own ranges, and an expression's shift of the mouth's.
+    codec::FapMask nonverbal_only;
+    if (o.low_level && o.nonverbal.enabled) {
+        const codec::UsedRanges nv = nonverbal_ranges(o.nonverbal.expression);
+        for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
+            const auto i = static_cast<std::size_t>(fap);
+            if (!nv.present.test(i)) continue;
+            if (!targets.present.test(i)) {
+                nonverbal_only.set(i);
+                targets.present.set(i);
+                targets.min[i] = nv.min[i];
+                targets.max[i] = nv.max[i];
+            } else {
+                targets.min[i] += nv.min[i];
+                targets.max[i] += nv.max[i];
+            }
+        }
+    }
     if (o.error_percent > 0)
         f.steps = codec::steps_for_error(targets, o.error_percent, o.fap_quant);
-    for (int fap : params.faps) {
+    for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
         const auto i = static_cast<std::size_t>(fap);
+        if (!targets.present.test(i)) continue;
         const int step =
             std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
-        // Values stay within the targets' span; a frame-to-frame step rarely takes more than a
-        // third of it, and a larger one widens the bounds at an intra frame
-        // (OverflowPolicy::Intra).
+        // Values stay within the targets' span; a frame-to-frame step of the mouth rarely takes
+        // more than a third of it, and a larger one widens the bounds at an intra frame
+        // (OverflowPolicy::Intra). A blink or a saccade crosses its whole span in a frame.
         const int span = targets.max[i] - targets.min[i];
-        f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -span / 3 - step,
-                       span / 3 + step};
+        const int delta = nonverbal_only.test(i) ? span : span / 3;
+        f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -delta - step, delta + step};
     }
     return f;
 }
@@ -54,6 +73,7 @@ struct FaceEncoder::Impl {
     VisemeMapper mapper;
     codec::FbaEncoderOptions fba_opt;
     codec::FbaEncoder fba;
+    NonVerbalModel nonverbal;
     std::vector<VisemeSegment> visemes;
     std::vector<FacePlane> ready;
     bool finished = false;
@@ -65,7 +85,8 @@ struct FaceEncoder::Impl {
           model(params, o.model),
           mapper(ps, o.viseme_set),
           fba_opt(face_fba_options(params, o)),
-          fba(fba_opt) {}
+          fba(fba_opt),
+          nonverbal(o.nonverbal, o.model.fps) {}
 
     // The model's open segments: the viseme the mapper holds back (it may still grow), and
     // with settle_on_heard the one the recognizer hears after it (or, with nothing heard, the
@@ -99,14 +120,15 @@ struct FaceEncoder::Impl {
 
     void code_frames() {
         for (codec::TrackFrame& tf : model.take_frames()) {
+            if (opt.low_level) nonverbal.apply(tf.number, tf.faps);
             codec::FapFrame f = tf.faps;
             if (!opt.low_level)
                 for (int fap : params.faps) f.clear(fap);
             if (opt.symmetric)
-                for (int fap : params.faps) {
+                for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
                     const int left = codec::symmetric_counterpart(fap);
-                    // The model's targets are alike on both sides; leave the right one to the
-                    // decoder's fill where this frame agrees.
+                    // The model's targets (and the non-verbal motion) are alike on both sides;
+                    // leave the right one to the decoder's fill where this frame agrees.
                     if (left != 0 && left < fap && f.has(left) && f.has(fap) &&
                         f.value(left) == f.value(fap))
                         f.clear(fap);
@@ -143,6 +165,14 @@ void FaceEncoder::push(const PhoneSequence& phones, const std::optional<PhoneSeg
     m.code_frames();
 }
 
+void FaceEncoder::push_prosody(std::span<const ProsodyFrame> frames) {
+    impl_->nonverbal.push_prosody(frames);
+}
+
+void FaceEncoder::set_expression(const ExpressionChoice& expression) {
+    impl_->nonverbal.set_expression(expression);
+}
+
 void FaceEncoder::finish() {
     Impl& m = *impl_;
     if (m.finished) return;
@@ -166,14 +196,26 @@ const DominanceParams& FaceEncoder::params() const { return impl_->params; }
 const codec::FbaEncoderOptions& FaceEncoder::fba_options() const { return impl_->fba_opt; }
 double FaceEncoder::fps() const { return impl_->opt.model.fps; }
 
+void push_spoken(FaceEncoder& face, std::span<const float> pcm, int sample_rate,
+                 const PhoneSequence& phones) {
+    ProsodyTracker prosody(sample_rate);
+    face.push_prosody(prosody.push(pcm));
+    face.push_prosody(prosody.finish());
+    face.push(phones);
+}
+
 struct SpeechEncoder::Impl {
     std::unique_ptr<PhoneRecognizer> recognizer;
     FaceEncoder face;
     OpusAudioEncoder opus;
+    ProsodyTracker prosody;
     Output out;
 
     Impl(std::unique_ptr<PhoneRecognizer> r, const SpeechEncoderOptions& o)
-        : recognizer(std::move(r)), face(recognizer->phone_set(), o.face), opus(o.opus) {}
+        : recognizer(std::move(r)),
+          face(recognizer->phone_set(), o.face),
+          opus(o.opus),
+          prosody(recognizer->sample_rate()) {}
 
     void feed(PhoneSequence phones, const std::optional<PhoneSegment>& heard = std::nullopt) {
         face.push(phones, heard);
@@ -200,12 +242,14 @@ void SpeechEncoder::push(std::span<const float> pcm) {
     Impl& m = *impl_;
     m.recognizer->push(pcm);
     for (OpusPacket& p : m.opus.push(pcm)) m.out.audio.push_back(std::move(p));
+    m.face.push_prosody(m.prosody.push(pcm));           // before the phones of the same audio
     PhoneSequence phones = m.recognizer->take_final();  // before heard(), which follows it
     m.feed(std::move(phones), m.recognizer->heard());
 }
 
 void SpeechEncoder::finish() {
     Impl& m = *impl_;
+    m.face.push_prosody(m.prosody.finish());
     m.feed(m.recognizer->finish());
     m.face.finish();
     for (OpusPacket& p : m.opus.finish()) m.out.audio.push_back(std::move(p));

@@ -15,6 +15,7 @@
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/encoder/nonverbal.hpp"
 #include "facecast/encoder/pinyin_alignment.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/plot.hpp"
@@ -39,7 +40,8 @@ constexpr const char* kUsage =
     "                  [--lookahead SECONDS] [--params DOMINANCE.json] [--visemes-only]\n"
     "                  [--recognizer auto|words|phones] [--word-lm FILE] [--model DIR]\n"
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
-    "                  [--mouth-estimator auto|on|off] [--quiet]\n"
+    "                  [--mouth-estimator auto|on|off] [--still] [--expression NAME[:0..1]]\n"
+    "                  [--seed N] [--quiet]\n"
     "  facecast-encode --say \"text\" --lang en|zh -o OUT.ogg [same outputs and options]\n";
 
 constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
@@ -57,6 +59,7 @@ struct Args {
     double fps = 25, lookahead = 0.3;
     int fap_quant = 1;
     bool quiet = false, visemes_only = false;
+    NonVerbalOptions nonverbal;  // blinks, gaze, brows, head; --still turns them off
 };
 
 Args parse(int argc, char** argv) {
@@ -107,6 +110,17 @@ Args parse(int argc, char** argv) {
             a.visemes_only = true;
         else if (args.is("--mouth-estimator"))
             a.mouth = args.choice({"auto", "on", "off"});
+        else if (args.is("--still"))
+            a.nonverbal.enabled = false;
+        else if (args.is("--expression")) {
+            const std::string v = args.value();
+            try {
+                a.nonverbal.expression = parse_expression(v);
+            } catch (const std::invalid_argument& e) {
+                throw UsageError(std::string("--expression: ") + e.what());
+            }
+        } else if (args.is("--seed"))
+            a.nonverbal.seed = static_cast<std::uint64_t>(args.integer(0, 4294967295LL));
         else if (args.is("--quiet"))
             a.quiet = true;
         else if (args.is_option())
@@ -242,6 +256,7 @@ FaceEncoderOptions face_options(const Args& a) {
     f.model.lookahead_seconds = a.lookahead;
     f.fap_quant = a.fap_quant;
     f.low_level = !a.visemes_only;
+    f.nonverbal = a.nonverbal;
     return f;
 }
 
@@ -262,7 +277,7 @@ int encode_text(const Args& a) {
     FaceEncoder face(PhoneSet::Espeak, face_options(a));
     OpusAudioEncoder opus;
     Outputs out(a, face, opus.pre_skip());
-    face.push(syn.phones);
+    push_spoken(face, pcm, kRate, syn.phones);
     face.finish();
     std::vector<OpusPacket> audio = opus.push(pcm);
     const std::vector<OpusPacket> last = opus.finish();

@@ -5,10 +5,12 @@
 
 #include <memory>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/encoder/dominance.hpp"
+#include "facecast/encoder/nonverbal.hpp"
 #include "facecast/encoder/opus_audio_encoder.hpp"
 #include "facecast/encoder/recognizer.hpp"
 
@@ -24,6 +26,9 @@ struct FaceEncoderOptions {
     bool symmetric = true;        // leave right-side FAPs to the decoder's symmetry fill
     double intra_seconds = 2.0;   // an intra frame at least this often (late joiners start there)
     bool low_level = true;        // the jaw and lip FAPs; false = FAP 1 (visemes) alone
+    // Blinks, gaze, brows, head motion and an expression beside the mouth (nonverbal.hpp);
+    // not with low_level false. Driven by push_prosody() (SpeechEncoder pushes it) and time.
+    NonVerbalOptions nonverbal;
     // Live: settle frames on the phone the recognizer hears but has not decided yet (push()'s
     // heard), taking it as it is heard, and take the last decided viseme as complete when
     // nothing is heard; the face can then differ from the decided phones' where the recognizer
@@ -52,6 +57,11 @@ class FaceEncoder {
     // them, not decided yet, lasting at least until its end (PhoneRecognizer::heard()), which
     // holds until the next push().
     void push(const PhoneSequence& phones, const std::optional<PhoneSegment>& heard = std::nullopt);
+    // The audio's prosody (ProsodyTracker's frames from the stream's start), before the phones
+    // of the same audio: the non-verbal model reads it as the face frames reach it.
+    void push_prosody(std::span<const ProsodyFrame> frames);
+    // The expression from the next coded frame on (a live room's control).
+    void set_expression(const ExpressionChoice& expression);
     void finish();                  // no more phones
     std::vector<FacePlane> take();  // planes settled since the last take
     // After finish(): the end of the FBA stream (stuffing and the end code), as
@@ -70,6 +80,11 @@ class FaceEncoder {
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };
+
+// Speech whose phones are known (text-to-speech) into `face`: the prosody of its audio (mono, at
+// sample_rate), then its phones. The caller then calls face.finish().
+void push_spoken(FaceEncoder& face, std::span<const float> pcm, int sample_rate,
+                 const PhoneSequence& phones);
 
 // The FBA options FaceEncoder uses: fitted bounds from the range of the model's targets (its
 // output is a weighted mean of them, so it never leaves that range), steps for the error

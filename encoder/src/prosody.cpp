@@ -1,0 +1,118 @@
+#include "facecast/encoder/prosody.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace facecast::encoder {
+
+namespace {
+
+// The normalised autocorrelation at every lag of [min_lag, max_lag] (0 where either part of
+// the window is silent).
+std::vector<double> normalised_autocorrelation(std::span<const double> w, int min_lag,
+                                               int max_lag) {
+    const int n = static_cast<int>(w.size());
+    std::vector<double> out;
+    for (int lag = std::max(min_lag, 1); lag <= max_lag && lag < n; ++lag) {
+        double r = 0, a = 0, b = 0;
+        for (int i = 0; i + lag < n; ++i) {
+            r += w[static_cast<std::size_t>(i)] * w[static_cast<std::size_t>(i + lag)];
+            a += w[static_cast<std::size_t>(i)] * w[static_cast<std::size_t>(i)];
+            b += w[static_cast<std::size_t>(i + lag)] * w[static_cast<std::size_t>(i + lag)];
+        }
+        out.push_back(a > 0 && b > 0 ? r / std::sqrt(a * b) : 0.0);
+    }
+    return out;
+}
+
+}  // namespace
+
+AutocorrelationPeak autocorrelation_peak(std::span<const double> w, int min_lag, int max_lag) {
+    AutocorrelationPeak best;
+    const std::vector<double> r = normalised_autocorrelation(w, min_lag, max_lag);
+    for (std::size_t k = 0; k < r.size(); ++k)
+        if (r[k] > best.value) {
+            best.value = r[k];
+            best.lag = std::max(min_lag, 1) + static_cast<int>(k);
+        }
+    return best;
+}
+
+ProsodyTracker::ProsodyTracker(int sample_rate) : rate_(sample_rate) {
+    if (sample_rate < 8000 || sample_rate > 48000)
+        throw std::invalid_argument("ProsodyTracker: sample rate " + std::to_string(sample_rate) +
+                                    " Hz is outside 8000..48000");
+    hop_ = static_cast<int>(std::lround(sample_rate * kProsodyFrameSeconds));
+    window_ = static_cast<int>(std::lround(sample_rate * 0.025));
+}
+
+ProsodyFrame ProsodyTracker::measure(std::int64_t frame) const {
+    const std::int64_t start = frame * hop_ + hop_ / 2 - window_ / 2;
+    std::vector<double> w(static_cast<std::size_t>(window_));
+    double mean = 0;
+    for (int i = 0; i < window_; ++i) {
+        const std::int64_t j = start + i - first_;
+        w[static_cast<std::size_t>(i)] =
+            j >= 0 && j < static_cast<std::int64_t>(audio_.size())
+                ? static_cast<double>(audio_[static_cast<std::size_t>(j)])
+                : 0.0;
+        mean += w[static_cast<std::size_t>(i)];
+    }
+    mean /= window_;
+    double e = 0;
+    for (double& v : w) {
+        v -= mean;
+        e += v * v;
+    }
+    ProsodyFrame f;
+    f.level_db = static_cast<float>(10 * std::log10(std::max(e / window_, 1e-9)));
+    if (e <= 1e-10) return f;
+    // 70-400 Hz: a low male voice to a high child's. A periodic window correlates almost as
+    // well at two and three periods as at one: the pitch is the shortest lag that comes within
+    // 10% of the peak (a local maximum there), not the peak itself, which may be an octave down.
+    const int lo = rate_ / 400, hi = rate_ / 70;
+    const std::vector<double> r = normalised_autocorrelation(w, lo, hi);
+    const auto peak = std::max_element(r.begin(), r.end());
+    if (peak == r.end() || *peak <= 0) return f;
+    f.voicing = static_cast<float>(*peak);
+    if (*peak < kVoicedCorrelation) return f;
+    std::size_t k = static_cast<std::size_t>(peak - r.begin());
+    for (std::size_t j = 1; j + 1 < r.size() && j < k; ++j)
+        if (r[j] >= 0.9 * *peak && r[j] >= r[j - 1] && r[j] >= r[j + 1]) {
+            k = j;
+            break;
+        }
+    const int lag = lo + static_cast<int>(k);
+    f.pitch_hz = static_cast<float>(static_cast<double>(rate_) / lag);
+    return f;
+}
+
+std::vector<ProsodyFrame> ProsodyTracker::push(std::span<const float> pcm) {
+    audio_.insert(audio_.end(), pcm.begin(), pcm.end());
+    pushed_ += static_cast<std::int64_t>(pcm.size());
+    std::vector<ProsodyFrame> out;
+    while (done_ * hop_ + hop_ / 2 - window_ / 2 + window_ <= pushed_)
+        out.push_back(measure(done_++));
+    // Keep only what the next frame's window needs.
+    const std::int64_t keep_from = std::max<std::int64_t>(0, done_ * hop_ + hop_ / 2 - window_ / 2);
+    if (keep_from > first_) {
+        const auto drop = static_cast<std::size_t>(
+            std::min<std::int64_t>(keep_from - first_, static_cast<std::int64_t>(audio_.size())));
+        audio_.erase(audio_.begin(), audio_.begin() + static_cast<std::ptrdiff_t>(drop));
+        first_ += static_cast<std::int64_t>(drop);
+    }
+    return out;
+}
+
+std::vector<ProsodyFrame> ProsodyTracker::finish() {
+    std::vector<ProsodyFrame> out;
+    const std::int64_t frames = (pushed_ + hop_ - 1) / hop_;
+    while (done_ < frames) out.push_back(measure(done_++));
+    audio_.clear();
+    first_ = pushed_;
+    return out;
+}
+
+}  // namespace facecast::encoder
