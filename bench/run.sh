@@ -57,6 +57,10 @@ if [ "$what" = all ] || [ "$what" = speech ]; then
   echo
   "$BIN/facecast-bench-human" --sentences 60
   echo
+  echo "# The face besides the mouth: bits per FAP group, blinks"
+  echo
+  "$BIN/facecast-bench-nonverbal"
+  echo
 fi
 if [ "$what" = all ] || [ "$what" = player ]; then
   heads=()

@@ -66,6 +66,22 @@ one_line_error "$ENC" "$t/empty.wav" -o "$t/x.ogg" && ok "an empty file: one lin
 "$ENC" "$WAV" -o "$t/fused.ogg" --mouth-estimator on --quiet && [ -s "$t/fused.ogg" ] \
   && ok "--mouth-estimator on" || bad "--mouth-estimator on"
 "$ENC" "$WAV" -o "$t/x.ogg" --mouth-estimator maybe 2> /dev/null; [ $? -eq 2 ] && ok "bad --mouth-estimator: usage" || bad "bad --mouth-estimator"
+# The face besides the mouth: on by default (lids, eyes, brows, head), --still leaves it out,
+# --expression adds FAP 2, and the same input gives the same file.
+used() { "$FBA" info "$1" | sed -n 's/^FAPs used *//p' | cut -d' ' -f1-; }
+"$ENC" --say "Good morning. How are you today?" --lang en -o "$t/live1.ogg" --quiet
+"$ENC" --say "Good morning. How are you today?" --lang en -o "$t/live2.ogg" --quiet
+cmp -s "$t/live1.ogg" "$t/live2.ogg" && ok "the same input, the same stream" || bad "two runs differ"
+"$ENC" --say "Good morning. How are you today?" --lang en -o "$t/still.ogg" --still --quiet
+case " $(used "$t/live1.ogg") " in *" 48-5"*) ok "head, lids and brows by default: $(used "$t/live1.ogg")" ;;
+  *) bad "default FAPs: $(used "$t/live1.ogg")" ;; esac
+case " $(used "$t/still.ogg") " in *" 48"*|*" 19"*|*" 31"*) bad "--still: $(used "$t/still.ogg")" ;;
+  *) ok "--still: the mouth alone ($(used "$t/still.ogg"))" ;; esac
+"$ENC" --say "Good morning." --lang en -o "$t/joy.ogg" --expression joy:0.6 --quiet \
+  && case " $(used "$t/joy.ogg") " in *" 1-"*|*" 1 2 "*) ok "--expression joy:0.6: FAP 2" ;;
+       *) bad "--expression: $(used "$t/joy.ogg")" ;; esac || bad "--expression joy:0.6"
+"$ENC" --say hi -o "$t/x.ogg" --expression happy 2> "$t/err"; [ $? -eq 2 ] && grep -q "joy sadness" "$t/err" \
+  && ok "bad --expression: usage naming the expressions" || bad "bad --expression: $(cat "$t/err")"
 "$ENC" --say hi --lang fr -o "$t/x.ogg" 2> /dev/null; [ $? -eq 2 ] && ok "bad --lang: usage" || bad "bad --lang"
 "$ENC" --say hi 2> /dev/null; [ $? -eq 2 ] && ok "no -o: usage" || bad "no -o"
 exit $fail
