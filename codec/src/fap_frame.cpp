@@ -1,6 +1,7 @@
 #include "facecast/codec/fap_frame.hpp"
 
 #include <stdexcept>
+#include <string>
 
 namespace facecast::codec {
 
@@ -17,6 +18,38 @@ std::string_view to_string(Expression e) {
         "neutral", "joy", "sadness", "anger", "fear", "disgust", "surprise"};
     const auto i = static_cast<std::size_t>(e);
     return i < kNames.size() ? kNames[i] : "?";
+}
+
+ExpressionChoice parse_expression_choice(std::string_view text) {
+    const auto colon = text.find(':');
+    const std::string_view name = text.substr(0, colon);
+    ExpressionChoice c;
+    bool found = false;
+    for (int e = 0; e < kNumExpressions; ++e)
+        if (to_string(static_cast<Expression>(e)) == name) {
+            c.expression = static_cast<Expression>(e);
+            found = true;
+        }
+    const std::string usage =
+        "expected NAME or NAME:INTENSITY, NAME one of neutral joy sadness anger fear disgust "
+        "surprise and INTENSITY from 0 to 1, not '" +
+        std::string(text) + "'";
+    if (!found) throw std::invalid_argument(usage);
+    c.intensity = c.expression == Expression::Neutral ? 0.0 : 1.0;
+    if (colon != std::string_view::npos) {
+        const std::string v(text.substr(colon + 1));
+        std::size_t used = 0;
+        double x = -1;
+        try {
+            x = std::stod(v, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (v.empty() || used != v.size() || !(x >= 0 && x <= 1))
+            throw std::invalid_argument(usage);
+        c.intensity = x;
+    }
+    return c;
 }
 
 void FapFrame::set(int fap, int value) {

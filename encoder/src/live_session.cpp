@@ -299,8 +299,9 @@ class RoomWorker final : public live::RoomSession {
     void start_audio(const wire::Start& s) {
         begin_session();
         converter_ = std::make_unique<InputConverter>(s);
-        speech_ = std::make_unique<SpeechEncoder>(make_live_recognizer(opt_, s.text, s.lang),
-                                                  live_speech_options(opt_, s.lang));
+        SpeechEncoderOptions so = live_speech_options(opt_, s.lang);
+        so.face.nonverbal.expression = expression_;
+        speech_ = std::make_unique<SpeechEncoder>(make_live_recognizer(opt_, s.text, s.lang), so);
         if (speech_->opus_pre_skip() != pre_skip_)
             throw std::logic_error("the Opus pre-skip differs from the one announced");
     }
@@ -347,7 +348,9 @@ class RoomWorker final : public live::RoomSession {
         const std::string voice = s.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
         SpeechSynthesis syn = synthesize_speech(s.text, voice);
         const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRecognizerRate);
-        FaceEncoder face(PhoneSet::Espeak, live_face_options(opt_, s.lang));
+        FaceEncoderOptions fo = live_face_options(opt_, s.lang);
+        fo.nonverbal.expression = expression_;
+        FaceEncoder face(PhoneSet::Espeak, fo);
         OpusAudioEncoder opus;
         push_spoken(face, pcm, kRecognizerRate, syn.phones);
         face.finish();
@@ -389,6 +392,11 @@ class RoomWorker final : public live::RoomSession {
             case K::Intra:
                 intra_wanted_ = true;
                 serve_intra_request();
+                break;
+            case K::Expression:
+                // From the next frame of a running session on, and for the sessions after it.
+                expression_ = in.expression.choice;
+                if (speech_) speech_->face().set_expression(expression_);
                 break;
             case K::End:
                 break;
@@ -510,6 +518,7 @@ class RoomWorker final : public live::RoomSession {
     std::deque<Paced> paced_;
     bool text_session_ = false;
     bool intra_wanted_ = false;
+    ExpressionChoice expression_;  // the publisher's last "expression" message
     SteadyClock::time_point last_requested_intra_{};
 
     std::thread thread_;  // last: starts after everything else is set up

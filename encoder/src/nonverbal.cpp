@@ -103,38 +103,6 @@ bool speaking(const codec::FapFrame& f) {
 
 }  // namespace
 
-ExpressionChoice parse_expression(std::string_view text) {
-    const auto colon = text.find(':');
-    const std::string_view name = text.substr(0, colon);
-    ExpressionChoice c;
-    bool found = false;
-    for (int e = 0; e < codec::kNumExpressions; ++e)
-        if (codec::to_string(static_cast<codec::Expression>(e)) == name) {
-            c.expression = static_cast<codec::Expression>(e);
-            found = true;
-        }
-    const std::string usage =
-        "expected NAME or NAME:INTENSITY, NAME one of neutral joy sadness anger fear disgust "
-        "surprise and INTENSITY from 0 to 1, not '" +
-        std::string(text) + "'";
-    if (!found) throw std::invalid_argument(usage);
-    c.intensity = c.expression == codec::Expression::Neutral ? 0.0 : 1.0;
-    if (colon != std::string_view::npos) {
-        const std::string v(text.substr(colon + 1));
-        std::size_t used = 0;
-        double x = -1;
-        try {
-            x = std::stod(v, &used);
-        } catch (const std::exception&) {
-            used = 0;
-        }
-        if (v.empty() || used != v.size() || !(x >= 0 && x <= 1))
-            throw std::invalid_argument(usage);
-        c.intensity = x;
-    }
-    return c;
-}
-
 codec::UsedRanges nonverbal_ranges(const ExpressionChoice& expression) {
     codec::UsedRanges r;
     auto widen = [&](int fap, double lo, double hi) {

@@ -115,7 +115,7 @@ Args parse(int argc, char** argv) {
         else if (args.is("--expression")) {
             const std::string v = args.value();
             try {
-                a.nonverbal.expression = parse_expression(v);
+                a.nonverbal.expression = codec::parse_expression_choice(v);
             } catch (const std::invalid_argument& e) {
                 throw UsageError(std::string("--expression: ") + e.what());
             }

@@ -188,12 +188,30 @@ std::string utf8_prefix(std::string_view s, std::size_t max) {
 
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
+// {"type": "expression", "name": "joy", "intensity": 0.6}: a name of codec::to_string(Expression);
+// the intensity 0..1, 1 when left out (0 for neutral).
+Expression parse_expression_message(const json& o) {
+    const std::string name =
+        get_string(required(o, "expression", "name"), "expression", "name", 16);
+    Expression e;
+    try {
+        if (name.find(':') != std::string::npos) throw std::invalid_argument(name);
+        e.choice = codec::parse_expression_choice(name);
+    } catch (const std::invalid_argument&) {
+        policy("expression: \"name\" " + quote(name) +
+               " is not one of neutral joy sadness anger fear disgust surprise");
+    }
+    if (const json* f = field(o, "intensity"))
+        e.choice.intensity = get_number(*f, "expression", "intensity", 0, 1);
+    return e;
+}
+
 bool allowed(std::string_view type, Sender from) {
     switch (from) {
         case Sender::Viewer:
             return type == "request_intra";
         case Sender::Publisher:
-            return type == "start" || type == "say" || type == "stop";
+            return type == "start" || type == "say" || type == "stop" || type == "expression";
         case Sender::Server:
             return true;
     }
@@ -640,6 +658,10 @@ std::string encode_control(const Control& message) {
                 j["lang"] = m.lang;
             } else if constexpr (std::is_same_v<T, Stop>) {
                 j["type"] = "stop";
+            } else if constexpr (std::is_same_v<T, Expression>) {
+                j["type"] = "expression";
+                j["name"] = std::string(codec::to_string(m.choice.expression));
+                j["intensity"] = m.choice.intensity;
             } else {
                 j["type"] = m.type;
             }
@@ -696,6 +718,7 @@ Control parse_control(std::string_view text, Sender from, std::size_t max_messag
         s.lang = get_lang(o, "say");
         return s;
     }
+    if (type == "expression") return parse_expression_message(o);
     return Stop{};  // the only type left that allowed() lets through
 }
 

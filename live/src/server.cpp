@@ -594,6 +594,10 @@ struct Server::Impl {
         } else if (std::holds_alternative<wire::Stop>(m)) {
             c.in_audio_session = false;
             w->post(Incoming(Incoming::Kind::Stop));
+        } else if (const auto* e = std::get_if<wire::Expression>(&m)) {
+            Incoming in(Incoming::Kind::Expression);
+            in.expression = *e;
+            w->post(std::move(in));
         }
     }
 

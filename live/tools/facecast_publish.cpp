@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "facecast/cli/args.hpp"
+#include "facecast/codec/fap_frame.hpp"
 #include "facecast/formats/audio.hpp"
 #include "facecast/live/client.hpp"
 #include "facecast/live/pace.hpp"
@@ -28,12 +29,15 @@ constexpr const char* kUsage =
     "                        [--text \"words\"] [--lang en|zh] [--chunk-ms N] [--format "
     "auto|s16|f32]\n"
     "       facecast-publish ws://HOST:PORT/room/NAME --token T --say \"text\" [--lang en|zh]\n"
+    "       [--expression NAME[:0..1]] sets the face's expression first (joy, sadness, anger,\n"
+    "       fear, disgust, surprise, neutral)\n"
     "       (wss://... with --insecure accepts a self-signed certificate)\n";
 
 constexpr int kRate = 16000;
 
 struct Args {
     std::string url, token, input, say, text, lang = "en", format = "auto";
+    std::optional<codec::ExpressionChoice> expression;
     bool realtime = false, insecure = false, quiet = false;
     int chunk_ms = 20;
 };
@@ -50,7 +54,13 @@ Args parse(int argc, char** argv) {
             a.text = args.value();
         else if (args.is("--lang"))
             a.lang = args.choice({"en", "zh"});
-        else if (args.is("--realtime"))
+        else if (args.is("--expression")) {
+            try {
+                a.expression = codec::parse_expression_choice(args.value());
+            } catch (const std::invalid_argument& e) {
+                throw UsageError(std::string("--expression: ") + e.what());
+            }
+        } else if (args.is("--realtime"))
             a.realtime = true;
         else if (args.is("--insecure"))
             a.insecure = true;
@@ -111,6 +121,7 @@ int publish(const Args& a) {
         std::fprintf(stderr, "facecast-publish: room %s, latency %d ms\n", hello->room.c_str(),
                      hello->latency_ms);
 
+    if (a.expression) client.send(wire::Expression{*a.expression});
     if (!a.say.empty()) {
         client.send(wire::Say{a.say, a.lang});
         if (!wait_idle(client, 600)) throw std::runtime_error("the session did not end");

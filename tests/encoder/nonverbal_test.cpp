@@ -205,12 +205,13 @@ TEST_CASE("the face besides the mouth is the same for the same input, and --stil
 }
 
 TEST_CASE("an expression: FAP 2 and its low-level FAPs over the speech", "[encoder][nonverbal]") {
-    CHECK(parse_expression("joy:0.6") == ExpressionChoice{codec::Expression::Joy, 0.6});
-    CHECK(parse_expression("surprise").intensity == 1);
-    CHECK(parse_expression("neutral").intensity == 0);
-    CHECK_THROWS_WITH(parse_expression("happy"), Catch::Contains("joy sadness"));
-    CHECK_THROWS_AS(parse_expression("joy:2"), std::invalid_argument);
-    CHECK_THROWS_AS(parse_expression("joy:"), std::invalid_argument);
+    CHECK(codec::parse_expression_choice("joy:0.6") ==
+          ExpressionChoice{codec::Expression::Joy, 0.6});
+    CHECK(codec::parse_expression_choice("surprise").intensity == 1);
+    CHECK(codec::parse_expression_choice("neutral").intensity == 0);
+    CHECK_THROWS_WITH(codec::parse_expression_choice("happy"), Catch::Contains("joy sadness"));
+    CHECK_THROWS_AS(codec::parse_expression_choice("joy:2"), std::invalid_argument);
+    CHECK_THROWS_AS(codec::parse_expression_choice("joy:"), std::invalid_argument);
     const SpeechSynthesis s = synthesize_speech("Hello there.", "en-us");
     NonVerbalOptions joy, plain;
     joy.expression = {codec::Expression::Joy, 1.0};

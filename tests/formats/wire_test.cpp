@@ -75,7 +75,8 @@ TEST_CASE("every control message round-trips", "[wire]") {
     st.lang = "zh";
     st.text = "ni hao";
     const std::vector<wire::Control> publisher_side = {
-        st, wire::Say{"Hello, \xe4\xbd\xa0\xe5\xa5\xbd", "en"}, wire::Stop{}};
+        st, wire::Say{"Hello, \xe4\xbd\xa0\xe5\xa5\xbd", "en"}, wire::Stop{},
+        wire::Expression{{codec::Expression::Joy, 0.6}}};
     for (const wire::Control& c : publisher_side) {
         const std::string text = wire::encode_control(c);
         INFO(text);
@@ -102,6 +103,21 @@ TEST_CASE("a later server's unknown messages are ignored, a client's are refused
           }) == wire::kClosePolicy);
     CHECK(close_code_of([] {
               wire::parse_control(R"({"type":"request_intra"})", wire::Sender::Publisher);
+          }) == wire::kClosePolicy);
+    // An expression: a known name, an intensity of 0..1 (1 when left out).
+    CHECK(std::get<wire::Expression>(wire::parse_control(R"({"type":"expression","name":"fear"})",
+                                                         wire::Sender::Publisher))
+              .choice == codec::ExpressionChoice{codec::Expression::Fear, 1.0});
+    for (const char* bad :
+         {R"({"type":"expression","name":"happy"})", R"({"type":"expression","name":"joy:0.5"})",
+          R"({"type":"expression","name":"joy","intensity":1.5})",
+          R"({"type":"expression","name":"joy","intensity":"high"})", R"({"type":"expression"})"}) {
+        INFO(bad);
+        CHECK(close_code_of([&] { wire::parse_control(bad, wire::Sender::Publisher); }) ==
+              wire::kClosePolicy);
+    }
+    CHECK(close_code_of([] {
+              wire::parse_control(R"({"type":"expression","name":"joy"})", wire::Sender::Viewer);
           }) == wire::kClosePolicy);
     // Fields a type does not define are ignored.
     CHECK(std::holds_alternative<wire::Stop>(

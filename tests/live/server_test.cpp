@@ -292,6 +292,21 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     Stream t;
     REQUIRE(t.until(*viewer, wire::PublisherState::Idle));
     compare_with_files(t, dir / "say.ogg", dir / "say.fba");
+
+    // An "expression" message: the room's next session wears it (FAP 2, and its low-level FAPs).
+    // (Not compared with facecast-encode's file: espeak-ng speaks a text it has spoken before in
+    // the same process a little differently.)
+    pub->send(wire::Expression{{codec::Expression::Joy, 0.6}});
+    pub->send(wire::Say{"And now with a smile.", "en"});
+    Stream u;
+    REQUIRE(u.until(*viewer, wire::PublisherState::Idle));
+    REQUIRE(!u.face.empty());
+    for (const auto& f : u.face) {
+        REQUIRE(f.decoded.has(2));
+        CHECK(f.decoded.expression.select1 == static_cast<int>(codec::Expression::Joy));
+        CHECK(f.decoded.expression.intensity1 == 38);  // 0.6 of 63
+        CHECK(f.decoded.has(41));                      // the cheeks lift
+    }
     std::filesystem::remove_all(dir);
 }
 

@@ -48,6 +48,18 @@ inline constexpr int kMaxBlend = 63;  // viseme_blend and expression intensities
 std::string_view to_string(Viseme v);
 std::string_view to_string(Expression e);
 
+// An expression and how strongly it shows: what a user asks for (facecast-encode --expression,
+// a live room's "expression" message).
+struct ExpressionChoice {
+    Expression expression = Expression::Neutral;
+    double intensity = 0;  // 0..1
+    friend bool operator==(const ExpressionChoice&, const ExpressionChoice&) = default;
+};
+
+// "joy", "joy:0.6", "neutral" (the names of to_string(Expression)); a name alone is intensity 1
+// (neutral: 0). Throws std::invalid_argument naming the accepted forms.
+ExpressionChoice parse_expression_choice(std::string_view text);
+
 // FAP 1: two visemes and a blend; the face shows v1 * blend/63 + v2 * (1 - blend/63).
 struct VisemeFap {
     int select1 = 0;      // 0..14

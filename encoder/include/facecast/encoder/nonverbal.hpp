@@ -40,15 +40,7 @@
 
 namespace facecast::encoder {
 
-struct ExpressionChoice {
-    codec::Expression expression = codec::Expression::Neutral;
-    double intensity = 0;  // 0..1
-    friend bool operator==(const ExpressionChoice&, const ExpressionChoice&) = default;
-};
-
-// "joy", "joy:0.6", "neutral" (the names of codec::to_string(Expression)); a name alone is
-// intensity 1. Throws std::invalid_argument naming the accepted forms.
-ExpressionChoice parse_expression(std::string_view text);
+using codec::ExpressionChoice;
 
 struct NonVerbalOptions {
     bool enabled = true;  // false: the mouth alone (facecast-encode --still)

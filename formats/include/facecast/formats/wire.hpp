@@ -20,6 +20,7 @@
 #include "facecast/codec/bit_chunk.hpp"
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/error.hpp"
+#include "facecast/codec/fap_frame.hpp"
 #include "facecast/codec/fba.hpp"
 
 namespace facecast::formats::wire {
@@ -213,6 +214,13 @@ struct Say {
     friend bool operator==(const Say&, const Say&) = default;
 };
 
+// Publisher -> server: the face's expression from now on, in this session and the next ones
+// (FAP 2 and its low-level FAPs, blended with the speech), until another one comes.
+struct Expression {
+    codec::ExpressionChoice choice;
+    friend bool operator==(const Expression&, const Expression&) = default;
+};
+
 // Publisher -> server: the end of the session's speech.
 struct Stop {
     friend bool operator==(const Stop&, const Stop&) = default;
@@ -225,7 +233,7 @@ struct UnknownMessage {
 };
 
 using Control = std::variant<Hello, PublisherMessage, Skipped, ErrorMessage, RequestIntra, Start,
-                             Say, Stop, UnknownMessage>;
+                             Say, Stop, Expression, UnknownMessage>;
 
 // Compact JSON, UTF-8.
 std::string encode_control(const Control& message);

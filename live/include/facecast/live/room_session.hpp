@@ -53,12 +53,13 @@ struct Outgoing {
 
 // What the server's thread hands a session. A value: any thread.
 struct Incoming {
-    enum class Kind { Start, Audio, Say, Stop, Intra, End };
+    enum class Kind { Start, Audio, Say, Stop, Intra, Expression, End };
     Incoming() = default;
     explicit Incoming(Kind k) : kind(k) {}
     Kind kind = Kind::Audio;
     formats::wire::Start start;
     formats::wire::Say say;
+    formats::wire::Expression expression;
     std::vector<std::uint8_t> audio;
     std::size_t samples = 0;  // per channel, at the session's rate (for the backlog)
 };
