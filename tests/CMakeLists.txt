@@ -142,6 +142,16 @@ add_test(NAME facecast_web_wasm_conform
           ${CMAKE_SOURCE_DIR}/conformance/testcases)
 set_tests_properties(facecast_web_wasm_conform PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
   ENVIRONMENT "FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web")
+# The web client's head reader and rig (web/src/js/head_rig.js) against the C++ FaceRig: the
+# default head deformed by both for the frames of player/face_rig_golden.cpp (needs
+# web/node_modules, which the fixture's npm ci makes).
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+add_executable(facecast_rig_golden player/face_rig_golden.cpp)
+target_link_libraries(facecast_rig_golden PRIVATE facecast::player nlohmann_json::nlohmann_json)
+add_dependencies(facecast_rig_golden facecast_default_head)
+add_test(NAME facecast_web_rig_golden COMMAND node --test ${CMAKE_SOURCE_DIR}/web/test/head_rig_golden.test.mjs)
+set_tests_properties(facecast_web_rig_golden PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
+  ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${CMAKE_BINARY_DIR}/share/facecast/head.glb;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output")
 
 # Every tool given a directory, a FIFO, /dev/null, an unreadable file, bytes to escape, and
 # inputs too large to hold under ulimit -v (so not under ASan, which reserves terabytes).
