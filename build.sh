@@ -31,8 +31,9 @@ PACKAGES=(
   libegl-dev libgl-dev libopengl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg
   # the window player's test: an X server without a screen
   xvfb xauth
-  # the web client: its FBA decoder in WebAssembly, node for its build and tests, Chromium
-  emscripten nodejs chromium
+  # the web client: its FBA decoder in WebAssembly, node for its build and tests, Chromium,
+  # ESLint for its code (web/.eslintrc.json)
+  emscripten nodejs chromium eslint
   # fuzzing (conformance/fuzz): clang, and its runtime with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
   # the package check (tests/tools/check_packages.py) and the .deb (dpkg-shlibdeps; file, which

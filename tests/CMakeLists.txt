@@ -153,6 +153,13 @@ add_test(NAME facecast_web_rig_golden COMMAND node --test ${CMAKE_SOURCE_DIR}/we
 set_tests_properties(facecast_web_rig_golden PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
   ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${CMAKE_BINARY_DIR}/share/facecast/head.glb;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output")
 
+# ESLint on the web client and its tests (web/.eslintrc.json). Debian's eslint finds its modules
+# in /usr/share/nodejs, which a node not from Debian does not search by itself.
+add_test(NAME facecast_web_eslint
+  COMMAND env NODE_PATH=/usr/share/nodejs eslint -f unix --max-warnings 0 --ext .js,.mjs src test
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+set_tests_properties(facecast_web_eslint PROPERTIES LABELS web TIMEOUT 120)
+
 # Every tool given a directory, a FIFO, /dev/null, an unreadable file, bytes to escape, and
 # inputs too large to hold under ulimit -v (so not under ASan, which reserves terabytes).
 add_test(NAME facecast_bad_inputs_cli

@@ -23,7 +23,7 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-COMMANDS = ("cmake ninja g++ pkg-config emcc node npm chromium espeak-ng ffmpeg ffprobe "
+COMMANDS = ("cmake ninja g++ pkg-config emcc node npm chromium eslint espeak-ng ffmpeg ffprobe "
             "xvfb-run xauth clang clang++ gzip zstd time dpkg-shlibdeps").split()
 SCANNED = ("encoder", "live", "heads", "player", "formats", "codec", "conformance", "bench", "tests", "web/test",
            "web/build.sh", "build.sh")

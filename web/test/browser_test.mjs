@@ -341,6 +341,8 @@ async function main() {
           return window.facecast.shownJaw;
         });
         if (held > best) {
+          // One loop, nothing else writes best: not the race require-atomic-updates looks for.
+          // eslint-disable-next-line require-atomic-updates
           best = held;
           shots++;
           await viewer.screenshot({ path: shot });

@@ -125,8 +125,23 @@ function onPcm(pcm, level) {
   showState();
 }
 
+// Set from the click to the end of startMic(): a second click while the first waits for the
+// microphone or the worklet would open a second microphone.
+let micStarting = false;
+
 async function startMic() {
-  if (mic) return;
+  if (mic || micStarting) return;
+  micStarting = true;
+  try {
+    await openMic();
+  } finally {
+    // require-atomic-updates takes this for a write from a stale read; it is the flag's own end.
+    // eslint-disable-next-line require-atomic-updates
+    micStarting = false;
+  }
+}
+
+async function openMic() {
   if (!navigator.mediaDevices || !navigator.mediaDevices.getUserMedia) {
     setStatus('no microphone access here (the page needs https or localhost)', 'no getUserMedia');
     return;
