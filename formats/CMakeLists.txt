@@ -20,6 +20,9 @@ add_library(facecast_formats
   src/ogg_container.cpp
   src/opus_decoder.cpp
   src/head.cpp
+  src/head_glb.cpp
+  src/head_reader.cpp
+  src/gltf_import.cpp
   src/tiny_gltf_impl.cpp
   src/wire.cpp
 )

@@ -28,16 +28,16 @@ facecast_fuzz_target(fba_decoder_fuzz)
 facecast_fuzz_target(fap_reader_fuzz)
 facecast_fuzz_target(ogg_demux_fuzz)
 
-# The head loader (formats/src/head.cpp) is being written: its target is built once head.cpp
-# defines decode_head (read_head from memory), and skipped (with a note) until then.
-file(READ ${PROJECT_SOURCE_DIR}/formats/src/head.cpp _facecast_head_src)
+# The head loader (formats/src/head_reader.cpp) is being written: its target is built once
+# head_reader.cpp defines decode_head (read_head from memory), and skipped (with a note) until then.
+file(READ ${PROJECT_SOURCE_DIR}/formats/src/head_reader.cpp _facecast_head_src)
 string(FIND "${_facecast_head_src}" "HeadAsset decode_head(" _facecast_head_at)
 if(_facecast_head_at GREATER -1)
   set(FACECAST_FUZZ_HEAD ON)
   facecast_fuzz_target(head_loader_fuzz)
 else()
   set(FACECAST_FUZZ_HEAD OFF)
-  message(STATUS "fuzz: head_loader_fuzz skipped: formats/src/head.cpp does not define decode_head yet")
+  message(STATUS "fuzz: head_loader_fuzz skipped: formats/src/head_reader.cpp does not define decode_head yet")
 endif()
 # The live protocol's wire messages (formats/src/wire.cpp, issue 5) likewise: once wire.cpp
 # defines parse_media and parse_control.
@@ -51,9 +51,9 @@ else()
   set(FACECAST_FUZZ_WIRE OFF)
   message(STATUS "fuzz: wire_message_fuzz skipped: formats/src/wire.cpp does not define the parsers yet")
 endif()
-# Re-run the checks when head.cpp or wire.cpp change.
+# Re-run the checks when head_reader.cpp or wire.cpp change.
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
-             ${PROJECT_SOURCE_DIR}/formats/src/head.cpp ${PROJECT_SOURCE_DIR}/formats/src/wire.cpp)
+             ${PROJECT_SOURCE_DIR}/formats/src/head_reader.cpp ${PROJECT_SOURCE_DIR}/formats/src/wire.cpp)
 
 # The seed corpora (make_seeds.cpp): an ordinary program, sanitized like the libraries it links.
 add_executable(facecast-fuzz-seeds make_seeds.cpp)

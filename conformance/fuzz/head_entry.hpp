@@ -1,6 +1,6 @@
 // The head loader's fuzz entry (formats::decode_head, what read_head does with a file's bytes),
-// apart from the others because it needs formats/src/head.cpp: the fuzz build compiles it only
-// once head.cpp defines decode_head.
+// apart from the others because it needs formats/src/head_reader.cpp: the fuzz build compiles it
+// only once head_reader.cpp defines decode_head.
 #pragma once
 
 #include <array>

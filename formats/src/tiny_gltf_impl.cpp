@@ -1,9 +1,9 @@
 // tinygltf, compiled once for the project with Draco support (Debian's libtinygltf is built
-// without it). Used by read_morph_target_mesh() (formats/src/head.cpp) to read glTF files of
-// other tools; facecast's own heads are read and written without it.
+// without it). Used by read_morph_target_mesh() (formats/src/gltf_import.cpp) to read glTF files
+// of other tools; facecast's own heads are read and written without it.
 //
-// Images are not decoded (a head needs none; head.cpp installs a loader that skips them), so
-// stb_image is not compiled here and nothing clashes with other users of stb.
+// Images are not decoded (a head needs none; gltf_import.cpp installs a loader that skips them),
+// so stb_image is not compiled here and nothing clashes with other users of stb.
 #define TINYGLTF_IMPLEMENTATION
 #define TINYGLTF_ENABLE_DRACO
 #define TINYGLTF_NO_STB_IMAGE
