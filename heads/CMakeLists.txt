@@ -4,6 +4,9 @@
 # tool also on formats' head writer); the player only reads what it makes.
 add_library(facecast_heads
   src/default_head.cpp
+  src/default_head_shape.cpp
+  src/default_head_mesh.cpp
+  src/default_head_fields.cpp
   src/blendshape_head.cpp
   src/sample_head.cpp
 )

@@ -1,0 +1,536 @@
+// The default head's mesh, part by part: skin, lips, mouth (teeth, tongue, cavity), eyes and
+// lids, brows, ears.
+#include "default_head_parts.hpp"
+
+namespace facecast::heads::default_head_detail {
+
+void build_skin(Builder& B, double detail) {
+    const auto rows = static_cast<std::size_t>(std::max(24.0, 104 * detail));
+    const auto cols = static_cast<std::size_t>(std::max(32.0, 136 * detail)) / 2 * 2;
+    // Polar angle from the top; denser over the face (about 65..120 degrees).
+    const auto theta = graded(0, kPi, rows, [](double t) {
+        const double deg = t * 180 / kPi;
+        return 1 + 2.2 * std::exp(-std::pow((deg - 93) / 26, 2)) - 0.45 * smoothstep(125, 170, deg);
+    });
+    // Azimuth from the front, toward +x; denser over the face.
+    std::vector<double> phi;
+    {
+        const auto half = graded(0, kPi, cols / 2 + 1, [](double p) {
+            const double deg = p * 180 / kPi;
+            return 1 + 2.4 * std::exp(-std::pow(deg / 38, 2)) +
+                   0.5 * std::exp(-std::pow((deg - 85) / 20, 2));
+        });
+        for (std::size_t k = half.size() - 1; k > 0; --k)
+            phi.push_back(-half[k]);  // -pi .. (exclusive 0)
+        for (std::size_t k = 0; k + 1 < half.size(); ++k)
+            phi.push_back(half[k]);  // 0 .. (exclusive pi)
+    }
+    const std::size_t nj = phi.size();
+    B.begin_part("skin", {0.80f, 0.56f, 0.45f, 1.0f}, 0.62f);
+    std::vector<std::vector<std::uint32_t>> ids(rows, std::vector<std::uint32_t>(nj));
+    std::vector<std::vector<D3>> p(rows, std::vector<D3>(nj));
+    for (std::size_t i = 0; i < rows; ++i) {
+        for (std::size_t j = 0; j < nj; ++j) {
+            const double t = theta[i], f = phi[j];
+            const D3 d{std::sin(t) * std::sin(f), std::cos(t), std::sin(t) * std::cos(f)};
+            p[i][j] = skin_point(d);
+        }
+        if (i == 0 || i + 1 == rows) {
+            const auto pole = B.add(p[i][0], {Kind::Skin, 0, 0, 0});
+            for (std::size_t j = 0; j < nj; ++j) ids[i][j] = pole;
+        } else {
+            for (std::size_t j = 0; j < nj; ++j)
+                ids[i][j] = B.add(p[i][j], {Kind::Skin,
+                                            p[i][j].x > 1e-9    ? 1
+                                            : p[i][j].x < -1e-9 ? -1
+                                                                : 0,
+                                            0, 0});
+        }
+    }
+    auto keep = [&](std::size_t i, std::size_t j) {
+        const std::size_t j1 = (j + 1) % nj;
+        const D3 c = (p[i][j] + p[i + 1][j] + p[i][j1] + p[i + 1][j1]) * 0.25;
+        if (c.z < 0.02) return true;
+        if (in_mouth_hole(c.x, c.y)) return false;
+        // An eye hole takes a quad only when the quad lies in it (steep quads round the eye
+        // are large).
+        int in = 0;
+        for (const D3& q : {c, p[i][j], p[i + 1][j], p[i][j1], p[i + 1][j1]})
+            in += in_eye_hole(q) ? 1 : 0;
+        return in < 4;
+    };
+    B.grid(ids, true, keep, [](D3 q) { return q - kSkull; });
+    B.end_part();
+    // Feature points on the skin: the vertex nearest to each target.
+    auto nearest = [&](D3 target) {
+        std::uint32_t best = 0;
+        double bd = 1e9;
+        const std::uint32_t first = ids[1][0], last = ids[rows - 2][nj - 1];
+        for (std::uint32_t v = first; v <= last; ++v) {
+            const double dd = norm(B.pos(v) - target);
+            if (dd < bd) {
+                bd = dd;
+                best = v;
+            }
+        }
+        return best;
+    };
+    auto on_skin = [&](const std::string& name, double x, double y) {
+        B.fdp[name] = nearest(skin_at(x, y));
+    };
+    {
+        // 2.1, the bottom of the chin: down the midline, where the profile faces down and forward.
+        const std::size_t j0 =
+            static_cast<std::size_t>(std::find(phi.begin(), phi.end(), 0.0) - phi.begin());
+        double best = -2;
+        for (std::size_t i = 2; i + 2 < rows; ++i) {
+            const D3 q = p[i][j0], t = p[i + 1][j0] - p[i - 1][j0];
+            if (q.z < 0.02 || q.y > -0.055) continue;
+            const double score = dot(unit(D3{0, t.z, -t.y}), unit(D3{0, -1, 1}));
+            if (score > best) {
+                best = score;
+                B.fdp["2.1"] = ids[i][j0];
+            }
+        }
+    }
+    on_skin("2.10", 0, -0.066);      // chin boss
+    on_skin("2.11", 0.016, -0.076);  // chin corners
+    on_skin("2.12", -0.016, -0.076);
+    B.fdp["2.13"] = nearest(skin_point(unit(D3{0.062, -0.062, 0.005} - kSkull)));  // jaw angles
+    B.fdp["2.14"] = nearest(skin_point(unit(D3{-0.062, -0.062, 0.005} - kSkull)));
+    on_skin("5.1", 0.040, -0.022);  // cheeks
+    on_skin("5.2", -0.040, -0.022);
+    on_skin("5.3", 0.040, 0.008);  // cheekbones
+    on_skin("5.4", -0.040, 0.008);
+    on_skin("9.1", 0.0165, -0.0065);  // nostril sides
+    on_skin("9.2", -0.0165, -0.0065);
+    on_skin("9.3", 0, -0.0005);       // nose tip
+    on_skin("9.4", 0.0085, -0.0115);  // nostril bottoms
+    on_skin("9.5", -0.0085, -0.0115);
+    on_skin("9.6", 0.0045, 0.028);  // bridge sides
+    on_skin("9.7", -0.0045, 0.028);
+    on_skin("9.15", 0, kNoseBottomY);                                         // nose bottom
+    B.fdp["11.1"] = nearest(skin_point(unit(D3{0, 0.105, 0.062} - kSkull)));  // hairline middle
+}
+
+void build_lips(Builder& B, double detail) {
+    const int nu = std::max(16, static_cast<int>(40 * std::min(1.0, detail * 1.2))) / 4 *
+                   4;  // multiple of 4: u = 0, +-0.5, +-1 exact
+    std::vector<double> vs;
+    for (const double v : {0.0,  0.06, 0.12, 0.17, 0.22, 0.28, 0.34, 0.40, 0.45, 0.50,
+                           0.56, 0.62, 0.67, 0.72, 0.77, 0.82, 0.87, 0.91, 0.96, 1.0})
+        vs.push_back(v);
+    B.begin_part("lips", {0.66f, 0.27f, 0.26f, 1.0f}, 0.42f);
+    for (const bool upper : {true, false}) {
+        std::vector<std::vector<std::uint32_t>> ids(
+            vs.size(), std::vector<std::uint32_t>(static_cast<std::size_t>(nu + 1)));
+        for (std::size_t i = 0; i < vs.size(); ++i)
+            for (int j = 0; j <= nu; ++j) {
+                const double u = -1 + 2.0 * j / nu;
+                ids[i][static_cast<std::size_t>(j)] =
+                    B.add(lip_point(u, vs[i], upper), {upper ? Kind::UpperLip : Kind::LowerLip,
+                                                       u > 1e-9    ? 1
+                                                       : u < -1e-9 ? -1
+                                                                   : 0,
+                                                       u, vs[i]});
+            }
+        // Rows run down the upper lip and up the lower one: the upper lip's order is outward.
+        B.grid(
+            ids, false, [](std::size_t, std::size_t) { return true; }, nullptr, !upper);
+        auto at = [&](double u, double v) {
+            const std::size_t i =
+                static_cast<std::size_t>(std::find(vs.begin(), vs.end(), v) - vs.begin());
+            const auto j = static_cast<std::size_t>(std::lround((u + 1) / 2 * nu));
+            return ids[i][j];
+        };
+        if (upper) {
+            B.fdp["2.2"] = at(0, kInnerV);
+            B.fdp["2.4"] = at(1, kInnerV);
+            B.fdp["2.5"] = at(-1, kInnerV);
+            B.fdp["2.6"] = at(0.5, kInnerV);
+            B.fdp["2.7"] = at(-0.5, kInnerV);
+            B.fdp["8.1"] = at(0, kOuterV);
+            B.fdp["8.3"] = at(1, kOuterV);
+            B.fdp["8.4"] = at(-1, kOuterV);
+            B.fdp["8.5"] = at(0.5, kOuterV);
+            B.fdp["8.6"] = at(-0.5, kOuterV);
+            const double peak = std::round(0.2 * nu / 2) / (nu / 2.0);
+            B.fdp["8.9"] = at(peak, kOuterV);
+            B.fdp["8.10"] = at(-peak, kOuterV);
+        } else {
+            B.fdp["2.3"] = at(0, kInnerV);
+            B.fdp["2.8"] = at(0.5, kInnerV);
+            B.fdp["2.9"] = at(-0.5, kInnerV);
+            B.fdp["8.2"] = at(0, kOuterV);
+            B.fdp["8.7"] = at(0.5, kOuterV);
+            B.fdp["8.8"] = at(-0.5, kOuterV);
+        }
+    }
+    B.end_part();
+}
+
+// A closed ellipsoid-like surface: f(polar, azimuth) gives its points; the poles are shared.
+std::vector<std::vector<std::uint32_t>> sphere_grid(Builder& B, std::size_t rings, std::size_t segs,
+                                                    const VertexInfo& vi,
+                                                    const std::function<D3(double, double)>& f) {
+    std::vector<std::vector<std::uint32_t>> ids(rings + 1, std::vector<std::uint32_t>(segs));
+    for (std::size_t i = 0; i <= rings; ++i) {
+        const double t = kPi * static_cast<double>(i) / static_cast<double>(rings);
+        if (i == 0 || i == rings) {
+            const auto pole = B.add(f(t, 0), vi);
+            for (auto& id : ids[i]) id = pole;
+            continue;
+        }
+        for (std::size_t j = 0; j < segs; ++j)
+            ids[i][j] =
+                B.add(f(t, 2 * kPi * static_cast<double>(j) / static_cast<double>(segs)), vi);
+    }
+    return ids;
+}
+
+void build_mouth(Builder& B, double detail) {
+    const std::size_t segs = static_cast<std::size_t>(std::max(16.0, 40 * detail));
+    // The cavity: an ellipsoid seen from inside, open at the front behind the lips.
+    const double zf = teeth_front_z();
+    const D3 c{0, kMouthY - 0.004, zf - 0.026};
+    const double ax = 0.0335, ay = 0.021, az = 0.0285;
+    B.begin_part("mouth", {0.30f, 0.07f, 0.08f, 1.0f}, 0.8f);
+    {
+        // Polar axis along +z, so the opening is a ring of the grid.
+        const std::size_t rings = segs / 2;
+        const double open = 0.55;  // radians of the front left open
+        std::vector<std::vector<std::uint32_t>> ids;
+        for (std::size_t i = 0; i <= rings; ++i) {
+            const double t =
+                open + (kPi - open) * static_cast<double>(i) / static_cast<double>(rings);
+            std::vector<std::uint32_t> row;
+            if (i == rings) {
+                const auto pole = B.add(c + D3{0, 0, -az}, {Kind::Mouth, 0, 0, 0});
+                row.assign(segs, pole);
+            } else {
+                for (std::size_t j = 0; j < segs; ++j) {
+                    const double f = 2 * kPi * static_cast<double>(j) / static_cast<double>(segs);
+                    const D3 q = c + D3{ax * std::sin(t) * std::cos(f),
+                                        ay * std::sin(t) * std::sin(f), az * std::cos(t)};
+                    row.push_back(B.add(q, {Kind::Mouth,
+                                            q.x > 1e-9    ? 1
+                                            : q.x < -1e-9 ? -1
+                                                          : 0,
+                                            0, 0}));
+                }
+            }
+            ids.push_back(row);
+        }
+        B.grid(
+            ids, true, [](std::size_t, std::size_t) { return true; }, [c](D3 q) { return c - q; });
+    }
+    B.end_part();
+
+    // Teeth: a band round the arch for each row; the biting edges scalloped per tooth.
+    B.begin_part("teeth", {0.93f, 0.91f, 0.84f, 1.0f}, 0.35f);
+    for (const bool upper : {true, false}) {
+        const std::size_t ns = static_cast<std::size_t>(std::max(24.0, 64 * detail));
+        const double sgn = upper ? 1 : -1;
+        const double edge = upper ? kMouthY - 0.0007 : kMouthY + 0.0004;
+        const double root = upper ? kMouthY + 0.0088 : kMouthY - 0.0088;
+        const double back = upper ? 0.0 : 0.0029;  // the lower row sits behind the upper
+        // Cross-section: (height from the edge toward the root as a fraction, inset).
+        const std::array<std::pair<double, double>, 7> section{{{1.0, 0.0},
+                                                                {0.35, 0.0},
+                                                                {0.06, 0.0004},
+                                                                {0.0, 0.0012},
+                                                                {0.06, 0.0024},
+                                                                {0.4, 0.0036},
+                                                                {1.0, 0.0056}}};
+        std::vector<std::vector<std::uint32_t>> ids(section.size(),
+                                                    std::vector<std::uint32_t>(ns + 1));
+        for (std::size_t j = 0; j <= ns; ++j) {
+            const double s = -1 + 2.0 * static_cast<double>(j) / static_cast<double>(ns);
+            // Tooth outlines: incisors narrow at the front, wider toward the back.
+            const double tooth =
+                std::abs(std::sin(kPi * (std::asin(std::clamp(s, -1.0, 1.0)) / (kPi / 2)) * 5.5));
+            const double scallop = 0.0007 * (1 - std::pow(tooth, 0.35));
+            for (std::size_t k = 0; k < section.size(); ++k) {
+                const auto [hf, inset] = section[k];
+                const D3 a = arch_point(s, back + inset);
+                const double y = edge + sgn * ((root - edge) * sgn * hf + scallop * (1 - hf));
+                ids[k][j] = B.add(D3{a.x, y, a.z}, {upper ? Kind::UpperTeeth : Kind::LowerTeeth,
+                                                    s > 1e-9    ? 1
+                                                    : s < -1e-9 ? -1
+                                                                : 0,
+                                                    s, hf});
+            }
+        }
+        B.grid(
+            ids, false, [](std::size_t, std::size_t) { return true; },
+            [zf](D3 q) {
+                return D3{q.x, 0, q.z - (zf - 0.03)};
+            });
+    }
+    B.end_part();
+
+    // Tongue: a flattened ellipsoid on the floor of the mouth, tip behind the lower teeth.
+    B.begin_part("tongue", {0.78f, 0.36f, 0.38f, 1.0f}, 0.5f);
+    {
+        const D3 tc{0, kMouthY - 0.0092, zf - 0.0255};
+        const double tx = 0.0165, ty = 0.0058, tz = 0.021;
+        const std::size_t tseg = static_cast<std::size_t>(std::max(16.0, 32 * detail));
+        const auto ids =
+            sphere_grid(B, tseg / 2, tseg, {Kind::Tongue, 0, 0, 0}, [&](double t, double f) {
+                // Polar axis along +z: the tip is the pole at the front.
+                D3 q{tx * std::sin(t) * std::cos(f), ty * std::sin(t) * std::sin(f),
+                     tz * std::cos(t)};
+                if (q.y > 0)
+                    q.y *= 1.0 - 0.35 * std::exp(-q.x * q.x /
+                                                 (0.004 * 0.004));  // a groove down the middle
+                return tc + q;
+            });
+        B.grid(
+            ids, true, [](std::size_t, std::size_t) { return true; },
+            [tc](D3 q) { return q - tc; });
+        // 6.1 tip, 6.2 body, 6.3/6.4 sides.
+        B.fdp["6.1"] = ids[0][0];
+        std::uint32_t top = ids[0][0], left = top, right = top;
+        for (const auto& row : ids)
+            for (std::uint32_t v : row) {
+                const D3 q = B.pos(v);
+                if (q.y > B.pos(top).y && std::abs(q.z - tc.z) < 0.004) top = v;
+                if (q.x > B.pos(left).x) left = v;
+                if (q.x < B.pos(right).x) right = v;
+            }
+        B.fdp["6.2"] = top;
+        B.fdp["6.3"] = left;
+        B.fdp["6.4"] = right;
+    }
+    B.end_part();
+}
+
+void build_eyes(Builder& B, double detail) {
+    const std::size_t segs = static_cast<std::size_t>(std::max(24.0, 48 * detail));
+    for (const int side : {1, -1}) {
+        const D3 c = eye_centre(side);
+        // Rings by the angle from the eye's front axis: pupil, iris, white.
+        const double gp = std::asin(kPupilRadius / kEyeRadius),
+                     gi = std::asin(kIrisRadius / kEyeRadius);
+        auto ring_point = [&](double g, double f) {
+            // The iris lies a little flatter than the globe (a shallow cornea look).
+            double r = kEyeRadius;
+            if (g < gi) r -= 0.00035 * (1 - std::pow(g / gi, 2));
+            return c + D3{std::sin(g) * std::cos(f), std::sin(g) * std::sin(f), std::cos(g)} * r;
+        };
+        struct Band {
+            const char* name;
+            std::array<float, 4> color;
+            float rough;
+            double g0, g1;
+            std::size_t rings;
+        };
+        const std::array<Band, 3> bands{{
+            {side > 0 ? "pupil_l" : "pupil_r", {0.02f, 0.02f, 0.025f, 1}, 0.2f, 0.0, gp, 3},
+            {side > 0 ? "iris_l" : "iris_r", {0.22f, 0.38f, 0.52f, 1}, 0.3f, gp, gi, 5},
+            {side > 0 ? "eye_white_l" : "eye_white_r", {0.92f, 0.90f, 0.87f, 1}, 0.3f, gi, kPi, 18},
+        }};
+        for (const Band& band : bands) {
+            B.begin_part(band.name, band.color, band.rough);
+            std::vector<std::vector<std::uint32_t>> ids;
+            for (std::size_t i = 0; i <= band.rings; ++i) {
+                const double g = band.g0 + (band.g1 - band.g0) * static_cast<double>(i) /
+                                               static_cast<double>(band.rings);
+                std::vector<std::uint32_t> row;
+                if (g <= 1e-12 || g >= kPi - 1e-12) {
+                    row.assign(segs, B.add(ring_point(g, 0), {Kind::Eye, side, g, 0}));
+                    if (g <= 1e-12) B.fdp[side > 0 ? "3.5" : "3.6"] = row[0];
+                } else {
+                    for (std::size_t j = 0; j < segs; ++j)
+                        row.push_back(B.add(ring_point(g, 2 * kPi * static_cast<double>(j) /
+                                                              static_cast<double>(segs)),
+                                            {Kind::Eye, side, g, 0}));
+                }
+                ids.push_back(row);
+            }
+            B.grid(
+                ids, true, [](std::size_t, std::size_t) { return true; },
+                [c](D3 q) { return q - c; });
+            B.end_part();
+        }
+    }
+    // Eyelids: sheets of spheres a little larger than the eyeball, with a rolled margin; out
+    // from the margin each follows its sphere to the junction with the skin, then lies on the
+    // skin and tucks under it, so that it covers the skin's eye hole. Only the part on the
+    // sphere moves in a blink.
+    B.begin_part("eyelids", {0.80f, 0.56f, 0.45f, 1}, 0.62f);
+    std::vector<std::array<std::uint32_t, 3>> lash_tris;
+    const std::size_t na = static_cast<std::size_t>(std::max(16.0, 40 * detail)) / 2 * 2;
+    const std::size_t ne =
+        static_cast<std::size_t>(std::max(8.0, 16 * detail));  // rows on the sphere
+    for (const int side : {1, -1}) {
+        const D3 ec = eye_centre(side);
+        for (const bool upper : {true, false}) {
+            const double radius = kEyeRadius + (upper ? kUpperLidGap : kLowerLidGap);
+            const double sgn = upper ? 1 : -1;
+            const Kind kind = upper ? Kind::UpperLid : Kind::LowerLid;
+            // Rows: ne + 5 on the sphere from past the junction (hidden under the skin) to the
+            // margin, then two margin rows rolling in toward the eyeball.
+            std::vector<std::vector<std::uint32_t>> ids(ne + 7, std::vector<std::uint32_t>(na + 1));
+            for (std::size_t j = 0; j <= na; ++j) {
+                const double az =
+                    -kLidSide + 2 * kLidSide * static_cast<double>(j) / static_cast<double>(na);
+                const double edge = upper ? upper_lid_edge(az, side) : lower_lid_edge(az, side);
+                const double junction = lid_junction(az, side, upper);
+                const double far = std::clamp(junction + sgn * 0.12, -1.5, 1.5);
+                const double rho = lerp(radius, kEyeRadius + kHugGap - 0.0003, lid_sink(az * side));
+                for (std::size_t i = 0; i <= ne + 4; ++i) {
+                    const double t = static_cast<double>(i) / static_cast<double>(ne + 4);
+                    const double f = 1 - (1 - t) * (1 - t);  // denser toward the margin
+                    const double el = lerp(far, edge, f);
+                    // Blink weight: 1 at the margin, 0 from the junction out.
+                    const double span = edge - junction;
+                    const double g = std::abs(span) < 1e-9
+                                         ? 0.0
+                                         : smoothstep(0, 1, clamp01((el - junction) / span));
+                    ids[i][j] = B.add(ec + lid_dir(az, el) * rho,
+                                      {kind, side, az, el, g * (1 - lid_sink(az * side))});
+                }
+                ids[ne + 5][j] = B.add(lid_point(side, az, edge - sgn * 0.012, radius - 0.0004),
+                                       {kind, side, az, edge, 1});
+                ids[ne + 6][j] =
+                    B.add(lid_point(side, az, edge - sgn * 0.010, kEyeRadius + 0.00012),
+                          {kind, side, az, edge, 1});
+            }
+            const D3 c = eye_centre(side);
+            const std::size_t first = B.mesh.indices.size();
+            B.grid(
+                ids, false, [](std::size_t, std::size_t) { return true; },
+                [c](D3 q) { return q - c; });
+            // The margin rows of the upper lid become the lash line.
+            if (upper) {
+                const std::size_t per_row = na * 2;  // triangles per row of quads
+                const std::size_t margin_first =
+                    first + 3 * per_row * (ne + 3);  // the last three rows
+                std::vector<std::uint32_t> keep_tris;
+                for (std::size_t t = margin_first; t < B.mesh.indices.size(); t += 3) {
+                    const std::array<std::uint32_t, 3> tr{B.mesh.indices[t], B.mesh.indices[t + 1],
+                                                          B.mesh.indices[t + 2]};
+                    // Lashes only along the opening, not past the corners.
+                    if (std::abs(B.info[tr[0]].a) < kCornerAzimuth * 1.02)
+                        lash_tris.push_back(tr);
+                    else
+                        keep_tris.insert(keep_tris.end(), tr.begin(), tr.end());
+                }
+                B.mesh.indices.resize(margin_first);
+                B.mesh.indices.insert(B.mesh.indices.end(), keep_tris.begin(), keep_tris.end());
+            }
+            // FDPs: lid middles (3.1-3.4), corners (3.7/3.8 outer, 3.11/3.12 inner).
+            const std::size_t mid = na / 2;
+            if (upper) {
+                B.fdp[side > 0 ? "3.1" : "3.2"] = ids[ne + 4][mid];
+                B.fdp[side > 0 ? "3.9" : "3.10"] =
+                    ids[ne + 4][mid + side * static_cast<int>(na / 6)];
+            } else {
+                B.fdp[side > 0 ? "3.3" : "3.4"] = ids[ne + 4][mid];
+                B.fdp[side > 0 ? "3.13" : "3.14"] =
+                    ids[ne + 4][mid + side * static_cast<int>(na / 6)];
+            }
+            if (!upper) {
+                // Corners: where the edges meet, at +-kCornerAzimuth.
+                const auto jc = [&](double az) {
+                    return static_cast<std::size_t>(
+                        std::lround((az + kLidSide) / (2 * kLidSide) * static_cast<double>(na)));
+                };
+                B.fdp[side > 0 ? "3.7" : "3.8"] = ids[ne + 4][jc(side * kCornerAzimuth)];
+                B.fdp[side > 0 ? "3.11" : "3.12"] = ids[ne + 4][jc(-side * kCornerAzimuth)];
+            }
+        }
+    }
+    B.end_part();
+    B.begin_part("lashes", {0.10f, 0.07f, 0.06f, 1}, 0.7f);
+    for (const auto& t : lash_tris) B.tri(t[0], t[1], t[2]);
+    B.end_part();
+}
+
+// The brow curve in face coordinates: u = 0 inner end, 1 outer end.
+std::pair<double, double> brow_curve(double u, int side) {
+    const double x = side * lerp(0.0115, 0.0495, u);
+    const double y = 0.0455 + 0.0072 * std::sin(kPi * std::pow(u, 0.8)) - 0.004 * u * u;
+    return {x, y};
+}
+double brow_width(double u) { return lerp(0.0062, 0.0032, u); }
+
+void build_brows(Builder& B, double detail) {
+    const std::size_t nu = static_cast<std::size_t>(std::max(12.0, 28 * detail)), nv = 6;
+    B.begin_part("brows", {0.17f, 0.11f, 0.08f, 1}, 0.85f);
+    for (const int side : {1, -1}) {
+        std::vector<std::vector<std::uint32_t>> ids(nv + 1, std::vector<std::uint32_t>(nu + 1));
+        for (std::size_t i = 0; i <= nv; ++i)
+            for (std::size_t j = 0; j <= nu; ++j) {
+                const double u = static_cast<double>(j) / static_cast<double>(nu),
+                             v = static_cast<double>(i) / static_cast<double>(nv);
+                const auto [x, y] = brow_curve(u, side);
+                const double w = brow_width(u);
+                const double yy = y + (v - 0.5) * w;
+                const double lift = 0.0003 + 0.0014 * std::sqrt(std::sin(kPi * v)) * (1 - 0.5 * u) *
+                                                 smoothstep(0.0, 0.12, u) *
+                                                 smoothstep(1.0, 0.85, u);
+                const D3 q = skin_at(x, yy) + skin_normal_at(x, yy) * lift;
+                ids[i][j] = B.add(q, {Kind::Brow, side, u, v});
+            }
+        B.grid(
+            ids, false, [](std::size_t, std::size_t) { return true; },
+            [](D3 q) { return skin_normal_at(q.x, q.y); });
+        B.fdp[side > 0 ? "4.1" : "4.2"] = ids[nv / 2][0];
+        B.fdp[side > 0 ? "4.3" : "4.4"] = ids[nv / 2][nu / 2];
+        B.fdp[side > 0 ? "4.5" : "4.6"] = ids[nv / 2][nu];
+    }
+    B.end_part();
+}
+
+D3 ear_centre(int side) { return {side * 0.0735, 0.021, -0.016}; }
+
+void build_ears(Builder& B, double detail) {
+    const std::size_t segs = static_cast<std::size_t>(std::max(16.0, 32 * detail));
+    for (const int side : {1, -1}) {
+        const D3 c = ear_centre(side);
+        const std::size_t first_vertex = B.mesh.positions.size();
+        const auto ids =
+            sphere_grid(B, segs / 2, segs, {Kind::Ear, side, 0, 0}, [&](double t, double f) {
+                // Polar axis up (y); local: x out of the head, z forward.
+                const double sy = std::cos(t), sr = std::sin(t);
+                double lx = 0.0068 * sr * std::cos(f), lz = 0.0155 * sr * std::sin(f),
+                       ly = 0.0285 * sy;
+                // A bowl on the outer side (the concha) and a thicker rim.
+                const double rr = std::sqrt(std::pow(lz / 0.0155, 2) + std::pow(ly / 0.0285, 2));
+                if (lx > 0)
+                    lx -= 0.0055 * std::exp(-std::pow(rr / 0.55, 2)) *
+                          std::min(1.0, lx / 0.0015 + 0.3);
+                // Narrower lobe at the bottom.
+                if (ly < 0) lz *= 1 - 0.25 * smoothstep(-0.01, -0.0285, ly);
+                const double tilt = -0.2;  // top leans back
+                const double yy = ly * std::cos(tilt) - lz * std::sin(tilt),
+                             zz = ly * std::sin(tilt) + lz * std::cos(tilt);
+                // Turn slightly forward-facing and flare out from the head.
+                const double flare = 0.35;
+                const double ox = lx * std::cos(flare) + zz * std::sin(flare) * 0.3;
+                return c + D3{side * (ox + 0.004 * smoothstep(0.0, -0.015, zz)), yy,
+                              zz - lx * std::sin(flare)};
+            });
+        B.begin_part(side > 0 ? "ear_l" : "ear_r", {0.78f, 0.53f, 0.44f, 1}, 0.65f);
+        B.grid(
+            ids, true, [](std::size_t, std::size_t) { return true; }, [c](D3 q) { return q - c; });
+        B.end_part();
+        std::uint32_t top = static_cast<std::uint32_t>(first_vertex), backv = top, lobe = top,
+                      frontv = top;
+        for (auto v = static_cast<std::uint32_t>(first_vertex); v < B.mesh.positions.size(); ++v) {
+            const D3 q = B.pos(v);
+            if (q.y > B.pos(top).y) top = v;
+            if (q.z < B.pos(backv).z) backv = v;
+            if (q.y < B.pos(lobe).y) lobe = v;
+            if (q.z > B.pos(frontv).z) frontv = v;
+        }
+        B.fdp[side > 0 ? "10.1" : "10.2"] = top;
+        B.fdp[side > 0 ? "10.3" : "10.4"] = backv;
+        B.fdp[side > 0 ? "10.5" : "10.6"] = lobe;
+        B.fdp[side > 0 ? "10.9" : "10.10"] = frontv;
+    }
+}
+
+}  // namespace facecast::heads::default_head_detail
