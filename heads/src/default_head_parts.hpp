@@ -1,6 +1,6 @@
 // The default head's parts (default_head.cpp builds it from them): double-precision vector
-// maths, the layout, the surfaces (shape.cpp), the mesh builder and the parts it lays
-// (mesh.cpp), and the FAP fields (fields.cpp). Internal to heads/.
+// maths, the layout, the surfaces (default_head_shape.cpp), the mesh builder and the parts it
+// lays (default_head_mesh.cpp), and the FAP fields (default_head_fields.cpp). Internal to heads/.
 #pragma once
 
 #include <algorithm>
