@@ -57,7 +57,8 @@ add_executable(facecast-fit tools/facecast_fit.cpp)
 target_link_libraries(facecast-fit PRIVATE facecast::encoder facecast::cli)
 # Trains encoder/data/mouth-estimator.json (the acoustic mouth-class estimator).
 find_package(Threads REQUIRED)
-add_executable(facecast-train-mouth tools/facecast_train_mouth.cpp)
+add_executable(facecast-train-mouth tools/facecast_train_mouth.cpp tools/train_mouth_corpus.cpp
+  tools/train_mouth_model.cpp)
 target_link_libraries(facecast-train-mouth PRIVATE facecast::encoder facecast::cli PkgConfig::ESPEAK Threads::Threads)
 add_executable(facecast-serve tools/facecast_serve.cpp)
 target_link_libraries(facecast-serve PRIVATE facecast::encoder facecast::live facecast::cli)
