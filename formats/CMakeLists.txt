@@ -18,6 +18,8 @@ add_library(facecast_formats
   src/fba_file.cpp
   src/input_file.cpp
   src/ogg_container.cpp
+  src/ogg_writer.cpp
+  src/ogg_reader.cpp
   src/opus_decoder.cpp
   src/head.cpp
   src/head_glb.cpp
