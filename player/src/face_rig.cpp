@@ -112,7 +112,35 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
         }
     }
 
-    // Normal groups: same position (to 1 micrometre) and the same motion.
+    build_normal_groups();
+
+    rest_positions_ = mesh.positions;
+    positions_ = mesh.positions;
+    const std::size_t tris = mesh.indices.size() / 3;
+    face_normals_.resize(tris);
+    for (std::size_t t = 0; t < tris; ++t) {
+        const Vec3& a = positions_[mesh.indices[3 * t]];
+        face_normals_[t] =
+            cross(positions_[mesh.indices[3 * t + 1]] - a, positions_[mesh.indices[3 * t + 2]] - a);
+    }
+    normals_.assign(n, Vec3{0, 0, 1});
+    for (std::uint32_t g = 0; g + 1 < member_offsets_.size(); ++g) {
+        Vec3 s{0, 0, 0};
+        for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k)
+            s = s + face_normals_[tris_of_group_[k]];
+        const Vec3 nn = normalized(s);
+        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k)
+            normals_[members_[k]] = nn;
+    }
+    stamp_.assign(n, 0);
+    norm_stamp_.assign(member_offsets_.size() - 1, 0);
+    tri_stamp_.assign(tris, 0);
+}
+
+// Normal groups: same position (to 1 micrometre) and the same motion.
+void FaceRig::build_normal_groups() {
+    const auto& mesh = head_.mesh;
+    const std::size_t n = mesh.positions.size();
     std::vector<std::uint64_t> motion(n, 0);
     for (const Field& f : fields_)
         for (std::size_t i = 0; i < f.vertices.size(); ++i) {
@@ -171,28 +199,6 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
                 tris_of_group_[fill[group_of_[mesh.indices[3 * t + c]]]++] =
                     static_cast<std::uint32_t>(t);
     }
-
-    rest_positions_ = mesh.positions;
-    positions_ = mesh.positions;
-    const std::size_t tris = mesh.indices.size() / 3;
-    face_normals_.resize(tris);
-    for (std::size_t t = 0; t < tris; ++t) {
-        const Vec3& a = positions_[mesh.indices[3 * t]];
-        face_normals_[t] =
-            cross(positions_[mesh.indices[3 * t + 1]] - a, positions_[mesh.indices[3 * t + 2]] - a);
-    }
-    normals_.assign(n, Vec3{0, 0, 1});
-    for (std::uint32_t g = 0; g + 1 < member_offsets_.size(); ++g) {
-        Vec3 s{0, 0, 0};
-        for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k)
-            s = s + face_normals_[tris_of_group_[k]];
-        const Vec3 nn = normalized(s);
-        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k)
-            normals_[members_[k]] = nn;
-    }
-    stamp_.assign(n, 0);
-    norm_stamp_.assign(member_offsets_.size() - 1, 0);
-    tri_stamp_.assign(tris, 0);
 }
 
 FapValues FaceRig::resolve(const codec::FapFrame& frame) const {

@@ -85,6 +85,9 @@ class FaceRig {
     };
 
     void mark(std::span<const std::uint32_t> vertices);
+    // group_of_, members and triangles of the normal groups (below), from the fields and
+    // rotations taken over.
+    void build_normal_groups();
 
     formats::HeadAsset head_;
     codec::FapMask covered_;
