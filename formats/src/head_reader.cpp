@@ -112,177 +112,102 @@ Vec3 dequantize(const std::array<std::int32_t, 3>& q, double step) {
     return v;
 }
 
-HeadAsset decode_impl(std::span<const std::uint8_t> bytes) {
-    const Glb glb = split_glb(bytes);
-    Reader r;
-    r.doc = json::parse(glb.json_text.begin(), glb.json_text.end());
-    const json& doc = r.doc;
-    if (!doc.is_object()) bad("the JSON chunk is not an object");
-    const std::string version =
-        as_string(member(member(doc, "asset", "glTF"), "version", "asset"), "asset.version");
-    if (version.rfind("2.", 0) != 0) bad("glTF version " + version + ", expected 2.x");
-    if (const json* req = optional_member(doc, "extensionsRequired", "glTF"))
-        for (const json& e : as_array(*req, "extensionsRequired")) {
-            const std::string name = as_string(e, "extensionsRequired[]");
-            if (name != kDraco && name != kExtension)
-                bad("requires the unsupported extension " + name);
-        }
-    const json* exts = optional_member(doc, "extensions", "glTF");
-    const json* ext_p = exts ? optional_member(*exts, kExtension, "extensions") : nullptr;
-    if (!ext_p) bad(std::string("not a facecast head: no ") + kExtension + " extension");
-    const json& ext = *ext_p;
-    const std::string xw = kExtension;
-    const std::int64_t schema = as_int(member(ext, "version", xw), xw + ".version", 0, 1 << 30);
-    if (schema != kSchemaVersion)
-        bad(xw + " version " + std::to_string(schema) + ", this reader knows version " +
-            std::to_string(kSchemaVersion));
-
-    // Buffers and buffer views, with their checksums.
-    const json& buffers = as_array(member(doc, "buffers", "glTF"), "buffers");
-    if (buffers.size() != 1)
-        bad("expected exactly one buffer, found " + std::to_string(buffers.size()));
-    if (optional_member(buffers[0], "uri", "buffers[0]"))
-        bad("buffers[0] is external; a head keeps its data inside");
-    if (!glb.has_bin) bad("no binary chunk");
-    const std::int64_t blen =
-        as_int(member(buffers[0], "byteLength", "buffers[0]"), "buffers[0].byteLength", 0,
-               static_cast<std::int64_t>(glb.bin.size()));
-    const auto bin = glb.bin.first(static_cast<std::size_t>(blen));
-    const json& views = as_array(member(doc, "bufferViews", "glTF"), "bufferViews");
-    for (std::size_t k = 0; k < views.size(); ++k) {
-        const std::string where = "bufferViews[" + std::to_string(k) + "]";
-        if (as_int(member(views[k], "buffer", where), where + ".buffer", 0, 0) != 0)
-            bad(where + ".buffer is not 0");
-        const json* off = optional_member(views[k], "byteOffset", where);
-        const std::int64_t o = off ? as_int(*off, where + ".byteOffset", 0, blen) : 0;
-        const std::int64_t l =
-            as_int(member(views[k], "byteLength", where), where + ".byteLength", 0, blen - o);
-        r.views.push_back({bin.subspan(static_cast<std::size_t>(o), static_cast<std::size_t>(l))});
+// One Draco-compressed primitive of the head's mesh, with its material, appended to `mesh`.
+void read_primitive(const Reader& r, const json& p, std::size_t k, const std::string& where,
+                    const json* materials, HeadMesh& mesh) {
+    if (const json* mode = optional_member(p, "mode", where))
+        if (as_int(*mode, where + ".mode", 0, 6) != 4) bad(where + " is not made of triangles");
+    const json& attributes = member(p, "attributes", where);
+    const json* pext = optional_member(p, "extensions", where);
+    const json* draco = pext ? optional_member(*pext, kDraco, where + ".extensions") : nullptr;
+    if (!draco) bad(where + " is not Draco-compressed");
+    const std::string dw = where + ".extensions." + kDraco;
+    const json& datts = member(*draco, "attributes", dw);
+    const std::int64_t pos_uid = as_int(member(datts, "POSITION", dw + ".attributes"),
+                                        dw + ".attributes.POSITION", 0, 1 << 30);
+    std::optional<std::int64_t> nrm_uid;
+    if (const json* u = optional_member(datts, "NORMAL", dw + ".attributes"))
+        nrm_uid = as_int(*u, dw + ".attributes.NORMAL", 0, 1 << 30);
+    // The triangle count the indices accessor declares, for Draco's header to agree with
+    // before anything is decoded (checked again against the decoded faces below).
+    std::optional<std::uint64_t> declared_faces;
+    if (const json* ia = optional_member(p, "indices", where)) {
+        const json& a = r.accessor(*ia, where + ".indices");
+        declared_faces = static_cast<std::uint64_t>(
+            as_int(member(a, "count", where + " indices"), where + " indices count", 0, 1LL << 40) /
+            3);
     }
-    const json& crcs = as_array(member(ext, "bufferViewCrc32", xw), xw + ".bufferViewCrc32");
-    if (crcs.size() != r.views.size())
-        bad(std::to_string(crcs.size()) + " checksums for " + std::to_string(r.views.size()) +
-            " buffer views");
-    for (std::size_t k = 0; k < r.views.size(); ++k)
-        if (static_cast<std::uint32_t>(as_int(crcs[k], xw + ".bufferViewCrc32", 0, 0xFFFFFFFFLL)) !=
-            crc32(r.views[k].bytes))
-            bad("buffer view " + std::to_string(k) + " is corrupt (CRC-32 mismatch)");
-    r.accessors = optional_member(doc, "accessors", "glTF");
-    if (r.accessors) as_array(*r.accessors, "accessors");
-    const json* materials = optional_member(doc, "materials", "glTF");
-    if (materials) as_array(*materials, "materials");
-
-    HeadAsset h;
-    if (const json* s = optional_member(ext, "name", xw)) h.name = as_string(*s, xw + ".name");
-    if (const json* s = optional_member(ext, "source", xw))
-        h.source = as_string(*s, xw + ".source");
-
-    // The mesh.
-    const json& meshes = as_array(member(doc, "meshes", "glTF"), "meshes");
-    const std::int64_t mi = as_int(member(ext, "mesh", xw), xw + ".mesh", 0,
-                                   static_cast<std::int64_t>(meshes.size()) - 1);
-    const std::string mw = "meshes[" + std::to_string(mi) + "]";
-    const json& prims = as_array(member(meshes[static_cast<std::size_t>(mi)], "primitives", mw),
-                                 mw + ".primitives");
-    if (prims.empty()) bad(mw + " has no primitives");
-    HeadMesh& mesh = h.mesh;
-    for (std::size_t k = 0; k < prims.size(); ++k) {
-        const std::string where = mw + ".primitives[" + std::to_string(k) + "]";
-        const json& p = prims[k];
-        if (const json* mode = optional_member(p, "mode", where))
-            if (as_int(*mode, where + ".mode", 0, 6) != 4) bad(where + " is not made of triangles");
-        const json& attributes = member(p, "attributes", where);
-        const json* pext = optional_member(p, "extensions", where);
-        const json* draco = pext ? optional_member(*pext, kDraco, where + ".extensions") : nullptr;
-        if (!draco) bad(where + " is not Draco-compressed");
-        const std::string dw = where + ".extensions." + kDraco;
-        const json& datts = member(*draco, "attributes", dw);
-        const std::int64_t pos_uid = as_int(member(datts, "POSITION", dw + ".attributes"),
-                                            dw + ".attributes.POSITION", 0, 1 << 30);
-        std::optional<std::int64_t> nrm_uid;
-        if (const json* u = optional_member(datts, "NORMAL", dw + ".attributes"))
-            nrm_uid = as_int(*u, dw + ".attributes.NORMAL", 0, 1 << 30);
-        // The triangle count the indices accessor declares, for Draco's header to agree with
-        // before anything is decoded (checked again against the decoded faces below).
-        std::optional<std::uint64_t> declared_faces;
-        if (const json* ia = optional_member(p, "indices", where)) {
-            const json& a = r.accessor(*ia, where + ".indices");
-            declared_faces =
-                static_cast<std::uint64_t>(as_int(member(a, "count", where + " indices"),
-                                                  where + " indices count", 0, 1LL << 40) /
-                                           3);
-        }
-        const DecodedPart d =
-            decode_part(r.view(member(*draco, "bufferView", dw), dw + ".bufferView"), pos_uid,
-                        nrm_uid, std::nullopt, where, declared_faces);
-        if (d.faces.empty()) bad(where + " has no triangles");
-        check_vec3_accessor(r.accessor(member(attributes, "POSITION", where + ".attributes"),
-                                       where + ".attributes.POSITION"),
-                            d.positions.size(), where + " POSITION accessor");
-        if (const json* na = optional_member(attributes, "NORMAL", where + ".attributes")) {
-            if (!nrm_uid) bad(where + ": NORMAL is not in the Draco data");
-            check_vec3_accessor(r.accessor(*na, where + ".attributes.NORMAL"), d.positions.size(),
-                                where + " NORMAL accessor");
-        }
-        if (const json* ia = optional_member(p, "indices", where)) {
-            const json& a = r.accessor(*ia, where + ".indices");
-            const std::int64_t ct = as_int(member(a, "componentType", where + " indices"),
-                                           where + " indices componentType", 0, 1 << 30);
-            if (ct != kUByte && ct != kUShort && ct != kUInt)
-                bad(where + ": indices are not unsigned integers");
-            if (static_cast<std::size_t>(as_int(member(a, "count", where + " indices"),
-                                                where + " indices count", 0, 1LL << 40)) !=
-                d.faces.size() * 3)
-                bad(where + ": the index count does not match the decoded triangles");
-        }
-        MeshPart part;
-        part.name = "part " + std::to_string(k);
-        part.base_color = {1, 1, 1, 1};
-        part.roughness = 1;
-        if (const json* mat = optional_member(p, "material", where)) {
-            if (!materials) bad(where + ".material: the file has no materials");
-            const std::int64_t mix = as_int(*mat, where + ".material", 0,
-                                            static_cast<std::int64_t>(materials->size()) - 1);
-            const json& mj = (*materials)[static_cast<std::size_t>(mix)];
-            const std::string mjw = "materials[" + std::to_string(mix) + "]";
-            if (const json* nm = optional_member(mj, "name", mjw))
-                part.name = as_string(*nm, mjw + ".name");
-            if (const json* pbr = optional_member(mj, "pbrMetallicRoughness", mjw)) {
-                if (const json* bc = optional_member(*pbr, "baseColorFactor", mjw)) {
-                    if (!bc->is_array() || bc->size() != 4)
-                        bad(mjw + ".baseColorFactor is not 4 numbers");
-                    for (std::size_t c = 0; c < 4; ++c) {
-                        const double v = as_number((*bc)[c], mjw + ".baseColorFactor");
-                        if (v < 0 || v > 1) bad(mjw + ".baseColorFactor is outside 0..1");
-                        part.base_color[c] = static_cast<float>(v);
-                    }
-                }
-                if (const json* rf = optional_member(*pbr, "roughnessFactor", mjw)) {
-                    const double v = as_number(*rf, mjw + ".roughnessFactor");
-                    if (v < 0 || v > 1) bad(mjw + ".roughnessFactor is outside 0..1");
-                    part.roughness = static_cast<float>(v);
+    const DecodedPart d = decode_part(r.view(member(*draco, "bufferView", dw), dw + ".bufferView"),
+                                      pos_uid, nrm_uid, std::nullopt, where, declared_faces);
+    if (d.faces.empty()) bad(where + " has no triangles");
+    check_vec3_accessor(r.accessor(member(attributes, "POSITION", where + ".attributes"),
+                                   where + ".attributes.POSITION"),
+                        d.positions.size(), where + " POSITION accessor");
+    if (const json* na = optional_member(attributes, "NORMAL", where + ".attributes")) {
+        if (!nrm_uid) bad(where + ": NORMAL is not in the Draco data");
+        check_vec3_accessor(r.accessor(*na, where + ".attributes.NORMAL"), d.positions.size(),
+                            where + " NORMAL accessor");
+    }
+    if (const json* ia = optional_member(p, "indices", where)) {
+        const json& a = r.accessor(*ia, where + ".indices");
+        const std::int64_t ct = as_int(member(a, "componentType", where + " indices"),
+                                       where + " indices componentType", 0, 1 << 30);
+        if (ct != kUByte && ct != kUShort && ct != kUInt)
+            bad(where + ": indices are not unsigned integers");
+        if (static_cast<std::size_t>(as_int(member(a, "count", where + " indices"),
+                                            where + " indices count", 0, 1LL << 40)) !=
+            d.faces.size() * 3)
+            bad(where + ": the index count does not match the decoded triangles");
+    }
+    MeshPart part;
+    part.name = "part " + std::to_string(k);
+    part.base_color = {1, 1, 1, 1};
+    part.roughness = 1;
+    if (const json* mat = optional_member(p, "material", where)) {
+        if (!materials) bad(where + ".material: the file has no materials");
+        const std::int64_t mix =
+            as_int(*mat, where + ".material", 0, static_cast<std::int64_t>(materials->size()) - 1);
+        const json& mj = (*materials)[static_cast<std::size_t>(mix)];
+        const std::string mjw = "materials[" + std::to_string(mix) + "]";
+        if (const json* nm = optional_member(mj, "name", mjw))
+            part.name = as_string(*nm, mjw + ".name");
+        if (const json* pbr = optional_member(mj, "pbrMetallicRoughness", mjw)) {
+            if (const json* bc = optional_member(*pbr, "baseColorFactor", mjw)) {
+                if (!bc->is_array() || bc->size() != 4)
+                    bad(mjw + ".baseColorFactor is not 4 numbers");
+                for (std::size_t c = 0; c < 4; ++c) {
+                    const double v = as_number((*bc)[c], mjw + ".baseColorFactor");
+                    if (v < 0 || v > 1) bad(mjw + ".baseColorFactor is outside 0..1");
+                    part.base_color[c] = static_cast<float>(v);
                 }
             }
+            if (const json* rf = optional_member(*pbr, "roughnessFactor", mjw)) {
+                const double v = as_number(*rf, mjw + ".roughnessFactor");
+                if (v < 0 || v > 1) bad(mjw + ".roughnessFactor is outside 0..1");
+                part.roughness = static_cast<float>(v);
+            }
         }
-        const auto base = static_cast<std::uint32_t>(mesh.positions.size());
-        if (mesh.positions.size() + d.positions.size() >=
-            std::numeric_limits<std::uint32_t>::max() / 2)
-            bad("too many vertices");
-        part.first_index = static_cast<std::uint32_t>(mesh.indices.size());
-        part.index_count = static_cast<std::uint32_t>(d.faces.size() * 3);
-        std::vector<std::uint32_t> local;
-        for (const auto& f : d.faces)
-            for (std::uint32_t v : f) local.push_back(v);
-        const std::vector<Vec3> normals =
-            d.normals.empty() ? area_normals(d.positions, local) : d.normals;
-        mesh.positions.insert(mesh.positions.end(), d.positions.begin(), d.positions.end());
-        for (const Vec3& v : normals) mesh.normals.push_back(unit_or_up(v));
-        for (std::uint32_t v : local) mesh.indices.push_back(base + v);
-        mesh.parts.push_back(part);
     }
-    const std::size_t n = mesh.positions.size();
+    const auto base = static_cast<std::uint32_t>(mesh.positions.size());
+    if (mesh.positions.size() + d.positions.size() >= std::numeric_limits<std::uint32_t>::max() / 2)
+        bad("too many vertices");
+    part.first_index = static_cast<std::uint32_t>(mesh.indices.size());
+    part.index_count = static_cast<std::uint32_t>(d.faces.size() * 3);
+    std::vector<std::uint32_t> local;
+    for (const auto& f : d.faces)
+        for (std::uint32_t v : f) local.push_back(v);
+    const std::vector<Vec3> normals =
+        d.normals.empty() ? area_normals(d.positions, local) : d.normals;
+    mesh.positions.insert(mesh.positions.end(), d.positions.begin(), d.positions.end());
+    for (const Vec3& v : normals) mesh.normals.push_back(unit_or_up(v));
+    for (std::uint32_t v : local) mesh.indices.push_back(base + v);
+    mesh.parts.push_back(part);
+}
 
-    // The face-animation data.
+// The face-animation data of the extension: FAPU, feature points, displacement fields,
+// rotations and visemes, for a mesh of n vertices.
+void read_animation(const Reader& r, const json& ext, std::size_t n, HeadAsset& h) {
+    const std::string xw = kExtension;
     const json& fapu = member(ext, "fapu", xw);
     auto dist = [&](const char* key) {
         const double v = as_number(member(fapu, key, xw + ".fapu"), xw + ".fapu." + key);
@@ -370,6 +295,86 @@ HeadAsset decode_impl(std::span<const std::uint8_t> bytes) {
             h.visemes.push_back(std::move(v));
         }
     }
+}
+
+HeadAsset decode_impl(std::span<const std::uint8_t> bytes) {
+    const Glb glb = split_glb(bytes);
+    Reader r;
+    r.doc = json::parse(glb.json_text.begin(), glb.json_text.end());
+    const json& doc = r.doc;
+    if (!doc.is_object()) bad("the JSON chunk is not an object");
+    const std::string version =
+        as_string(member(member(doc, "asset", "glTF"), "version", "asset"), "asset.version");
+    if (version.rfind("2.", 0) != 0) bad("glTF version " + version + ", expected 2.x");
+    if (const json* req = optional_member(doc, "extensionsRequired", "glTF"))
+        for (const json& e : as_array(*req, "extensionsRequired")) {
+            const std::string name = as_string(e, "extensionsRequired[]");
+            if (name != kDraco && name != kExtension)
+                bad("requires the unsupported extension " + name);
+        }
+    const json* exts = optional_member(doc, "extensions", "glTF");
+    const json* ext_p = exts ? optional_member(*exts, kExtension, "extensions") : nullptr;
+    if (!ext_p) bad(std::string("not a facecast head: no ") + kExtension + " extension");
+    const json& ext = *ext_p;
+    const std::string xw = kExtension;
+    const std::int64_t schema = as_int(member(ext, "version", xw), xw + ".version", 0, 1 << 30);
+    if (schema != kSchemaVersion)
+        bad(xw + " version " + std::to_string(schema) + ", this reader knows version " +
+            std::to_string(kSchemaVersion));
+
+    // Buffers and buffer views, with their checksums.
+    const json& buffers = as_array(member(doc, "buffers", "glTF"), "buffers");
+    if (buffers.size() != 1)
+        bad("expected exactly one buffer, found " + std::to_string(buffers.size()));
+    if (optional_member(buffers[0], "uri", "buffers[0]"))
+        bad("buffers[0] is external; a head keeps its data inside");
+    if (!glb.has_bin) bad("no binary chunk");
+    const std::int64_t blen =
+        as_int(member(buffers[0], "byteLength", "buffers[0]"), "buffers[0].byteLength", 0,
+               static_cast<std::int64_t>(glb.bin.size()));
+    const auto bin = glb.bin.first(static_cast<std::size_t>(blen));
+    const json& views = as_array(member(doc, "bufferViews", "glTF"), "bufferViews");
+    for (std::size_t k = 0; k < views.size(); ++k) {
+        const std::string where = "bufferViews[" + std::to_string(k) + "]";
+        if (as_int(member(views[k], "buffer", where), where + ".buffer", 0, 0) != 0)
+            bad(where + ".buffer is not 0");
+        const json* off = optional_member(views[k], "byteOffset", where);
+        const std::int64_t o = off ? as_int(*off, where + ".byteOffset", 0, blen) : 0;
+        const std::int64_t l =
+            as_int(member(views[k], "byteLength", where), where + ".byteLength", 0, blen - o);
+        r.views.push_back({bin.subspan(static_cast<std::size_t>(o), static_cast<std::size_t>(l))});
+    }
+    const json& crcs = as_array(member(ext, "bufferViewCrc32", xw), xw + ".bufferViewCrc32");
+    if (crcs.size() != r.views.size())
+        bad(std::to_string(crcs.size()) + " checksums for " + std::to_string(r.views.size()) +
+            " buffer views");
+    for (std::size_t k = 0; k < r.views.size(); ++k)
+        if (static_cast<std::uint32_t>(as_int(crcs[k], xw + ".bufferViewCrc32", 0, 0xFFFFFFFFLL)) !=
+            crc32(r.views[k].bytes))
+            bad("buffer view " + std::to_string(k) + " is corrupt (CRC-32 mismatch)");
+    r.accessors = optional_member(doc, "accessors", "glTF");
+    if (r.accessors) as_array(*r.accessors, "accessors");
+    const json* materials = optional_member(doc, "materials", "glTF");
+    if (materials) as_array(*materials, "materials");
+
+    HeadAsset h;
+    if (const json* s = optional_member(ext, "name", xw)) h.name = as_string(*s, xw + ".name");
+    if (const json* s = optional_member(ext, "source", xw))
+        h.source = as_string(*s, xw + ".source");
+
+    // The mesh.
+    const json& meshes = as_array(member(doc, "meshes", "glTF"), "meshes");
+    const std::int64_t mi = as_int(member(ext, "mesh", xw), xw + ".mesh", 0,
+                                   static_cast<std::int64_t>(meshes.size()) - 1);
+    const std::string mw = "meshes[" + std::to_string(mi) + "]";
+    const json& prims = as_array(member(meshes[static_cast<std::size_t>(mi)], "primitives", mw),
+                                 mw + ".primitives");
+    if (prims.empty()) bad(mw + " has no primitives");
+    HeadMesh& mesh = h.mesh;
+    for (std::size_t k = 0; k < prims.size(); ++k)
+        read_primitive(r, prims[k], k, mw + ".primitives[" + std::to_string(k) + "]", materials,
+                       mesh);
+    read_animation(r, ext, mesh.positions.size(), h);
     validate_head(h);  // what is left: duplicates
     return h;
 }
