@@ -163,12 +163,22 @@ struct IctSource {
     std::vector<std::pair<std::string, std::uint32_t>> feature_points;
 };
 
-IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
-    // The neutral mesh.
-    const auto [obj, obj_path] = read_text(dir, "generic_neutral_mesh.obj");
+// ICT-FaceKit's neutral mesh (generic_neutral_mesh.obj): its vertices, and its faces as
+// triangles with the part (kIctParts) each is in.
+struct IctObj {
+    std::filesystem::path path;
     std::vector<Vec3> v;
     std::vector<std::array<std::uint32_t, 3>> faces;
     std::vector<int> face_part;  // index into kIctParts
+};
+
+IctObj read_ict_obj(const std::filesystem::path& dir) {
+    IctObj o;
+    const auto [obj, obj_path] = read_text(dir, "generic_neutral_mesh.obj");
+    o.path = obj_path;
+    std::vector<Vec3>& v = o.v;
+    std::vector<std::array<std::uint32_t, 3>>& faces = o.faces;
+    std::vector<int>& face_part = o.face_part;
     {
         Lines lines{obj};
         std::string_view line;
@@ -212,14 +222,24 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
         }
         if (v.empty() || faces.empty()) throw std::runtime_error(obj_path.string() + ": no mesh");
     }
-    // Landmarks.
+    return o;
+}
+
+// The 68 landmark vertices (vertex_indices.json), in iBUG order.
+struct IctLandmarks {
+    std::filesystem::path path;
+    std::vector<std::uint32_t> vertices;
+};
+
+IctLandmarks read_ict_landmarks(const std::filesystem::path& dir, std::size_t vertices) {
+    IctLandmarks out;
     const auto [jtext, jpath] = read_text(dir, "vertex_indices.json");
-    std::vector<std::uint32_t> landmarks;
+    std::vector<std::uint32_t>& landmarks = out.vertices;
     try {
         const auto j = nlohmann::json::parse(jtext);
         for (const auto& x : j.at("idx_to_landmark_verts")) {
             const auto i = x.get<std::int64_t>();
-            if (i < 0 || i >= static_cast<std::int64_t>(v.size()))
+            if (i < 0 || i >= static_cast<std::int64_t>(vertices))
                 throw std::runtime_error("a landmark is past the mesh");
             landmarks.push_back(static_cast<std::uint32_t>(i));
         }
@@ -229,6 +249,54 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
     if (landmarks.size() != 68)
         throw std::runtime_error(jpath.string() + ": expected 68 landmark vertices");
 
+    out.path = jpath;
+    return out;
+}
+
+// Iris centres: the front-most iris vertex of each eye (by side, +1 the face's left), and the
+// iris's radius around it.
+struct IrisCentres {
+    std::map<int, Vec3> front;
+    std::map<int, double> radius;
+};
+
+IrisCentres iris_centres(const IctObj& o) {
+    const std::vector<Vec3>& v = o.v;
+    const std::vector<std::array<std::uint32_t, 3>>& faces = o.faces;
+    const std::vector<int>& face_part = o.face_part;
+    IrisCentres c;
+    std::map<int, Vec3>& iris_front = c.front;
+    std::map<int, double>& iris_radius = c.radius;
+    for (std::size_t f = 0; f < faces.size(); ++f) {
+        const std::string part = kIctParts[static_cast<std::size_t>(face_part[f])].part;
+        if (part != "iris_l" && part != "iris_r") continue;
+        const int side = part == "iris_l" ? 1 : -1;
+        for (auto i : faces[f])
+            if (!iris_front.count(side) || v[i][2] > iris_front[side][2]) iris_front[side] = v[i];
+    }
+    for (std::size_t f = 0; f < faces.size(); ++f) {
+        const std::string part = kIctParts[static_cast<std::size_t>(face_part[f])].part;
+        if (part != "iris_l" && part != "iris_r") continue;
+        const int side = part == "iris_l" ? 1 : -1;
+        for (auto i : faces[f]) {
+            const double r =
+                std::hypot(v[i][0] - iris_front[side][0], v[i][1] - iris_front[side][1]);
+            iris_radius[side] = std::max(iris_radius[side], r);
+        }
+    }
+    return c;
+}
+
+// The mesh in its parts, less the overlays (unless kept); remap: each OBJ vertex's index in it,
+// or -1 where it was dropped.
+formats::MorphTargetMesh ict_mesh(const IctObj& o, const std::vector<std::uint32_t>& landmarks,
+                                  IrisCentres& iris, bool keep_hidden_parts,
+                                  std::vector<std::int64_t>& remap) {
+    const std::vector<Vec3>& v = o.v;
+    const std::vector<std::array<std::uint32_t, 3>>& faces = o.faces;
+    const std::vector<int>& face_part = o.face_part;
+    std::map<int, Vec3>& iris_front = iris.front;
+    std::map<int, double>& iris_radius = iris.radius;
     // Parts: drop the overlays, split each iris into iris and pupil, put the lips' red (the
     // skin inside the outer lip landmarks) in a part of its own.
     std::vector<char> used(v.size(), 0);
@@ -258,26 +326,6 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
                 in = !in;
         return in && c[2] > v[landmarks[54]][2] - 1.0f;
     };
-    // Iris centres: the front-most iris vertex of each eye.
-    std::map<int, Vec3> iris_front;
-    std::map<int, double> iris_radius;
-    for (std::size_t f = 0; f < faces.size(); ++f) {
-        const std::string part = kIctParts[static_cast<std::size_t>(face_part[f])].part;
-        if (part != "iris_l" && part != "iris_r") continue;
-        const int side = part == "iris_l" ? 1 : -1;
-        for (auto i : faces[f])
-            if (!iris_front.count(side) || v[i][2] > iris_front[side][2]) iris_front[side] = v[i];
-    }
-    for (std::size_t f = 0; f < faces.size(); ++f) {
-        const std::string part = kIctParts[static_cast<std::size_t>(face_part[f])].part;
-        if (part != "iris_l" && part != "iris_r") continue;
-        const int side = part == "iris_l" ? 1 : -1;
-        for (auto i : faces[f]) {
-            const double r =
-                std::hypot(v[i][0] - iris_front[side][0], v[i][1] - iris_front[side][1]);
-            iris_radius[side] = std::max(iris_radius[side], r);
-        }
-    }
     for (std::size_t f = 0; f < faces.size(); ++f) {
         const IctPart& ip = kIctParts[static_cast<std::size_t>(face_part[f])];
         if (ip.hidden && !keep_hidden_parts) continue;
@@ -315,7 +363,7 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
         for (auto i : t) used[i] = 1;
     }
     // Compact the vertices.
-    std::vector<std::int64_t> remap(v.size(), -1);
+    remap.assign(v.size(), -1);
     formats::MorphTargetMesh mt;
     for (std::size_t i = 0; i < v.size(); ++i)
         if (used[i]) {
@@ -333,9 +381,14 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
         part.index_count = static_cast<std::uint32_t>(mt.mesh.indices.size()) - part.first_index;
         mt.mesh.parts.push_back(part);
     }
-    const std::size_t n = mt.mesh.positions.size();
+    return mt;
+}
 
-    // Blendshapes.
+// The blendshapes (ict_expressions_sparse.txt) as the mesh's morph targets, each delta moved to
+// the vertex's index in the mesh (remap); a vertex dropped with its part drops its deltas.
+void read_ict_expressions(const std::filesystem::path& dir, std::size_t obj_vertices,
+                          const std::vector<std::int64_t>& remap, formats::MorphTargetMesh& mt) {
+    const std::size_t n = mt.mesh.positions.size();
     const auto [expr, expr_path] = read_text(dir, "ict_expressions_sparse.txt");
     {
         Lines lines{expr};
@@ -356,7 +409,7 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
                     throw std::runtime_error(where.str() + ": expected 'shape <name> <n>'");
                 cur_name = std::string(f[1]);
                 const long cnt = to_long(f[2], where);
-                if (cnt < 0 || cnt > static_cast<long>(v.size()))
+                if (cnt < 0 || cnt > static_cast<long>(obj_vertices))
                     throw std::runtime_error(where.str() + ": bad count");
                 left = static_cast<std::size_t>(cnt);
                 mt.target_names.push_back(cur_name);
@@ -369,7 +422,7 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
             if (f.size() != 4)
                 throw std::runtime_error(where.str() + ": expected '<vertex> <dx> <dy> <dz>'");
             const long vi = to_long(f[0], where);
-            if (vi < 0 || vi >= static_cast<long>(v.size()))
+            if (vi < 0 || vi >= static_cast<long>(obj_vertices))
                 throw std::runtime_error(where.str() + ": vertex " + std::to_string(vi) +
                                          " is past the mesh");
             const Vec3 d{static_cast<float>(to_double(f[1], where)),
@@ -384,9 +437,18 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
                                      " is short of lines");
         if (mt.targets.empty()) throw std::runtime_error(expr_path.string() + ": no shapes");
     }
+}
 
-    // Feature points: landmarks (or the vertex nearest to the midpoint of two), the pupils, and
-    // the cheeks where their blendshapes move most.
+// Feature points: landmarks (or the vertex nearest to the midpoint of two), the pupils, and
+// the cheeks where their blendshapes move most.
+std::vector<std::pair<std::string, std::uint32_t>> ict_feature_points(
+    const formats::MorphTargetMesh& mt, const IctLandmarks& lm,
+    const std::vector<std::int64_t>& remap, IrisCentres& iris,
+    const std::filesystem::path& obj_path) {
+    const std::size_t n = mt.mesh.positions.size();
+    const std::vector<std::uint32_t>& landmarks = lm.vertices;
+    const std::filesystem::path& jpath = lm.path;
+    std::map<int, Vec3>& iris_front = iris.front;
     std::vector<std::pair<std::string, std::uint32_t>> fps;
     std::vector<char> on_face(n, 0);
     for (const auto& part : mt.mesh.parts)
@@ -442,6 +504,17 @@ IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
                                                std::tuple{"5.4", "cheekSquint_R", Vec3{0, 1, 0}}})
         if (const auto i = argmax(shape_name, dir)) fps.emplace_back(fdp, *i);
 
+    return fps;
+}
+
+IctSource read_ict(const std::filesystem::path& dir, bool keep_hidden_parts) {
+    const IctObj obj = read_ict_obj(dir);
+    const IctLandmarks landmarks = read_ict_landmarks(dir, obj.v.size());
+    IrisCentres iris = iris_centres(obj);
+    std::vector<std::int64_t> remap;
+    formats::MorphTargetMesh mt = ict_mesh(obj, landmarks.vertices, iris, keep_hidden_parts, remap);
+    read_ict_expressions(dir, obj.v.size(), remap, mt);
+    auto fps = ict_feature_points(mt, landmarks, remap, iris, obj.path);
     return {std::move(mt), std::move(fps)};
 }
 
