@@ -218,17 +218,14 @@ double distance_to_polyline(const Vec3& p, const std::vector<Vec3>& line) {
     return best;
 }
 
-}  // namespace
-
-std::span<const BlendshapeRecipe> blendshape_fap_table() { return recipes(); }
-
-formats::HeadAsset head_from_blendshapes(
+// The mesh scaled to metres (by s), checked: a delta per vertex in every blendshape, the feature
+// points on the mesh (into fp, by name) and the ones the fields need all there.
+formats::MorphTargetMesh scaled_and_checked(
     const formats::MorphTargetMesh& input,
-    std::vector<std::pair<std::string, std::uint32_t>> feature_points,
-    const BlendshapeHeadOptions& options) {
+    const std::vector<std::pair<std::string, std::uint32_t>>& feature_points, double s,
+    std::map<std::string, std::uint32_t>& fp) {
     using E = std::invalid_argument;
     formats::MorphTargetMesh m = input;
-    const double s = options.unit_scale;
     if (!(s > 0) || !std::isfinite(s)) throw E("unit_scale must be positive");
     for (auto& p : m.mesh.positions) p = mul(p, s);
     for (auto& t : m.targets)
@@ -237,9 +234,6 @@ formats::HeadAsset head_from_blendshapes(
     if (n == 0) throw E("the mesh has no vertices");
     for (const auto& t : m.targets)
         if (t.size() != n) throw E("a blendshape does not have one delta per vertex");
-    std::map<std::string, std::size_t> shape;
-    for (std::size_t k = 0; k < m.target_names.size(); ++k) shape[m.target_names[k]] = k;
-    std::map<std::string, std::uint32_t> fp;
     for (const auto& [name, v] : feature_points) {
         if (v >= n) throw E("feature point " + name + " is past the mesh");
         fp[name] = v;
@@ -247,60 +241,298 @@ formats::HeadAsset head_from_blendshapes(
     for (const char* need : {"2.1", "2.2", "2.3", "2.4", "2.5", "3.1", "3.2", "3.3", "3.4", "3.5",
                              "3.6", "8.1", "8.2", "8.3", "8.4", "9.15"})
         if (!fp.count(need)) throw E(std::string("feature point ") + need + " is missing");
+    return m;
+}
+
+// Where the gaze blendshapes do not move the eyeballs (ICT-FaceKit keeps its eyeballs rigid),
+// they are taken as a gaze of this many radians at weight 1.
+constexpr double kGazeAtOne = 0.52;
+
+// The FAP units a recipe's shape stands for: for an eyeball FAP the angle that moves its
+// feature point (on an eye of eye_radius) by `moved` (rigid: the shape moves the lids only, and
+// stands for kGazeAtOne), else the FAPU it moves the point along the FAP's direction; none for
+// a FAP without a direction.
+std::optional<double> units_of(const BlendshapeRecipe& rec, const Vec3& moved, double eye_radius,
+                               bool centre_fitted, const codec::Fapu& fapu, bool& rigid) {
+    if (is_eyeball(rec.fap)) {
+        const bool yaw = rec.fap <= 24;
+        const double d = yaw ? moved[0] : -moved[1];  // toward the face's left / down
+        const double r = eye_radius;
+        double angle = std::asin(std::clamp(d / r, -1.0, 1.0));
+        if (len(moved) < 0.02 * r && centre_fitted) {
+            // A rigid eyeball: the shape moves the lids only.
+            rigid = true;
+            angle = rec.negative ? -kGazeAtOne : kGazeAtOne;
+        }
+        return (rec.negative ? -angle : angle) / codec::Fapu::kAngleUnitRadians;
+    }
+    const auto dir = direction_of(rec.fap);
+    if (!dir) return std::nullopt;
+    const double along = dot(moved, *dir);
+    return (rec.negative ? -along : along) / fapu.size_of(codec::fap_info(rec.fap).unit);
+}
+
+// The five FAPU distances, measured between the feature points.
+codec::NeutralFaceDistances fapu_distances(const formats::HeadMesh& mesh,
+                                           const std::map<std::string, std::uint32_t>& fp) {
+    const auto P = [&](const std::string& name) { return mesh.positions[fp.at(name)]; };
+    codec::NeutralFaceDistances d;
+    d.eye_separation = dist(P("3.5"), P("3.6"));
+    d.iris_diameter = 0.5 * (dist(P("3.1"), P("3.3")) + dist(P("3.2"), P("3.4")));
+    d.eye_nose_separation = 0.5 * (P("3.5")[1] + P("3.6")[1]) - P("9.15")[1];
+    d.mouth_nose_separation = P("9.15")[1] - P("2.2")[1];
+    d.mouth_width = dist(P("8.3"), P("8.4"));
+    return d;
+}
+
+// The vertices each blendshape moves (most move few).
+std::vector<std::vector<std::uint32_t>> moving_vertices(const formats::MorphTargetMesh& m) {
+    const std::size_t n = m.mesh.positions.size();
+    std::vector<std::vector<std::uint32_t>> moves(m.targets.size());
+    for (std::size_t k = 0; k < m.targets.size(); ++k)
+        for (std::uint32_t v = 0; v < n; ++v)
+            if (m.targets[k][v][0] != 0 || m.targets[k][v][1] != 0 || m.targets[k][v][2] != 0)
+                moves[k].push_back(v);
+    return moves;
+}
+
+// Yaw (23/24) and pitch (25/26) of each rigid eyeball as rotations about its centre.
+void add_eyeball_rotations(formats::HeadAsset& h, const std::set<int>& rigid_eyes,
+                           const std::map<int, Vec3>& eye_centre,
+                           const std::map<int, std::vector<std::uint32_t>>& eyeball) {
+    for (const int side : rigid_eyes)
+        for (const auto& [fap, axis] : {std::pair{side > 0 ? 23 : 24, Vec3{0, 1, 0}},
+                                        std::pair{side > 0 ? 25 : 26, Vec3{1, 0, 0}}}) {
+            formats::FapRotation r;
+            r.fap = fap;
+            r.pivot = eye_centre.at(side);
+            r.axis = axis;
+            r.radians_per_unit = static_cast<float>(codec::Fapu::kAngleUnitRadians);
+            r.vertices = eyeball.at(side);
+            h.rotations.push_back(std::move(r));
+        }
+}
+
+// Where each vertex lies about the mouth, as weights 0..1: lower (follows the jaw), left (the
+// face's left half), inner (the inner lip contour rather than the outer), and u, the position
+// along the mouth (-1 the right corner .. 1 the left).
+struct MouthRegions {
+    std::vector<double> lower, left, inner, u;
+};
+
+MouthRegions mouth_regions(const formats::MorphTargetMesh& m,
+                           const std::map<std::string, std::size_t>& shape,
+                           const std::map<std::string, std::uint32_t>& fp, double mw, double x_mid,
+                           double half) {
+    const std::size_t n = m.mesh.positions.size();
+    const auto P = [&](const std::string& name) { return m.mesh.positions[fp.at(name)]; };
+    MouthRegions r{std::vector<double>(n), std::vector<double>(n), std::vector<double>(n),
+                   std::vector<double>(n)};
+    std::vector<double>&lower = r.lower, &left = r.left, &inner = r.inner, &u = r.u;
+    // Lower: what follows the jaw (jawOpen moves the lower lip about as much as the chin),
+    // else below the mouth line.
+    const Vec3 down{0, -1, 0};
+    const auto jaw = shape.find("jawOpen");
+    const double chin_drop =
+        jaw != shape.end() ? dot(m.targets[jaw->second][fp.at("2.1")], down) : 0.0;
+    const double y_line = 0.5 * (P("2.2")[1] + P("2.3")[1]);
+    std::vector<Vec3> in_up, in_lo, out_up, out_lo;
+    for (const char* k : {"2.5", "2.7", "2.2", "2.6", "2.4"})
+        if (fp.count(k)) in_up.push_back(P(k));
+    for (const char* k : {"2.5", "2.9", "2.3", "2.8", "2.4"})
+        if (fp.count(k)) in_lo.push_back(P(k));
+    for (const char* k : {"8.4", "8.6", "8.10", "8.1", "8.9", "8.5", "8.3"})
+        if (fp.count(k)) out_up.push_back(P(k));
+    for (const char* k : {"8.4", "8.8", "8.2", "8.7", "8.3"})
+        if (fp.count(k)) out_lo.push_back(P(k));
+    for (std::size_t v = 0; v < n; ++v) {
+        const Vec3& p = m.mesh.positions[v];
+        if (chin_drop > 1e-6) {
+            const double l = dot(m.targets[jaw->second][v], down) / chin_drop;
+            lower[v] = smoothstep(0.25, 0.55, l);
+        } else {
+            lower[v] = smoothstep(0.1 * mw, -0.1 * mw, p[1] - y_line);
+        }
+        left[v] = smoothstep(-0.04 * mw, 0.04 * mw, p[0] - x_mid);
+        u[v] = (p[0] - x_mid) / half;
+        const double di = std::min(distance_to_polyline(p, in_up), distance_to_polyline(p, in_lo));
+        const double dout =
+            std::min(distance_to_polyline(p, out_up), distance_to_polyline(p, out_lo));
+        const double eps = 0.01 * mw;  // where the contours meet (the corners) the split is even
+        inner[v] = smoothstep(0.3, 0.7, (dout + eps) / (di + dout + 2 * eps));
+    }
+    return r;
+}
+
+// The vertices of the parts named like an eyeball (eye white, iris, pupil, eyeball), by side
+// (+1 the face's left), each list sorted and without repeats.
+std::map<int, std::vector<std::uint32_t>> eyeball_vertices(const formats::HeadMesh& mesh,
+                                                           double x_mid) {
+    std::map<int, std::vector<std::uint32_t>> eyeball;
+    for (const auto& part : mesh.parts) {
+        std::string name = part.name;
+        std::transform(name.begin(), name.end(), name.begin(),
+                       [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+        if (name.find("eye") == std::string::npos && name.find("iris") == std::string::npos &&
+            name.find("pupil") == std::string::npos)
+            continue;
+        bool other = false;
+        for (const char* w :
+             {"lash", "lid", "brow", "blend", "occlusion", "lacrimal", "socket", "shadow"})
+            other = other || name.find(w) != std::string::npos;
+        if (other) continue;
+        double sx = 0;
+        for (std::uint32_t t = part.first_index; t < part.first_index + part.index_count; ++t)
+            sx += mesh.positions[mesh.indices[t]][0] - x_mid;
+        auto& list = eyeball[sx > 0 ? 1 : -1];
+        for (std::uint32_t t = part.first_index; t < part.first_index + part.index_count; ++t)
+            list.push_back(mesh.indices[t]);
+    }
+    for (auto& [side, list] : eyeball) {
+        std::sort(list.begin(), list.end());
+        list.erase(std::unique(list.begin(), list.end()), list.end());
+    }
+    return eyeball;
+}
+
+// The centre of the least-squares sphere through these vertices, if there are enough of them
+// and they are not degenerate.
+std::optional<Vec3> sphere_centre(const std::vector<Vec3>& positions,
+                                  const std::vector<std::uint32_t>& list) {
+    // Least-squares sphere through the vertices: |p|^2 = 2 p.c + k.
+    std::array<std::array<double, 5>, 4> a{};
+    for (std::uint32_t v : list) {
+        const Vec3& p = positions[v];
+        const std::array<double, 4> row{2.0 * p[0], 2.0 * p[1], 2.0 * p[2], 1.0};
+        const double rhs = dot(p, p);
+        for (int i = 0; i < 4; ++i) {
+            for (int j = 0; j < 4; ++j)
+                a[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] +=
+                    row[static_cast<std::size_t>(i)] * row[static_cast<std::size_t>(j)];
+            a[static_cast<std::size_t>(i)][4] += row[static_cast<std::size_t>(i)] * rhs;
+        }
+    }
+    bool ok = list.size() >= 8;
+    for (std::size_t c = 0; c < 4 && ok; ++c) {  // Gauss-Jordan with partial pivoting
+        std::size_t piv = c;
+        for (std::size_t r = c + 1; r < 4; ++r)
+            if (std::abs(a[r][c]) > std::abs(a[piv][c])) piv = r;
+        if (std::abs(a[piv][c]) < 1e-18) {
+            ok = false;
+            break;
+        }
+        std::swap(a[c], a[piv]);
+        for (std::size_t r = 0; r < 4; ++r)
+            if (r != c) {
+                const double f = a[r][c] / a[c][c];
+                for (std::size_t k = c; k < 5; ++k) a[r][k] -= f * a[c][k];
+            }
+    }
+    if (!ok) return std::nullopt;
+    return Vec3{static_cast<float>(a[0][4] / a[0][0]), static_cast<float>(a[1][4] / a[1][1]),
+                static_cast<float>(a[2][4] / a[2][2])};
+}
+
+// One direction of one FAP.
+struct FapSide {
+    std::vector<Vec3> field;
+    bool set = false;
+};
+
+// A FAP's displacement field from its two directions (either may be unset), less the vertices
+// that move less than min_displacement over the FAP's range.
+std::optional<formats::FapDisplacement> displacement_of(int fap, const FapSide& pos_side,
+                                                        const FapSide& neg_side,
+                                                        double min_displacement) {
+    const std::size_t n = pos_side.set ? pos_side.field.size() : neg_side.field.size();
+    const codec::FapInfo& info = codec::fap_info(fap);
+    const double range = static_cast<double>(info.intra_range.max) * info.quant_step;  // FAPU
+    formats::FapDisplacement d;
+    d.fap = fap;
+    const bool two = pos_side.set && neg_side.set;
+    for (std::size_t v = 0; v < n; ++v) {
+        const Vec3 pos = pos_side.set ? pos_side.field[v] : Vec3{0, 0, 0};
+        const Vec3 neg = neg_side.set ? neg_side.field[v] : Vec3{0, 0, 0};
+        if (std::max(len(pos), len(neg)) * range < min_displacement) continue;
+        d.vertices.push_back(static_cast<std::uint32_t>(v));
+        d.positive.push_back(pos);
+        if (two || !neg_side.set || !pos_side.set) d.negative.push_back(neg);
+    }
+    if (d.vertices.empty()) return std::nullopt;
+    return d;
+}
+
+// Head rotations (48-50) about the top of the spine (7.1, else estimated): the vertices below
+// the ears, in the back half of the head, fading toward the neck's base.
+void add_head_rotations(formats::HeadAsset& h, const std::map<std::string, std::uint32_t>& fp,
+                        double x_mid) {
+    const std::size_t n = h.mesh.positions.size();
+    const auto P = [&](const std::string& name) { return h.mesh.positions[fp.at(name)]; };
+    Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+    for (const auto& p : h.mesh.positions)
+        for (int k = 0; k < 3; ++k) {
+            lo[static_cast<std::size_t>(k)] =
+                std::min(lo[static_cast<std::size_t>(k)], p[static_cast<std::size_t>(k)]);
+            hi[static_cast<std::size_t>(k)] =
+                std::max(hi[static_cast<std::size_t>(k)], p[static_cast<std::size_t>(k)]);
+        }
+    const Vec3 chin = P("2.1");
+    const Vec3 pivot =
+        fp.count("7.1") ? P("7.1")
+                        : Vec3{static_cast<float>(x_mid), chin[1] + 0.1f * (P("3.5")[1] - chin[1]),
+                               static_cast<float>(lo[2] + 0.42 * (chin[2] - lo[2]))};
+    const double top = pivot[1] - 0.2 * (P("3.5")[1] - chin[1]);
+    const double bottom = std::min<double>(lo[1] + 0.15 * (top - lo[1]), top - 0.01);
+    for (const auto& [fap, axis] : {std::pair{48, Vec3{1, 0, 0}}, std::pair{49, Vec3{0, 1, 0}},
+                                    std::pair{50, Vec3{0, 0, 1}}}) {
+        formats::FapRotation r;
+        r.fap = fap;
+        r.pivot = pivot;
+        r.axis = axis;
+        r.radians_per_unit = static_cast<float>(codec::Fapu::kAngleUnitRadians);
+        bool all = true;
+        for (std::size_t v = 0; v < n; ++v) {
+            const double w = smoothstep(bottom, top, h.mesh.positions[v][1]);
+            if (w < 1e-3) continue;
+            r.vertices.push_back(static_cast<std::uint32_t>(v));
+            r.weights.push_back(static_cast<float>(w));
+            all = all && w > 0.9995;
+        }
+        if (all) r.weights.clear();
+        h.rotations.push_back(std::move(r));
+    }
+}
+
+}  // namespace
+
+std::span<const BlendshapeRecipe> blendshape_fap_table() { return recipes(); }
+
+formats::HeadAsset head_from_blendshapes(
+    const formats::MorphTargetMesh& input,
+    std::vector<std::pair<std::string, std::uint32_t>> feature_points,
+    const BlendshapeHeadOptions& options) {
+    std::map<std::string, std::uint32_t> fp;
+    const formats::MorphTargetMesh m =
+        scaled_and_checked(input, feature_points, options.unit_scale, fp);
+    const std::size_t n = m.mesh.positions.size();
+    std::map<std::string, std::size_t> shape;
+    for (std::size_t k = 0; k < m.target_names.size(); ++k) shape[m.target_names[k]] = k;
     const auto P = [&](const std::string& name) { return m.mesh.positions[fp.at(name)]; };
 
     formats::HeadAsset h;
     h.name = options.name;
     h.source = options.source;
     h.mesh = m.mesh;
-    h.distances.eye_separation = dist(P("3.5"), P("3.6"));
-    h.distances.iris_diameter = 0.5 * (dist(P("3.1"), P("3.3")) + dist(P("3.2"), P("3.4")));
-    h.distances.eye_nose_separation = 0.5 * (P("3.5")[1] + P("3.6")[1]) - P("9.15")[1];
-    h.distances.mouth_nose_separation = P("9.15")[1] - P("2.2")[1];
-    h.distances.mouth_width = dist(P("8.3"), P("8.4"));
+    h.distances = fapu_distances(m.mesh, fp);
     const codec::Fapu fapu = h.fapu();  // throws unless all five are positive
 
     // Regions.
     const double x_mid = 0.5 * (P("2.4")[0] + P("2.5")[0]);
     const double half = 0.5 * std::abs(P("2.4")[0] - P("2.5")[0]);
     const double mw = h.distances.mouth_width;
-    std::vector<double> lower(n), left(n), inner(n), u(n);
-    {
-        // Lower: what follows the jaw (jawOpen moves the lower lip about as much as the chin),
-        // else below the mouth line.
-        const Vec3 down{0, -1, 0};
-        const auto jaw = shape.find("jawOpen");
-        const double chin_drop =
-            jaw != shape.end() ? dot(m.targets[jaw->second][fp.at("2.1")], down) : 0.0;
-        const double y_line = 0.5 * (P("2.2")[1] + P("2.3")[1]);
-        std::vector<Vec3> in_up, in_lo, out_up, out_lo;
-        for (const char* k : {"2.5", "2.7", "2.2", "2.6", "2.4"})
-            if (fp.count(k)) in_up.push_back(P(k));
-        for (const char* k : {"2.5", "2.9", "2.3", "2.8", "2.4"})
-            if (fp.count(k)) in_lo.push_back(P(k));
-        for (const char* k : {"8.4", "8.6", "8.10", "8.1", "8.9", "8.5", "8.3"})
-            if (fp.count(k)) out_up.push_back(P(k));
-        for (const char* k : {"8.4", "8.8", "8.2", "8.7", "8.3"})
-            if (fp.count(k)) out_lo.push_back(P(k));
-        for (std::size_t v = 0; v < n; ++v) {
-            const Vec3& p = m.mesh.positions[v];
-            if (chin_drop > 1e-6) {
-                const double l = dot(m.targets[jaw->second][v], down) / chin_drop;
-                lower[v] = smoothstep(0.25, 0.55, l);
-            } else {
-                lower[v] = smoothstep(0.1 * mw, -0.1 * mw, p[1] - y_line);
-            }
-            left[v] = smoothstep(-0.04 * mw, 0.04 * mw, p[0] - x_mid);
-            u[v] = (p[0] - x_mid) / half;
-            const double di =
-                std::min(distance_to_polyline(p, in_up), distance_to_polyline(p, in_lo));
-            const double dout =
-                std::min(distance_to_polyline(p, out_up), distance_to_polyline(p, out_lo));
-            const double eps =
-                0.01 * mw;  // where the contours meet (the corners) the split is even
-            inner[v] = smoothstep(0.3, 0.7, (dout + eps) / (di + dout + 2 * eps));
-        }
-    }
+    const MouthRegions regions = mouth_regions(m, shape, fp, mw, x_mid, half);
+    const std::vector<double>&lower = regions.lower, &left = regions.left, &inner = regions.inner,
+          &u = regions.u;
     auto eye_side_mask = [&](std::size_t v, int side, bool upper) {
         const Vec3& c = P(side > 0 ? "3.5" : "3.6");
         const double b = 0.02 * h.distances.eye_separation;
@@ -338,66 +570,11 @@ formats::HeadAsset head_from_blendshapes(
     // Eyeballs: parts named like one (eye white, iris, pupil, eyeball), by side. Where the gaze
     // blendshapes do not move them (ICT-FaceKit keeps its eyeballs rigid), the eyeball FAPs
     // become rotations about each eyeball's centre and the blendshapes move only the lids, taken
-    // as a gaze of kGazeAtOne radians at weight 1.
-    constexpr double kGazeAtOne = 0.52;
-    std::map<int, std::vector<std::uint32_t>> eyeball;
-    for (const auto& part : h.mesh.parts) {
-        std::string name = part.name;
-        std::transform(name.begin(), name.end(), name.begin(),
-                       [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-        if (name.find("eye") == std::string::npos && name.find("iris") == std::string::npos &&
-            name.find("pupil") == std::string::npos)
-            continue;
-        bool other = false;
-        for (const char* w :
-             {"lash", "lid", "brow", "blend", "occlusion", "lacrimal", "socket", "shadow"})
-            other = other || name.find(w) != std::string::npos;
-        if (other) continue;
-        double sx = 0;
-        for (std::uint32_t t = part.first_index; t < part.first_index + part.index_count; ++t)
-            sx += h.mesh.positions[h.mesh.indices[t]][0] - x_mid;
-        auto& list = eyeball[sx > 0 ? 1 : -1];
-        for (std::uint32_t t = part.first_index; t < part.first_index + part.index_count; ++t)
-            list.push_back(h.mesh.indices[t]);
-    }
+    // as a gaze of kGazeAtOne radians at weight 1 (units_of).
+    std::map<int, std::vector<std::uint32_t>> eyeball = eyeball_vertices(h.mesh, x_mid);
     std::map<int, Vec3> eye_centre;
-    for (auto& [side, list] : eyeball) {
-        std::sort(list.begin(), list.end());
-        list.erase(std::unique(list.begin(), list.end()), list.end());
-        // Least-squares sphere through the vertices: |p|^2 = 2 p.c + k.
-        std::array<std::array<double, 5>, 4> a{};
-        for (std::uint32_t v : list) {
-            const Vec3& p = h.mesh.positions[v];
-            const std::array<double, 4> row{2.0 * p[0], 2.0 * p[1], 2.0 * p[2], 1.0};
-            const double rhs = dot(p, p);
-            for (int i = 0; i < 4; ++i) {
-                for (int j = 0; j < 4; ++j)
-                    a[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] +=
-                        row[static_cast<std::size_t>(i)] * row[static_cast<std::size_t>(j)];
-                a[static_cast<std::size_t>(i)][4] += row[static_cast<std::size_t>(i)] * rhs;
-            }
-        }
-        bool ok = list.size() >= 8;
-        for (std::size_t c = 0; c < 4 && ok; ++c) {  // Gauss-Jordan with partial pivoting
-            std::size_t piv = c;
-            for (std::size_t r = c + 1; r < 4; ++r)
-                if (std::abs(a[r][c]) > std::abs(a[piv][c])) piv = r;
-            if (std::abs(a[piv][c]) < 1e-18) {
-                ok = false;
-                break;
-            }
-            std::swap(a[c], a[piv]);
-            for (std::size_t r = 0; r < 4; ++r)
-                if (r != c) {
-                    const double f = a[r][c] / a[c][c];
-                    for (std::size_t k = c; k < 5; ++k) a[r][k] -= f * a[c][k];
-                }
-        }
-        if (ok)
-            eye_centre[side] = {static_cast<float>(a[0][4] / a[0][0]),
-                                static_cast<float>(a[1][4] / a[1][1]),
-                                static_cast<float>(a[2][4] / a[2][2])};
-    }
+    for (const auto& [side, list] : eyeball)
+        if (const auto c = sphere_centre(h.mesh.positions, list)) eye_centre[side] = *c;
     // The eyes' radius (for the eyeball FAPs' angles): from the fit, else typical.
     auto eye_radius = [&](int side) {
         const auto c = eye_centre.find(side);
@@ -405,19 +582,9 @@ formats::HeadAsset head_from_blendshapes(
         return 0.19 * h.distances.eye_separation;
     };
 
-    // One direction of one FAP.
-    struct Side {
-        std::vector<Vec3> field;
-        bool set = false;
-    };
     std::set<int> rigid_eyes;
-    std::map<int, std::pair<Side, Side>> faps;
-    // The vertices each blendshape moves (most move few).
-    std::vector<std::vector<std::uint32_t>> moves(m.targets.size());
-    for (std::size_t k = 0; k < m.targets.size(); ++k)
-        for (std::uint32_t v = 0; v < n; ++v)
-            if (m.targets[k][v][0] != 0 || m.targets[k][v][1] != 0 || m.targets[k][v][2] != 0)
-                moves[k].push_back(v);
+    std::map<int, std::pair<FapSide, FapSide>> faps;
+    const std::vector<std::vector<std::uint32_t>> moves = moving_vertices(m);
     std::vector<std::uint32_t> stamp(n, 0), todo;
     std::uint32_t round = 0;
     for (const BlendshapeRecipe& rec : recipes()) {
@@ -462,25 +629,13 @@ formats::HeadAsset head_from_blendshapes(
         }
         if (!fp.count(point)) continue;
         const Vec3 moved = f[fp.at(point)];
-        double units = 0;  // FAP units the blendshape stands for
-        if (is_eyeball(rec.fap)) {
-            const int side = rec.fap % 2 == 1 ? 1 : -1;
-            const bool yaw = rec.fap <= 24;
-            const double d = yaw ? moved[0] : -moved[1];  // toward the face's left / down
-            const double r = eye_radius(side);
-            double angle = std::asin(std::clamp(d / r, -1.0, 1.0));
-            if (len(moved) < 0.02 * r && eye_centre.count(side)) {
-                // A rigid eyeball: the shape moves the lids only.
-                rigid_eyes.insert(side);
-                angle = rec.negative ? -kGazeAtOne : kGazeAtOne;
-            }
-            units = (rec.negative ? -angle : angle) / codec::Fapu::kAngleUnitRadians;
-        } else {
-            const auto dir = direction_of(rec.fap);
-            if (!dir) continue;
-            const double along = dot(moved, *dir);
-            units = (rec.negative ? -along : along) / fapu.size_of(codec::fap_info(rec.fap).unit);
-        }
+        const int eye_side = rec.fap % 2 == 1 ? 1 : -1;
+        bool rigid = false;
+        const auto fap_units = units_of(rec, moved, is_eyeball(rec.fap) ? eye_radius(eye_side) : 0,
+                                        eye_centre.count(eye_side) > 0, fapu, rigid);
+        if (!fap_units) continue;
+        if (rigid) rigid_eyes.insert(eye_side);
+        const double units = *fap_units;
         // The shape must move the point the FAP's way, and by a fair part of the FAP's range:
         // a shape that hardly moves it would be scaled up many times.
         const codec::FapInfo& info = codec::fap_info(rec.fap);
@@ -490,72 +645,13 @@ formats::HeadAsset head_from_blendshapes(
         side.field = std::move(f);
         side.set = true;
     }
-    for (auto& [fap, sides] : faps) {
-        const codec::FapInfo& info = codec::fap_info(fap);
-        const double range = static_cast<double>(info.intra_range.max) * info.quant_step;  // FAPU
-        formats::FapDisplacement d;
-        d.fap = fap;
-        const bool two = sides.first.set && sides.second.set;
-        for (std::size_t v = 0; v < n; ++v) {
-            const Vec3 pos = sides.first.set ? sides.first.field[v] : Vec3{0, 0, 0};
-            const Vec3 neg = sides.second.set ? sides.second.field[v] : Vec3{0, 0, 0};
-            if (std::max(len(pos), len(neg)) * range < options.min_displacement) continue;
-            d.vertices.push_back(static_cast<std::uint32_t>(v));
-            d.positive.push_back(pos);
-            if (two || !sides.second.set || !sides.first.set) d.negative.push_back(neg);
-        }
-        if (!d.vertices.empty()) h.displacements.push_back(std::move(d));
-    }
+    for (const auto& [fap, sides] : faps)
+        if (auto d = displacement_of(fap, sides.first, sides.second, options.min_displacement))
+            h.displacements.push_back(std::move(*d));
 
-    for (const int side : rigid_eyes)
-        for (const auto& [fap, axis] : {std::pair{side > 0 ? 23 : 24, Vec3{0, 1, 0}},
-                                        std::pair{side > 0 ? 25 : 26, Vec3{1, 0, 0}}}) {
-            formats::FapRotation r;
-            r.fap = fap;
-            r.pivot = eye_centre.at(side);
-            r.axis = axis;
-            r.radians_per_unit = static_cast<float>(codec::Fapu::kAngleUnitRadians);
-            r.vertices = eyeball.at(side);
-            h.rotations.push_back(std::move(r));
-        }
+    add_eyeball_rotations(h, rigid_eyes, eye_centre, eyeball);
 
-    // Head rotations about the top of the spine: below the ears, in the back half of the head.
-    {
-        Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
-        for (const auto& p : h.mesh.positions)
-            for (int k = 0; k < 3; ++k) {
-                lo[static_cast<std::size_t>(k)] =
-                    std::min(lo[static_cast<std::size_t>(k)], p[static_cast<std::size_t>(k)]);
-                hi[static_cast<std::size_t>(k)] =
-                    std::max(hi[static_cast<std::size_t>(k)], p[static_cast<std::size_t>(k)]);
-            }
-        const Vec3 chin = P("2.1");
-        const Vec3 pivot =
-            fp.count("7.1")
-                ? P("7.1")
-                : Vec3{static_cast<float>(x_mid), chin[1] + 0.1f * (P("3.5")[1] - chin[1]),
-                       static_cast<float>(lo[2] + 0.42 * (chin[2] - lo[2]))};
-        const double top = pivot[1] - 0.2 * (P("3.5")[1] - chin[1]);
-        const double bottom = std::min<double>(lo[1] + 0.15 * (top - lo[1]), top - 0.01);
-        for (const auto& [fap, axis] : {std::pair{48, Vec3{1, 0, 0}}, std::pair{49, Vec3{0, 1, 0}},
-                                        std::pair{50, Vec3{0, 0, 1}}}) {
-            formats::FapRotation r;
-            r.fap = fap;
-            r.pivot = pivot;
-            r.axis = axis;
-            r.radians_per_unit = static_cast<float>(codec::Fapu::kAngleUnitRadians);
-            bool all = true;
-            for (std::size_t v = 0; v < n; ++v) {
-                const double w = smoothstep(bottom, top, h.mesh.positions[v][1]);
-                if (w < 1e-3) continue;
-                r.vertices.push_back(static_cast<std::uint32_t>(v));
-                r.weights.push_back(static_cast<float>(w));
-                all = all && w > 0.9995;
-            }
-            if (all) r.weights.clear();
-            h.rotations.push_back(std::move(r));
-        }
-    }
+    add_head_rotations(h, fp, x_mid);
     for (const auto& [name, v] : feature_points) h.feature_points.emplace_back(name, v);
     h.visemes = standard_visemes();
     formats::validate_head(h);
