@@ -282,10 +282,9 @@ std::string parse(int argc, char** argv) {
     return out;
 }
 
-int make_suite(const std::string& out) {
-    Suite s(out);
-    const auto lips = motion(1, 150, jaw_and_lips(), 200);
-
+// The decode cases of the stream syntax: intra and predictive planes, mask types, bounds and
+// quantisation.
+void coding_cases(Suite& s, const codec::FapTrack& lips) {
     s.decode_case(
         "intra_every_frame", "intra planes only: every FAP value quantised on its own", lips,
         [&] {
@@ -359,6 +358,11 @@ int make_suite(const std::string& out) {
     s.decode_case("fap_quant_31", "fap_quant 31: the coarsest scaling",
                   motion(6, 100, jaw_and_lips(), 400),
                   fitted(motion(6, 100, jaw_and_lips(), 400), 31), "fap_quant 31, fitted bounds");
+}
+
+// The decode cases of what a stream carries: skipped frames, time codes, FAPs 1 and 2, symmetry,
+// every FAP, extreme values, a long stream, plane start codes, and the Ogg container.
+void content_cases(Suite& s, const codec::FapTrack& lips) {
     {
         codec::FapTrack skipped = motion(7, 200, jaw_and_lips(), 200);
         codec::FapTrack thin;
@@ -456,8 +460,11 @@ int make_suite(const std::string& out) {
                    o.intra_interval = 50;
                    return o;
                }());
+}
 
-    // Streams that must be rejected.
+// Streams that must be rejected: the good stream of lips broken in one place each (the Ogg one
+// from container_ogg, written before into out).
+void reject_cases(Suite& s, const codec::FapTrack& lips, const std::string& out) {
     const Built good = encode(lips, fitted(lips, 1));
     {
         auto b = good.bytes;
@@ -504,6 +511,14 @@ int make_suite(const std::string& out) {
         b[b.size() / 2] ^= 0x55;
         s.reject_case("ogg_bad_crc", "an Ogg page whose checksum is wrong", b, "ogg", "stream.ogg");
     }
+}
+
+int make_suite(const std::string& out) {
+    Suite s(out);
+    const auto lips = motion(1, 150, jaw_and_lips(), 200);
+    coding_cases(s, lips);
+    content_cases(s, lips);
+    reject_cases(s, lips, out);
     s.write_readme();
     std::printf("wrote the suite to %s\n", out.c_str());
     return 0;
