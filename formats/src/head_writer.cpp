@@ -285,6 +285,136 @@ bool same_geometry(const DecodedPart& a, const DecodedPart& b) {
     return a.faces == b.faces && a.positions == b.positions && a.normals == b.normals;
 }
 
+// A part coded with Draco, decoded again, and the local vertex each file point is: with the
+// sequential coder in the asset's order (preserve_vertex_order), else with the edgebreaker in
+// the order its traversal gives.
+struct CodedPart {
+    Bytes data;
+    DecodedPart decoded;
+    std::vector<std::uint32_t> order;  // file point -> local vertex
+};
+
+CodedPart code_part(const PartGeometry& g, const HeadWriteOptions& o, const Vec3& lo, float range,
+                    const std::string& where) {
+    CodedPart c;
+    Bytes& data = c.data;
+    DecodedPart& final_part = c.decoded;
+    std::vector<std::uint32_t>& order = c.order;
+    if (o.preserve_vertex_order) {
+        data = encode_part(g, o, lo, range, true, false);
+        final_part = decode_part(data, 0, 1, std::nullopt, where);
+        if (final_part.positions.size() != g.positions.size() || final_part.faces != g.faces)
+            throw std::runtime_error(where + ": Draco's sequential coder changed the mesh");
+        order.resize(g.positions.size());
+        std::iota(order.begin(), order.end(), 0u);
+    } else {
+        // Probe which input vertex each decoded point is with an extra attribute holding
+        // the vertex numbers. The traversal depends on the connectivity alone, so the same
+        // part coded without that attribute decodes in the same order: checked, and if not
+        // (never seen) the part is coded in the probe's order with the sequential coder.
+        const Bytes probe = encode_part(g, o, lo, range, false, true);
+        const DecodedPart pd = decode_part(probe, 0, 1, 2, where);
+        for (std::uint32_t id : pd.ids)
+            if (id >= g.positions.size())
+                throw std::runtime_error(where + ": Draco returned an unknown point");
+        data = encode_part(g, o, lo, range, false, false);
+        final_part = decode_part(data, 0, 1, std::nullopt, where);
+        if (!same_geometry(final_part, pd)) {
+            PartGeometry r;
+            for (std::uint32_t id : pd.ids) {
+                r.positions.push_back(g.positions[id]);
+                r.normals.push_back(g.normals[id]);
+            }
+            r.faces = pd.faces;
+            data = encode_part(r, o, lo, range, true, false);
+            final_part = decode_part(data, 0, 1, std::nullopt, where);
+            if (!same_geometry(final_part, pd))
+                throw std::runtime_error(where + ": Draco's sequential coder changed the mesh");
+        }
+        order = pd.ids;
+    }
+    return c;
+}
+
+// The displacement fields as tables of file vertices (every copy of a vertex), quantised to
+// integer steps, their Draco data added to w.
+json displacements_json(const std::vector<FapDisplacement>& fields,
+                        const std::vector<std::vector<std::uint32_t>>& copies,
+                        const HeadWriteOptions& o, BinWriter& w) {
+    json displacements = json::array();
+    for (const FapDisplacement& d : fields) {
+        struct Entry {
+            std::uint32_t id;
+            Vec3 pos, neg;
+        };
+        std::vector<Entry> entries;
+        for (std::size_t i = 0; i < d.vertices.size(); ++i)
+            for (std::uint32_t c : copies[d.vertices[i]])
+                entries.push_back({c, d.positive[i], d.negative.empty() ? Vec3{} : d.negative[i]});
+        std::sort(entries.begin(), entries.end(),
+                  [](const Entry& a, const Entry& b) { return a.id < b.id; });
+        json j = {{"fap", d.fap}, {"count", entries.size()}};
+        if (!entries.empty()) {
+            // Integer steps: the largest component is 2^(bits-1) - 1 of them.
+            const double top =
+                static_cast<double>((1 << (o.displacement_quantization_bits - 1)) - 1);
+            const double ps = max_abs(d.positive) / top, ns = max_abs(d.negative) / top;
+            std::vector<TableColumn> cols{{"VERTEX", 1, draco::DT_UINT32, {}},
+                                          {"POSITIVE", 3, draco::DT_INT16, {}}};
+            if (!d.negative.empty()) cols.push_back({"NEGATIVE", 3, draco::DT_INT16, {}});
+            for (const Entry& e : entries) {
+                cols[0].values.push_back(e.id);
+                for (float c : e.pos) cols[1].values.push_back(quantize(c, ps));
+                if (cols.size() > 2)
+                    for (float c : e.neg) cols[2].values.push_back(quantize(c, ns));
+            }
+            json atts = json::object();
+            const Bytes table = encode_table(cols, entries.size(), o, atts);
+            j["bufferView"] = w.add(table);
+            j["attributes"] = atts;
+            j["positiveStep"] = ps;
+            if (!d.negative.empty()) j["negativeStep"] = ns;
+        }
+        displacements.push_back(j);
+    }
+    return displacements;
+}
+
+// The rotations as tables of file vertices with their weights, their Draco data added to w.
+json rotations_json(const std::vector<FapRotation>& rots,
+                    const std::vector<std::vector<std::uint32_t>>& copies,
+                    const HeadWriteOptions& o, BinWriter& w) {
+    json rotations = json::array();
+    for (const FapRotation& r : rots) {
+        std::vector<std::pair<std::uint32_t, float>> entries;
+        for (std::size_t i = 0; i < r.vertices.size(); ++i)
+            for (std::uint32_t c : copies[r.vertices[i]])
+                entries.emplace_back(c, r.weights.empty() ? 1.0f : r.weights[i]);
+        std::sort(entries.begin(), entries.end());
+        const Vec3 axis = unit_or_up(r.axis);
+        json j = {{"fap", r.fap},
+                  {"pivot", vec3_json(r.pivot)},
+                  {"axis", vec3_json(axis)},
+                  {"radiansPerUnit", r.radians_per_unit},
+                  {"count", entries.size()}};
+        if (!entries.empty()) {
+            std::vector<TableColumn> cols{{"VERTEX", 1, draco::DT_UINT32, {}}};
+            if (!r.weights.empty()) cols.push_back({"WEIGHT", 1, draco::DT_UINT16, {}});
+            for (const auto& [id, wt] : entries) {
+                cols[0].values.push_back(id);
+                if (cols.size() > 1)
+                    cols[1].values.push_back(std::lround(static_cast<double>(wt) * 65535.0));
+            }
+            json atts = json::object();
+            const Bytes table = encode_table(cols, entries.size(), o, atts);
+            j["bufferView"] = w.add(table);
+            j["attributes"] = atts;
+        }
+        rotations.push_back(j);
+    }
+    return rotations;
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> encode_head(const HeadAsset& head, const HeadWriteOptions& o) {
@@ -343,42 +473,10 @@ std::vector<std::uint8_t> encode_head(const HeadAsset& head, const HeadWriteOpti
         }
 
         const std::string where = "part " + part.name;
-        Bytes data;
-        DecodedPart final_part;
-        std::vector<std::uint32_t> order;  // file point -> local vertex
-        if (o.preserve_vertex_order) {
-            data = encode_part(g, o, lo, range, true, false);
-            final_part = decode_part(data, 0, 1, std::nullopt, where);
-            if (final_part.positions.size() != g.positions.size() || final_part.faces != g.faces)
-                throw std::runtime_error(where + ": Draco's sequential coder changed the mesh");
-            order.resize(g.positions.size());
-            std::iota(order.begin(), order.end(), 0u);
-        } else {
-            // Probe which input vertex each decoded point is with an extra attribute holding
-            // the vertex numbers. The traversal depends on the connectivity alone, so the same
-            // part coded without that attribute decodes in the same order: checked, and if not
-            // (never seen) the part is coded in the probe's order with the sequential coder.
-            const Bytes probe = encode_part(g, o, lo, range, false, true);
-            const DecodedPart pd = decode_part(probe, 0, 1, 2, where);
-            for (std::uint32_t id : pd.ids)
-                if (id >= g.positions.size())
-                    throw std::runtime_error(where + ": Draco returned an unknown point");
-            data = encode_part(g, o, lo, range, false, false);
-            final_part = decode_part(data, 0, 1, std::nullopt, where);
-            if (!same_geometry(final_part, pd)) {
-                PartGeometry r;
-                for (std::uint32_t id : pd.ids) {
-                    r.positions.push_back(g.positions[id]);
-                    r.normals.push_back(g.normals[id]);
-                }
-                r.faces = pd.faces;
-                data = encode_part(r, o, lo, range, true, false);
-                final_part = decode_part(data, 0, 1, std::nullopt, where);
-                if (!same_geometry(final_part, pd))
-                    throw std::runtime_error(where + ": Draco's sequential coder changed the mesh");
-            }
-            order = pd.ids;
-        }
+        const CodedPart coded = code_part(g, o, lo, range, where);
+        const Bytes& data = coded.data;
+        const DecodedPart& final_part = coded.decoded;
+        const std::vector<std::uint32_t>& order = coded.order;
         for (std::uint32_t j = 0; j < order.size(); ++j)
             copies[global_of[order[j]]].push_back(file_vertices + j);
 
@@ -425,73 +523,9 @@ std::vector<std::uint8_t> encode_head(const HeadAsset& head, const HeadWriteOpti
     }
     ext["featurePoints"] = fps;
 
-    json displacements = json::array();
-    for (const FapDisplacement& d : head.displacements) {
-        struct Entry {
-            std::uint32_t id;
-            Vec3 pos, neg;
-        };
-        std::vector<Entry> entries;
-        for (std::size_t i = 0; i < d.vertices.size(); ++i)
-            for (std::uint32_t c : copies[d.vertices[i]])
-                entries.push_back({c, d.positive[i], d.negative.empty() ? Vec3{} : d.negative[i]});
-        std::sort(entries.begin(), entries.end(),
-                  [](const Entry& a, const Entry& b) { return a.id < b.id; });
-        json j = {{"fap", d.fap}, {"count", entries.size()}};
-        if (!entries.empty()) {
-            // Integer steps: the largest component is 2^(bits-1) - 1 of them.
-            const double top =
-                static_cast<double>((1 << (o.displacement_quantization_bits - 1)) - 1);
-            const double ps = max_abs(d.positive) / top, ns = max_abs(d.negative) / top;
-            std::vector<TableColumn> cols{{"VERTEX", 1, draco::DT_UINT32, {}},
-                                          {"POSITIVE", 3, draco::DT_INT16, {}}};
-            if (!d.negative.empty()) cols.push_back({"NEGATIVE", 3, draco::DT_INT16, {}});
-            for (const Entry& e : entries) {
-                cols[0].values.push_back(e.id);
-                for (float c : e.pos) cols[1].values.push_back(quantize(c, ps));
-                if (cols.size() > 2)
-                    for (float c : e.neg) cols[2].values.push_back(quantize(c, ns));
-            }
-            json atts = json::object();
-            const Bytes table = encode_table(cols, entries.size(), o, atts);
-            j["bufferView"] = w.add(table);
-            j["attributes"] = atts;
-            j["positiveStep"] = ps;
-            if (!d.negative.empty()) j["negativeStep"] = ns;
-        }
-        displacements.push_back(j);
-    }
-    ext["displacements"] = displacements;
+    ext["displacements"] = displacements_json(head.displacements, copies, o, w);
 
-    json rotations = json::array();
-    for (const FapRotation& r : head.rotations) {
-        std::vector<std::pair<std::uint32_t, float>> entries;
-        for (std::size_t i = 0; i < r.vertices.size(); ++i)
-            for (std::uint32_t c : copies[r.vertices[i]])
-                entries.emplace_back(c, r.weights.empty() ? 1.0f : r.weights[i]);
-        std::sort(entries.begin(), entries.end());
-        const Vec3 axis = unit_or_up(r.axis);
-        json j = {{"fap", r.fap},
-                  {"pivot", vec3_json(r.pivot)},
-                  {"axis", vec3_json(axis)},
-                  {"radiansPerUnit", r.radians_per_unit},
-                  {"count", entries.size()}};
-        if (!entries.empty()) {
-            std::vector<TableColumn> cols{{"VERTEX", 1, draco::DT_UINT32, {}}};
-            if (!r.weights.empty()) cols.push_back({"WEIGHT", 1, draco::DT_UINT16, {}});
-            for (const auto& [id, wt] : entries) {
-                cols[0].values.push_back(id);
-                if (cols.size() > 1)
-                    cols[1].values.push_back(std::lround(static_cast<double>(wt) * 65535.0));
-            }
-            json atts = json::object();
-            const Bytes table = encode_table(cols, entries.size(), o, atts);
-            j["bufferView"] = w.add(table);
-            j["attributes"] = atts;
-        }
-        rotations.push_back(j);
-    }
-    ext["rotations"] = rotations;
+    ext["rotations"] = rotations_json(head.rotations, copies, o, w);
     ext["visemes"] = visemes_json(head.visemes);
     ext["bufferViewCrc32"] = w.crcs;
 
