@@ -181,6 +181,95 @@ std::vector<cplx> polynomial_roots(const std::array<double, kLpcOrder + 1>& a) {
     return {z.begin(), z.end()};
 }
 
+// Zero crossings and voicing (the highest normalised autocorrelation over the pitch lags) of
+// the plain window.
+struct Voicing {
+    int crossings = 0;
+    double voicing = 0;
+};
+
+Voicing voicing_of(const float* x) {
+    constexpr int N = kMouthWindowSamples;
+    Voicing out;
+    int& crossings = out.crossings;
+    double mean = 0;
+    for (int n = 0; n < N; ++n) mean += x[n];
+    mean /= N;
+    for (int n = 1; n < N; ++n) crossings += ((x[n] - mean) >= 0) != ((x[n - 1] - mean) >= 0);
+    std::array<double, N> d{};
+    double d_energy = 0;
+    for (int n = 0; n < N; ++n) {
+        d[n] = x[n] - mean;
+        d_energy += d[n] * d[n];
+    }
+    double& voicing = out.voicing;
+    if (d_energy > 1e-8) {
+        // Prefix sums of d^2 for the normalisation of every lag.
+        std::array<double, N + 1> cum{};
+        for (int n = 0; n < N; ++n) cum[n + 1] = cum[n] + d[n] * d[n];
+        for (int lag = kMinPitchLag; lag <= kMaxPitchLag; ++lag) {
+            double r = 0;
+            for (int n = 0; n + lag < N; ++n) r += d[n] * d[n + lag];
+            const double a = cum[N - lag], b = cum[N] - cum[lag];
+            if (a > 0 && b > 0) voicing = std::max(voicing, r / std::sqrt(a * b));
+        }
+    }
+    return out;
+}
+
+// LPC (autocorrelation method, lag-windowed) of the pre-emphasised window y, its prediction
+// gain, and the first three formants and their bandwidths from its roots.
+struct Formants {
+    double lpc_gain = 0;
+    std::array<double, 3> formant{500, 1500, 2500}, bandwidth{1000, 1000, 1000};
+};
+
+Formants formants_of(const std::array<double, kMouthWindowSamples>& y, const Tables& t) {
+    constexpr int N = kMouthWindowSamples;
+    Formants out;
+    double& lpc_gain = out.lpc_gain;
+    std::array<double, 3>&formant = out.formant, &bandwidth = out.bandwidth;
+    std::array<double, kLpcOrder + 1> r{};
+    for (int i = 0; i <= kLpcOrder; ++i) {
+        double s = 0;
+        for (int n = 0; n + i < N; ++n) s += y[n] * y[n + i];
+        r[i] = s * t.lag_window[i];
+    }
+    r[0] *= 1.0001;
+    if (r[0] > 1e-10) {
+        std::array<double, kLpcOrder + 1> a{};
+        a[0] = 1;
+        double err = r[0];
+        for (int i = 1; i <= kLpcOrder; ++i) {
+            double acc = r[i];
+            for (int j = 1; j < i; ++j) acc += a[j] * r[i - j];
+            const double k = -acc / err;
+            std::array<double, kLpcOrder + 1> prev = a;
+            for (int j = 1; j < i; ++j) a[j] = prev[j] + k * prev[i - j];
+            a[i] = k;
+            err *= 1 - k * k;
+            if (err <= 0) {
+                err = 1e-12;
+                break;
+            }
+        }
+        lpc_gain = 10 * std::log10(r[0] / err);
+        std::vector<std::pair<double, double>> found;  // (F, B) in Hz
+        for (const cplx& z : polynomial_roots(a)) {
+            if (z.imag() <= 0) continue;
+            const double fr = std::arg(z) * kMouthSampleRate / (2 * M_PI);
+            const double bw = -std::log(std::max(std::abs(z), 1e-6)) * kMouthSampleRate / M_PI;
+            if (fr > 90 && fr < 5500 && bw < 800) found.push_back({fr, bw});
+        }
+        std::sort(found.begin(), found.end());
+        for (std::size_t i = 0; i < 3 && i < found.size(); ++i) {
+            formant[i] = found[i].first;
+            bandwidth[i] = found[i].second;
+        }
+    }
+    return out;
+}
+
 struct FrameAnalysis {
     // Tracker state carried from frame to frame.
     double peak_db = kPeakStartDb;
@@ -260,72 +349,12 @@ struct FrameAnalysis {
         const double centroid = total > 1e-12 ? weighted / total / 8000.0 : 0.0;
         auto share = [total](double b) { return std::log10((b + 1e-10) / (total + 3e-10)); };
 
-        // Zero crossings and voicing on the plain window.
-        int crossings = 0;
-        double mean = 0;
-        for (int n = 0; n < N; ++n) mean += x[n];
-        mean /= N;
-        for (int n = 1; n < N; ++n) crossings += ((x[n] - mean) >= 0) != ((x[n - 1] - mean) >= 0);
-        std::array<double, N> d{};
-        double d_energy = 0;
-        for (int n = 0; n < N; ++n) {
-            d[n] = x[n] - mean;
-            d_energy += d[n] * d[n];
-        }
-        double voicing = 0;
-        if (d_energy > 1e-8) {
-            // Prefix sums of d^2 for the normalisation of every lag.
-            std::array<double, N + 1> cum{};
-            for (int n = 0; n < N; ++n) cum[n + 1] = cum[n] + d[n] * d[n];
-            for (int lag = kMinPitchLag; lag <= kMaxPitchLag; ++lag) {
-                double r = 0;
-                for (int n = 0; n + lag < N; ++n) r += d[n] * d[n + lag];
-                const double a = cum[N - lag], b = cum[N] - cum[lag];
-                if (a > 0 && b > 0) voicing = std::max(voicing, r / std::sqrt(a * b));
-            }
-        }
-
-        // LPC (autocorrelation method, lag-windowed) and formants from its roots.
-        std::array<double, kLpcOrder + 1> r{};
-        for (int i = 0; i <= kLpcOrder; ++i) {
-            double s = 0;
-            for (int n = 0; n + i < N; ++n) s += y[n] * y[n + i];
-            r[i] = s * t.lag_window[i];
-        }
-        r[0] *= 1.0001;
-        double lpc_gain = 0;
-        std::array<double, 3> formant{500, 1500, 2500}, bandwidth{1000, 1000, 1000};
-        if (r[0] > 1e-10) {
-            std::array<double, kLpcOrder + 1> a{};
-            a[0] = 1;
-            double err = r[0];
-            for (int i = 1; i <= kLpcOrder; ++i) {
-                double acc = r[i];
-                for (int j = 1; j < i; ++j) acc += a[j] * r[i - j];
-                const double k = -acc / err;
-                std::array<double, kLpcOrder + 1> prev = a;
-                for (int j = 1; j < i; ++j) a[j] = prev[j] + k * prev[i - j];
-                a[i] = k;
-                err *= 1 - k * k;
-                if (err <= 0) {
-                    err = 1e-12;
-                    break;
-                }
-            }
-            lpc_gain = 10 * std::log10(r[0] / err);
-            std::vector<std::pair<double, double>> found;  // (F, B) in Hz
-            for (const cplx& z : polynomial_roots(a)) {
-                if (z.imag() <= 0) continue;
-                const double fr = std::arg(z) * kMouthSampleRate / (2 * M_PI);
-                const double bw = -std::log(std::max(std::abs(z), 1e-6)) * kMouthSampleRate / M_PI;
-                if (fr > 90 && fr < 5500 && bw < 800) found.push_back({fr, bw});
-            }
-            std::sort(found.begin(), found.end());
-            for (std::size_t i = 0; i < 3 && i < found.size(); ++i) {
-                formant[i] = found[i].first;
-                bandwidth[i] = found[i].second;
-            }
-        }
+        const Voicing v = voicing_of(x);
+        const int crossings = v.crossings;
+        const double voicing = v.voicing;
+        const Formants lp = formants_of(y, t);
+        const double lpc_gain = lp.lpc_gain;
+        const std::array<double, 3>&formant = lp.formant, &bandwidth = lp.bandwidth;
 
         int i = 0;
         f[i++] = static_cast<float>(energy_db);
