@@ -207,98 +207,89 @@ bool decorator_matches(const std::vector<float>& x, const std::shared_ptr<const 
     return got == fused_whole;
 }
 
-int run(const Options& o) {
-    const auto model = o.model.empty()
-                           ? default_mouth_model()
-                           : std::make_shared<const MouthModel>(load_mouth_model(o.model));
-    std::printf("## Viseme agreement on held-out speech\n\n");
-    std::printf(
-        "Model: `%s` (look-ahead %.1f ms). Agreement = share of 10 ms frames whose mouth class "
-        "(silence, closed, "
-        "lip-teeth, rounded, open, other) matches the truth.\n\n",
-        o.model.empty() ? default_mouth_model_path().filename().string().c_str() : o.model.c_str(),
-        mouth_lookahead_samples(*model) * 1000.0 / kMouthSampleRate);
-    Tally grand;
-    std::vector<std::pair<std::string, Tally>> languages;
-    if (o.espeak) {
-        struct Job {
-            std::string lang, voice, text;
-            int rate;
-            std::size_t slot;
-        };
-        std::vector<Job> jobs;
-        std::vector<std::string> slots;  // "lang voice"
-        for (const std::string& lang : o.languages) {
-            const auto sentences = read_sentence_list(o.data + "/mouth-test-" + lang + ".txt");
-            const std::string base = lang == "en" ? "en-us" : "cmn-latn-pinyin";
-            for (const std::string& v : o.variants) {
-                slots.push_back(lang + " " + base + v);
-                for (std::size_t s = 0; s < sentences.size() && static_cast<int>(s) < o.sentences;
-                     ++s)
-                    jobs.push_back({lang, base + v, sentences[s],
-                                    140 + static_cast<int>((s * 37) % 81), slots.size() - 1});
-            }
+// espeak-ng speech of the held-out sentences and voices: a row per voice, one per language
+// (added to languages), and the streaming decorator's check.
+void espeak_section(const Options& o, const std::shared_ptr<const MouthModel>& model,
+                    std::vector<std::pair<std::string, Tally>>& languages) {
+    struct Job {
+        std::string lang, voice, text;
+        int rate;
+        std::size_t slot;
+    };
+    std::vector<Job> jobs;
+    std::vector<std::string> slots;  // "lang voice"
+    for (const std::string& lang : o.languages) {
+        const auto sentences = read_sentence_list(o.data + "/mouth-test-" + lang + ".txt");
+        const std::string base = lang == "en" ? "en-us" : "cmn-latn-pinyin";
+        for (const std::string& v : o.variants) {
+            slots.push_back(lang + " " + base + v);
+            for (std::size_t s = 0; s < sentences.size() && static_cast<int>(s) < o.sentences; ++s)
+                jobs.push_back({lang, base + v, sentences[s], 140 + static_cast<int>((s * 37) % 81),
+                                slots.size() - 1});
         }
-        std::vector<Tally> per_slot(slots.size());
-        std::mutex mu;
-        std::atomic<int> mismatches{0}, checked{0};
-        facecast::cli::parallel_for(jobs.size(), o.threads, [&](std::size_t i) {
-            const Job& j = jobs[i];
-            try {
-                const SpeechSynthesis s = synthesize_speech(j.text, j.voice, j.rate);
-                std::vector<float> x = resample(s.samples, s.sample_rate, kMouthSampleRate);
-                if (o.noise_snr > 0) add_noise(x, o.noise_snr, static_cast<unsigned>(i));
-                const auto frames = static_cast<std::int64_t>((x.size() + kMouthFrameSamples - 1) /
-                                                              kMouthFrameSamples);
-                const auto truth =
-                    mouth_timeline(s.phones, PhoneSet::Espeak, frames * kAgreementFrame);
-                PhoneSequence fused;
-                const Tally t = evaluate(x, truth, model, j.lang == "en" && o.words, &fused);
-                // The streaming decorator on the first sentence of every voice.
-                bool check = false;
-                {
-                    std::lock_guard<std::mutex> l(mu);
-                    check = i == 0 || jobs[i - 1].slot != j.slot;
-                }
-                if (check) {
-                    ++checked;
-                    if (!decorator_matches(x, model, fused)) ++mismatches;
-                }
-                std::lock_guard<std::mutex> l(mu);
-                per_slot[j.slot].add(t);
-            } catch (const std::exception& e) {
-                throw std::runtime_error(j.voice + " \"" + j.text + "\": " + e.what());
-            }
-        });
-
-        std::printf("### espeak-ng speech, held-out sentences and voices%s\n\n",
-                    o.noise_snr > 0 ? (" (white noise at " +
-                                       std::to_string(static_cast<int>(o.noise_snr)) + " dB SNR)")
-                                          .c_str()
-                                    : "");
-        std::printf(
-            "%d sentences per voice (encoder/data/mouth-test-{en,zh}.txt), 140-220 wpm; truth: "
-            "espeak-ng's phone times.\n\n",
-            o.sentences);
-        print_header("language", "voice");
-        std::map<std::string, Tally> by_lang;
-        for (std::size_t s = 0; s < slots.size(); ++s) {
-            const std::string lang = slots[s].substr(0, 2);
-            print_row(lang == "en" ? "English" : "Mandarin", slots[s].substr(3), per_slot[s]);
-            by_lang[lang].add(per_slot[s]);
-        }
-        for (const auto& [lang, t] : by_lang) {
-            print_row(lang == "en" ? "English" : "Mandarin", "all held-out voices", t, true);
-            languages.push_back({lang == "en" ? "English (espeak-ng)" : "Mandarin (espeak-ng)", t});
-            grand.add(t);
-        }
-        std::printf(
-            "\nStreaming check: the fused recognizer (make_mouth_fused_recognizer, audio pushed in "
-            "odd chunks) "
-            "gave the same phones as fuse_mouth on %d of %d utterances.\n\n",
-            checked.load() - mismatches.load(), checked.load());
     }
-    // Real speech: PocketSphinx's test recordings with their transcriptions.
+    std::vector<Tally> per_slot(slots.size());
+    std::mutex mu;
+    std::atomic<int> mismatches{0}, checked{0};
+    facecast::cli::parallel_for(jobs.size(), o.threads, [&](std::size_t i) {
+        const Job& j = jobs[i];
+        try {
+            const SpeechSynthesis s = synthesize_speech(j.text, j.voice, j.rate);
+            std::vector<float> x = resample(s.samples, s.sample_rate, kMouthSampleRate);
+            if (o.noise_snr > 0) add_noise(x, o.noise_snr, static_cast<unsigned>(i));
+            const auto frames =
+                static_cast<std::int64_t>((x.size() + kMouthFrameSamples - 1) / kMouthFrameSamples);
+            const auto truth = mouth_timeline(s.phones, PhoneSet::Espeak, frames * kAgreementFrame);
+            PhoneSequence fused;
+            const Tally t = evaluate(x, truth, model, j.lang == "en" && o.words, &fused);
+            // The streaming decorator on the first sentence of every voice.
+            bool check = false;
+            {
+                std::lock_guard<std::mutex> l(mu);
+                check = i == 0 || jobs[i - 1].slot != j.slot;
+            }
+            if (check) {
+                ++checked;
+                if (!decorator_matches(x, model, fused)) ++mismatches;
+            }
+            std::lock_guard<std::mutex> l(mu);
+            per_slot[j.slot].add(t);
+        } catch (const std::exception& e) {
+            throw std::runtime_error(j.voice + " \"" + j.text + "\": " + e.what());
+        }
+    });
+
+    std::printf("### espeak-ng speech, held-out sentences and voices%s\n\n",
+                o.noise_snr > 0 ? (" (white noise at " +
+                                   std::to_string(static_cast<int>(o.noise_snr)) + " dB SNR)")
+                                      .c_str()
+                                : "");
+    std::printf(
+        "%d sentences per voice (encoder/data/mouth-test-{en,zh}.txt), 140-220 wpm; truth: "
+        "espeak-ng's phone times.\n\n",
+        o.sentences);
+    print_header("language", "voice");
+    std::map<std::string, Tally> by_lang;
+    for (std::size_t s = 0; s < slots.size(); ++s) {
+        const std::string lang = slots[s].substr(0, 2);
+        print_row(lang == "en" ? "English" : "Mandarin", slots[s].substr(3), per_slot[s]);
+        by_lang[lang].add(per_slot[s]);
+    }
+    for (const auto& [lang, t] : by_lang) {
+        print_row(lang == "en" ? "English" : "Mandarin", "all held-out voices", t, true);
+        languages.push_back({lang == "en" ? "English (espeak-ng)" : "Mandarin (espeak-ng)", t});
+    }
+    std::printf(
+        "\nStreaming check: the fused recognizer (make_mouth_fused_recognizer, audio pushed in "
+        "odd chunks) "
+        "gave the same phones as fuse_mouth on %d of %d utterances.\n\n",
+        checked.load() - mismatches.load(), checked.load());
+}
+
+// Real speech: PocketSphinx's test recordings with their transcriptions, a row per file and one
+// per set (added to languages).
+void real_speech_section(const Options& o, const std::shared_ptr<const MouthModel>& model,
+                         std::vector<std::pair<std::string, Tally>>& languages) {
     struct RealSet {
         std::string title, name;
         std::filesystem::path dir;
@@ -357,6 +348,11 @@ int run(const Options& o) {
             std::printf("\n");
         }
     }
+}
+
+// The summary over the materials, the speeds, and (with --confusion) the confusion tables.
+void summary_section(const Options& o,
+                     const std::vector<std::pair<std::string, Tally>>& languages) {
     std::printf("### Summary\n\n");
     print_header("material", "");
     for (const auto& [name, t] : languages) print_row(name, "", t);
@@ -389,6 +385,23 @@ int run(const Options& o) {
             std::printf("#### Confusion of (c) estimator alone, %s\n\n%s\n", name.c_str(),
                         t.confusion[2].table().c_str());
         }
+}
+
+int run(const Options& o) {
+    const auto model = o.model.empty()
+                           ? default_mouth_model()
+                           : std::make_shared<const MouthModel>(load_mouth_model(o.model));
+    std::printf("## Viseme agreement on held-out speech\n\n");
+    std::printf(
+        "Model: `%s` (look-ahead %.1f ms). Agreement = share of 10 ms frames whose mouth class "
+        "(silence, closed, "
+        "lip-teeth, rounded, open, other) matches the truth.\n\n",
+        o.model.empty() ? default_mouth_model_path().filename().string().c_str() : o.model.c_str(),
+        mouth_lookahead_samples(*model) * 1000.0 / kMouthSampleRate);
+    std::vector<std::pair<std::string, Tally>> languages;
+    if (o.espeak) espeak_section(o, model, languages);
+    real_speech_section(o, model, languages);
+    summary_section(o, languages);
     return 0;
 }
 

@@ -50,6 +50,64 @@ const std::filesystem::path kData = "/usr/share/pocketsphinx/test/data/librivox"
 
 double pct(const std::vector<double>& v, double p) { return bench::percentile(v, p / 100); }
 
+// The speech: the five sentences, looped to `seconds`.
+std::vector<float> looped_speech(double seconds) {
+    std::vector<float> one;
+    for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
+        const auto f = read_audio_file(
+            kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"), 16000);
+        one.insert(one.end(), f.begin(), f.end());
+    }
+    std::vector<float> pcm;
+    while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
+        pcm.insert(pcm.end(), one.begin(), one.end());
+    pcm.resize(static_cast<std::size_t>(seconds * 16000));
+    return pcm;
+}
+
+// What one viewer saw.
+struct Seen {
+    std::size_t frames = 0, packets = 0, gaps = 0, skips = 0;
+    std::int64_t last = -1;
+    bool idle = false;
+};
+
+// All viewers together. Every viewer must have seen every frame and packet the best-served one
+// saw: lost counts the frames each is short of it.
+struct Tally {
+    std::size_t most_frames = 0, least_frames = SIZE_MAX, most_packets = 0,
+                least_packets = SIZE_MAX, gaps = 0, skips = 0, idle = 0, lost = 0;
+};
+
+Tally tally(const std::vector<Seen>& seen) {
+    Tally t;
+    for (const Seen& s : seen) {
+        t.most_frames = std::max(t.most_frames, s.frames);
+        t.least_frames = std::min(t.least_frames, s.frames);
+        t.most_packets = std::max(t.most_packets, s.packets);
+        t.least_packets = std::min(t.least_packets, s.packets);
+        t.gaps += s.gaps;
+        t.skips += s.skips;
+        t.idle += s.idle;
+    }
+    for (const Seen& s : seen) t.lost += t.most_frames - s.frames;
+    return t;
+}
+
+// The server process's CPU and memory over the run, as a table.
+void print_samples(const std::vector<ProcSample>& samples) {
+    std::printf(
+        "| time (s) | CPU since previous row (%% of one core) | RSS (MB) "
+        "|\n|---:|---:|---:|\n");
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+        const double cpu = i == 0 ? 0
+                                  : 100 * (samples[i].cpu - samples[i - 1].cpu) /
+                                        std::max(1e-9, samples[i].t - samples[i - 1].t);
+        std::printf("| %.1f | %.0f | %.1f |\n", samples[i].t, cpu,
+                    static_cast<double>(samples[i].rss_kb) / 1024);
+    }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -75,18 +133,7 @@ int main(int argc, char** argv) {
         bench::ServerProcess server(o);  // before any thread exists
         const pid_t child = server.pid();
         const std::string url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/load";
-        // The speech: the five sentences, looped to `seconds`.
-        std::vector<float> one;
-        for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
-            const auto f = read_audio_file(
-                kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"),
-                16000);
-            one.insert(one.end(), f.begin(), f.end());
-        }
-        std::vector<float> pcm;
-        while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
-            pcm.insert(pcm.end(), one.begin(), one.end());
-        pcm.resize(static_cast<std::size_t>(seconds * 16000));
+        const std::vector<float> pcm = looped_speech(seconds);
 
         const auto t0 = Clock::now();
         std::vector<ProcSample> samples{sample(child, t0)};
@@ -113,11 +160,6 @@ int main(int argc, char** argv) {
             published = true;
         });
 
-        struct Seen {
-            std::size_t frames = 0, packets = 0, gaps = 0, skips = 0;
-            std::int64_t last = -1;
-            bool idle = false;
-        };
         std::vector<Seen> seen(sources.size());
         std::vector<double> latency;
         latency.reserve(static_cast<std::size_t>(viewers) *
@@ -165,22 +207,10 @@ int main(int argc, char** argv) {
         samples.push_back(sample(child, t0));
         publisher.join();
 
-        // Every viewer must have seen every frame and packet the best-served one saw.
-        std::size_t most_frames = 0, most_packets = 0, least_frames = SIZE_MAX,
-                    least_packets = SIZE_MAX;
-        std::size_t gaps = 0, skips = 0, idle = 0;
-        for (const Seen& s : seen) {
-            most_frames = std::max(most_frames, s.frames);
-            least_frames = std::min(least_frames, s.frames);
-            most_packets = std::max(most_packets, s.packets);
-            least_packets = std::min(least_packets, s.packets);
-            gaps += s.gaps;
-            skips += s.skips;
-            idle += s.idle;
-        }
+        const Tally all = tally(seen);
+        const auto [most_frames, least_frames, most_packets, least_packets, gaps, skips, idle,
+                    lost] = all;
         const std::size_t expected_frames = static_cast<std::size_t>(std::ceil(seconds * 25));
-        std::size_t lost = 0;
-        for (const Seen& s : seen) lost += most_frames - s.frames;
 
         server.stop();
         const ServerStats st = server.stats();
@@ -207,16 +237,7 @@ int main(int argc, char** argv) {
             static_cast<unsigned long long>(st.skips),
             static_cast<unsigned long long>(st.dropped_not_reading), st.peak_queued_bytes,
             st.peak_viewer_queue_bytes);
-        std::printf(
-            "| time (s) | CPU since previous row (%% of one core) | RSS (MB) "
-            "|\n|---:|---:|---:|\n");
-        for (std::size_t i = 0; i < samples.size(); ++i) {
-            const double cpu = i == 0 ? 0
-                                      : 100 * (samples[i].cpu - samples[i - 1].cpu) /
-                                            std::max(1e-9, samples[i].t - samples[i - 1].t);
-            std::printf("| %.1f | %.0f | %.1f |\n", samples[i].t, cpu,
-                        static_cast<double>(samples[i].rss_kb) / 1024);
-        }
+        print_samples(samples);
         if (lost || gaps || skips) rc = 3;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "facecast-bench-live-load: %s\n", e.what());
