@@ -206,6 +206,12 @@ std::optional<FbaFrame> FbaDecoder::Impl::next() {
     }
 }
 
+// Longer than 150 lines, on purpose: one fba_object_plane in the order of its syntax (header,
+// intra header, FAP 1 and 2 blocks, the FAP values, then the commit). What a plane decodes must
+// not touch the coding state until the whole plane has arrived, so the symbols, values and
+// models' updates live in this function's locals until the commit at its end; split, they would
+// travel between the pieces as members or arguments, on the decoder's hot path (its speed is
+// measured in bench/RESULTS.md on this form).
 bool FbaDecoder::Impl::decode_plane(FbaFrame& out) {
     const std::uint64_t start = pos;
     // With a sender's plane-end mark ahead, the plane may use zeros for the arithmetic

@@ -175,6 +175,12 @@ std::vector<std::uint32_t> ellipsoid(Builder& b, Vec3 c, Vec3 r, int rings, int 
 
 }  // namespace
 
+// Longer than 150 lines, on purpose: one procedural build in a fixed order (skull grid, lip and
+// brow outlines, cavity and teeth, eyeballs, FAPU and feature points, fields, jaw, eyes, head,
+// visemes; the `// ---` marks), whose steps share the grid, its mouth row and corners and the
+// part ids through small lambdas. The tests and benchmarks are tuned on the head it makes, and
+// it is test material, not a reader's first stop: threading that state through a builder class
+// would move every line and change nothing they check.
 formats::HeadAsset make_sample_head(int detail) {
     detail = std::clamp(detail, 16, 512);
     Builder b;
