@@ -243,29 +243,32 @@ std::unique_ptr<draco::PointCloud> decode_draco_points(std::span<const std::uint
     return std::move(r).value();
 }
 
+namespace {
+
+// A float VEC3 attribute of every point, each value finite.
+std::vector<Vec3> finite_vectors(const draco::Mesh& mesh, std::int64_t uid,
+                                 const std::string& where, const char* attribute,
+                                 const char* what) {
+    const std::uint32_t n = mesh.num_points();
+    const auto& a = checked_attribute(mesh, uid, 3, {draco::DT_FLOAT32}, where + attribute);
+    std::vector<Vec3> out(n);
+    for (std::uint32_t i = 0; i < n; ++i) {
+        out[i] = value_of<float, 3>(a, i, where);
+        if (!finite(out[i])) bad(where + ": " + what + " " + std::to_string(i) + " is not finite");
+    }
+    return out;
+}
+
+}  // namespace
+
 DecodedPart decode_part(std::span<const std::uint8_t> data, std::int64_t pos_uid,
                         std::optional<std::int64_t> nrm_uid, std::optional<std::int64_t> id_uid,
                         const std::string& where, std::optional<std::uint64_t> expected_faces) {
     const auto mesh = decode_draco_mesh(data, where, expected_faces);
     DecodedPart d;
     const std::uint32_t n = mesh->num_points();
-    const auto& pa = checked_attribute(*mesh, pos_uid, 3, {draco::DT_FLOAT32}, where + " POSITION");
-    d.positions.resize(n);
-    for (std::uint32_t i = 0; i < n; ++i) {
-        d.positions[i] = value_of<float, 3>(pa, i, where);
-        if (!finite(d.positions[i]))
-            bad(where + ": position " + std::to_string(i) + " is not finite");
-    }
-    if (nrm_uid) {
-        const auto& na =
-            checked_attribute(*mesh, *nrm_uid, 3, {draco::DT_FLOAT32}, where + " NORMAL");
-        d.normals.resize(n);
-        for (std::uint32_t i = 0; i < n; ++i) {
-            d.normals[i] = value_of<float, 3>(na, i, where);
-            if (!finite(d.normals[i]))
-                bad(where + ": normal " + std::to_string(i) + " is not finite");
-        }
-    }
+    d.positions = finite_vectors(*mesh, pos_uid, where, " POSITION", "position");
+    if (nrm_uid) d.normals = finite_vectors(*mesh, *nrm_uid, where, " NORMAL", "normal");
     if (id_uid) {
         const auto& ia = checked_attribute(*mesh, *id_uid, 1, {draco::DT_UINT32}, where + " ids");
         d.ids.resize(n);

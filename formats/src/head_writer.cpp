@@ -336,6 +336,15 @@ CodedPart code_part(const PartGeometry& g, const HeadWriteOptions& o, const Vec3
     return c;
 }
 
+// A vertex table's columns coded with Draco into w, named in j (bufferView, attributes).
+void add_table(json& j, const std::vector<TableColumn>& cols, std::size_t n,
+               const HeadWriteOptions& o, BinWriter& w) {
+    json atts = json::object();
+    const Bytes table = encode_table(cols, n, o, atts);
+    j["bufferView"] = w.add(table);
+    j["attributes"] = atts;
+}
+
 // The displacement fields as tables of file vertices (every copy of a vertex), quantised to
 // integer steps, their Draco data added to w.
 json displacements_json(const std::vector<FapDisplacement>& fields,
@@ -368,10 +377,7 @@ json displacements_json(const std::vector<FapDisplacement>& fields,
                 if (cols.size() > 2)
                     for (float c : e.neg) cols[2].values.push_back(quantize(c, ns));
             }
-            json atts = json::object();
-            const Bytes table = encode_table(cols, entries.size(), o, atts);
-            j["bufferView"] = w.add(table);
-            j["attributes"] = atts;
+            add_table(j, cols, entries.size(), o, w);
             j["positiveStep"] = ps;
             if (!d.negative.empty()) j["negativeStep"] = ns;
         }
@@ -405,10 +411,7 @@ json rotations_json(const std::vector<FapRotation>& rots,
                 if (cols.size() > 1)
                     cols[1].values.push_back(std::lround(static_cast<double>(wt) * 65535.0));
             }
-            json atts = json::object();
-            const Bytes table = encode_table(cols, entries.size(), o, atts);
-            j["bufferView"] = w.add(table);
-            j["attributes"] = atts;
+            add_table(j, cols, entries.size(), o, w);
         }
         rotations.push_back(j);
     }

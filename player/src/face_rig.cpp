@@ -118,23 +118,29 @@ FaceRig::FaceRig(formats::HeadAsset head) : head_(std::move(head)) {
     positions_ = mesh.positions;
     const std::size_t tris = mesh.indices.size() / 3;
     face_normals_.resize(tris);
-    for (std::size_t t = 0; t < tris; ++t) {
-        const Vec3& a = positions_[mesh.indices[3 * t]];
-        face_normals_[t] =
-            cross(positions_[mesh.indices[3 * t + 1]] - a, positions_[mesh.indices[3 * t + 2]] - a);
-    }
+    for (std::size_t t = 0; t < tris; ++t) update_face_normal(static_cast<std::uint32_t>(t));
     normals_.assign(n, Vec3{0, 0, 1});
-    for (std::uint32_t g = 0; g + 1 < member_offsets_.size(); ++g) {
-        Vec3 s{0, 0, 0};
-        for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k)
-            s = s + face_normals_[tris_of_group_[k]];
-        const Vec3 nn = normalized(s);
-        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k)
-            normals_[members_[k]] = nn;
-    }
+    for (std::uint32_t g = 0; g + 1 < member_offsets_.size(); ++g) renormalize_group(g);
     stamp_.assign(n, 0);
     norm_stamp_.assign(member_offsets_.size() - 1, 0);
     tri_stamp_.assign(tris, 0);
+}
+
+// Triangle t's normal, unnormalised (twice its area), from the current positions.
+void FaceRig::update_face_normal(std::uint32_t t) {
+    const auto& idx = head_.mesh.indices;
+    const Vec3& a = positions_[idx[3 * t]];
+    face_normals_[t] = cross(positions_[idx[3 * t + 1]] - a, positions_[idx[3 * t + 2]] - a);
+}
+
+// The normal of group g's members: its triangles' face normals summed, normalised.
+void FaceRig::renormalize_group(std::uint32_t g) {
+    Vec3 s{0, 0, 0};
+    for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k)
+        s = s + face_normals_[tris_of_group_[k]];
+    const Vec3 nn = normalized(s);
+    for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k)
+        normals_[members_[k]] = nn;
 }
 
 // Normal groups: same position (to 1 micrometre) and the same motion.
@@ -318,19 +324,8 @@ DirtyRange FaceRig::apply(const FapValues& values) {
     }
 
     // Face normals of the triangles around what moved, then the vertex normals of their corners.
-    const auto& idx = head_.mesh.indices;
-    for (std::uint32_t t : triangles_) {
-        const Vec3& a = positions_[idx[3 * t]];
-        face_normals_[t] = cross(positions_[idx[3 * t + 1]] - a, positions_[idx[3 * t + 2]] - a);
-    }
-    for (std::uint32_t g : groups_) {
-        Vec3 s{0, 0, 0};
-        for (std::uint32_t k = tri_offsets_[g]; k < tri_offsets_[g + 1]; ++k)
-            s = s + face_normals_[tris_of_group_[k]];
-        const Vec3 nn = normalized(s);
-        for (std::uint32_t k = member_offsets_[g]; k < member_offsets_[g + 1]; ++k)
-            normals_[members_[k]] = nn;
-    }
+    for (std::uint32_t t : triangles_) update_face_normal(t);
+    for (std::uint32_t g : groups_) renormalize_group(g);
     last_renormalized_ = touched_members_;
     return touched_range_;
 }

@@ -88,6 +88,8 @@ class FaceRig {
     // group_of_, members and triangles of the normal groups (below), from the fields and
     // rotations taken over.
     void build_normal_groups();
+    void update_face_normal(std::uint32_t t);
+    void renormalize_group(std::uint32_t g);
 
     formats::HeadAsset head_;
     codec::FapMask covered_;
