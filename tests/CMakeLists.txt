@@ -186,6 +186,11 @@ add_test(NAME check_packages_names_a_missing_package
 set_tests_properties(check_packages_names_a_missing_package PROPERTIES LABELS install
   PASS_REGULAR_EXPRESSION "not installed by build.sh: .*libwebsockets-dev \\(/usr/include/libwebsockets.h\\)")
 
+# No function over 150 lines without the reason written above it (tests/tools/long_functions.py).
+add_test(NAME functions_over_150_lines_say_why
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/long_functions.py --repo ${CMAKE_SOURCE_DIR})
+set_tests_properties(functions_over_150_lines_say_why PROPERTIES LABELS unit)
+
 # catch_discover_tests splits a test name at ';' into two ctest tests that each match nothing
 # and pass without running anything: keep ';' out of test names.
 add_test(NAME test_names_have_no_semicolons
