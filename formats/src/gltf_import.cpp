@@ -33,8 +33,7 @@ bool skip_image(tinygltf::Image*, const int, std::string*, std::string*, int, in
 
 // tinygltf decodes Draco primitives while it parses and trusts the references it finds there:
 // check them first (a .glb's own buffer deeply, by decoding; external buffers by their sizes).
-void precheck_draco(const std::filesystem::path& path, const std::vector<std::uint8_t>& bytes,
-                    bool binary) {
+void precheck_draco(const std::vector<std::uint8_t>& bytes, bool binary) {
     json doc;
     std::span<const std::uint8_t> bin;
     bool has_bin = false;
@@ -46,7 +45,6 @@ void precheck_draco(const std::filesystem::path& path, const std::vector<std::ui
     } else {
         doc = json::parse(bytes.begin(), bytes.end());
     }
-    (void)path;
     if (!doc.is_object() || !doc.contains("meshes")) return;
     const json empty = json::array();
     const json& views = doc.contains("bufferViews") ? doc["bufferViews"] : empty;
@@ -435,7 +433,7 @@ MorphTargetMesh read_morph_target_mesh(const std::filesystem::path& path) {
     const std::vector<std::uint8_t> bytes = read_binary_file(path);
     const bool binary = bytes.size() >= 4 && le32(bytes, 0) == kGlbMagic;
     try {
-        precheck_draco(path, bytes, binary);
+        precheck_draco(bytes, binary);
     } catch (const Bad& e) {
         throw std::runtime_error(file + ": " + e.what());
     } catch (const json::exception& e) {

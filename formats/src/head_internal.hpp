@@ -1,7 +1,8 @@
 // What the head reader (head_reader.cpp, head_glb.cpp) and the head writer (head_writer.cpp)
 // share: the file's constants and the Draco part decoder, which the writer runs on its own output
-// to learn the order Draco gave the vertices. Internal to formats/: the two halves are separate libraries
-// (facecast::formats reads, facecast::head_writer writes) so that a player links no encoder.
+// to learn the order Draco gave the vertices. Internal to formats/: the two halves are separate
+// libraries (facecast::formats reads, facecast::head_writer writes) so that a player links no
+// encoder.
 #pragma once
 
 #include <array>
