@@ -143,6 +143,23 @@ add_test(NAME facecast_web_wasm_conform
           ${CMAKE_SOURCE_DIR}/conformance/testcases)
 set_tests_properties(facecast_web_wasm_conform PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
   ENVIRONMENT "FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web")
+# The web client's head reader and rig (web/src/js/head_rig.js) against the C++ FaceRig: the
+# default head deformed by both for the frames of player/face_rig_golden.cpp (needs
+# web/node_modules, which the fixture's npm ci makes).
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+add_executable(facecast_rig_golden player/face_rig_golden.cpp)
+target_link_libraries(facecast_rig_golden PRIVATE facecast::player nlohmann_json::nlohmann_json)
+add_dependencies(facecast_rig_golden facecast_default_head)
+add_test(NAME facecast_web_rig_golden COMMAND node --test ${CMAKE_SOURCE_DIR}/web/test/head_rig_golden.test.mjs)
+set_tests_properties(facecast_web_rig_golden PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
+  ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${CMAKE_BINARY_DIR}/share/facecast/head.glb;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output")
+
+# ESLint on the web client and its tests (web/.eslintrc.json). Debian's eslint finds its modules
+# in /usr/share/nodejs, which a node not from Debian does not search by itself.
+add_test(NAME facecast_web_eslint
+  COMMAND env NODE_PATH=/usr/share/nodejs eslint -f unix --max-warnings 0 --ext .js,.mjs src test
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+set_tests_properties(facecast_web_eslint PROPERTIES LABELS web TIMEOUT 120)
 
 # Every tool given a directory, a FIFO, /dev/null, an unreadable file, bytes to escape, and
 # inputs too large to hold under ulimit -v (so not under ASan, which reserves terabytes).
@@ -169,6 +186,11 @@ add_test(NAME check_packages_names_a_missing_package
   )
 set_tests_properties(check_packages_names_a_missing_package PROPERTIES LABELS install
   PASS_REGULAR_EXPRESSION "not installed by build.sh: .*libwebsockets-dev \\(/usr/include/libwebsockets.h\\)")
+
+# No function over 150 lines without the reason written above it (tests/tools/long_functions.py).
+add_test(NAME functions_over_150_lines_say_why
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/long_functions.py --repo ${CMAKE_SOURCE_DIR})
+set_tests_properties(functions_over_150_lines_say_why PROPERTIES LABELS unit)
 
 # catch_discover_tests splits a test name at ';' into two ctest tests that each match nothing
 # and pass without running anything: keep ';' out of test names.
