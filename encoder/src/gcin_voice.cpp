@@ -121,20 +121,7 @@ std::vector<FrameInfo> analyse(std::span<const float> x) {
     std::vector<FrameInfo> out(static_cast<std::size_t>(frames));
     std::vector<double> w(kWindow);
     for (std::int64_t k = 0; k < frames; ++k) {
-        const std::int64_t s = k * kFrame + kFrame / 2 - kWindow / 2;
-        double mean = 0;
-        for (int i = 0; i < kWindow; ++i) {
-            const std::int64_t j = s + i;
-            w[static_cast<std::size_t>(i)] =
-                j >= 0 && j < n ? static_cast<double>(x[static_cast<std::size_t>(j)]) : 0.0;
-            mean += w[static_cast<std::size_t>(i)];
-        }
-        mean /= kWindow;
-        double e = 0;
-        for (double& v : w) {
-            v -= mean;
-            e += v * v;
-        }
+        const double e = centred_window(x, k * kFrame + kFrame / 2 - kWindow / 2, w);
         FrameInfo& f = out[static_cast<std::size_t>(k)];
         f.db = 10 * std::log10(std::max(e / kWindow, 1e-9));
         if (e <= 1e-10) continue;

@@ -40,6 +40,23 @@ AutocorrelationPeak autocorrelation_peak(std::span<const double> w, int min_lag,
     return best;
 }
 
+double centred_window(std::span<const float> x, std::int64_t start, std::span<double> w) {
+    const auto n = static_cast<std::int64_t>(x.size());
+    double mean = 0;
+    for (std::size_t i = 0; i < w.size(); ++i) {
+        const std::int64_t j = start + static_cast<std::int64_t>(i);
+        w[i] = j >= 0 && j < n ? static_cast<double>(x[static_cast<std::size_t>(j)]) : 0.0;
+        mean += w[i];
+    }
+    mean /= static_cast<double>(w.size());
+    double e = 0;
+    for (double& v : w) {
+        v -= mean;
+        e += v * v;
+    }
+    return e;
+}
+
 ProsodyTracker::ProsodyTracker(int sample_rate) : rate_(sample_rate) {
     if (sample_rate < 8000 || sample_rate > 48000)
         throw std::invalid_argument("ProsodyTracker: sample rate " + std::to_string(sample_rate) +
@@ -51,21 +68,7 @@ ProsodyTracker::ProsodyTracker(int sample_rate) : rate_(sample_rate) {
 ProsodyFrame ProsodyTracker::measure(std::int64_t frame) const {
     const std::int64_t start = frame * hop_ + hop_ / 2 - window_ / 2;
     std::vector<double> w(static_cast<std::size_t>(window_));
-    double mean = 0;
-    for (int i = 0; i < window_; ++i) {
-        const std::int64_t j = start + i - first_;
-        w[static_cast<std::size_t>(i)] =
-            j >= 0 && j < static_cast<std::int64_t>(audio_.size())
-                ? static_cast<double>(audio_[static_cast<std::size_t>(j)])
-                : 0.0;
-        mean += w[static_cast<std::size_t>(i)];
-    }
-    mean /= window_;
-    double e = 0;
-    for (double& v : w) {
-        v -= mean;
-        e += v * v;
-    }
+    const double e = centred_window(audio_, start - first_, w);
     ProsodyFrame f;
     f.level_db = static_cast<float>(10 * std::log10(std::max(e / window_, 1e-9)));
     if (e <= 1e-10) return f;

@@ -34,6 +34,10 @@ struct AutocorrelationPeak {
 };
 AutocorrelationPeak autocorrelation_peak(std::span<const double> window, int min_lag, int max_lag);
 
+// The w.size() samples of x from `start` on (zeros outside x), less their mean, into w; returns
+// their energy (the sum of their squares).
+double centred_window(std::span<const float> x, std::int64_t start, std::span<double> w);
+
 class ProsodyTracker {
   public:
     explicit ProsodyTracker(int sample_rate);  // 8000..48000 Hz
