@@ -190,10 +190,13 @@ std::vector<std::vector<std::uint32_t>> sphere_grid(Builder& B, std::size_t ring
 
 void build_mouth(Builder& B, double detail) {
     const std::size_t segs = static_cast<std::size_t>(std::max(16.0, 40 * detail));
-    // The cavity: an ellipsoid seen from inside, open at the front behind the lips.
+    // The cavity: an ellipsoid seen from inside, open at the front behind the lips. Its widest
+    // part, wider than the mouth, sits well back: its front follows the lip corners outward
+    // (default_head_fields.cpp), and nearer the front its sides came out through the cheeks
+    // beside stretched corners (tests/player/mouth_tear_test.cpp).
     const double zf = teeth_front_z();
-    const D3 c{0, kMouthY - 0.004, zf - 0.026};
-    const double ax = 0.0335, ay = 0.021, az = 0.0285;
+    const D3 c{0, kMouthY - 0.004, zf - 0.040};
+    const double ax = 0.0335, ay = 0.021, az = 0.0435;
     B.begin_part("mouth", {0.30f, 0.07f, 0.08f, 1.0f}, 0.8f);
     {
         // Polar axis along +z, so the opening is a ring of the grid.

@@ -1,0 +1,124 @@
+// The default head does not tear at the mouth: swept over the mouth shapes the encoder makes (the
+// targets of every viseme of both shipped dominance parameter sets, and the widest jaw with the
+// widest stretch and pucker they reach), rendered with the mouth's inside (cavity, teeth, tongue)
+// in a flag colour and the lips in another, no inside pixel lies beside the lips in its row.
+// Before the cavity was moved back (issue 17), stretched corners showed it through the cheeks
+// beside them.
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "facecast/heads/head_builder.hpp"
+#include "facecast/player/face_rig.hpp"
+#include "facecast/player/gl_context.hpp"
+#include "facecast/player/renderer.hpp"
+
+using namespace facecast;
+
+namespace {
+
+bool inside_part(const std::string& name) {
+    return name == "mouth" || name == "teeth" || name == "tongue";
+}
+
+// The FAP frames of every dominance function's target in a shipped parameter file.
+std::vector<codec::FapFrame> targets(const std::string& file) {
+    std::ifstream in(std::string(FACECAST_SOURCE_DIR) + "/encoder/data/" + file);
+    REQUIRE(in);
+    const nlohmann::json j = nlohmann::json::parse(in);
+    const std::vector<int> faps = j.at("faps").get<std::vector<int>>();
+    std::vector<codec::FapFrame> out;
+    for (const auto& fn : j.at("functions")) {
+        const std::vector<double> t = fn.at("target").get<std::vector<double>>();
+        codec::FapFrame f;
+        for (std::size_t k = 0; k < faps.size(); ++k)
+            f.set(faps[k], static_cast<int>(std::lround(t[k])));
+        out.push_back(f);
+    }
+    return out;
+}
+
+// Flag colours after lighting: one channel well above the other two.
+bool flagged(const std::uint8_t* p, int channel) {
+    const int c = p[channel], o1 = p[(channel + 1) % 3], o2 = p[(channel + 2) % 3];
+    return c >= 8 && c * 2 > o1 * 3 && c * 2 > o2 * 3;
+}
+
+}  // namespace
+
+TEST_CASE("the default head's mouth inside shows only between the lips", "[player][render]") {
+    std::unique_ptr<player::HeadlessContext> ctx;
+    try {
+        ctx = std::make_unique<player::HeadlessContext>();
+    } catch (const player::GlError& e) {
+        WARN("skipped: no headless OpenGL context (" << e.what() << ")");
+        return;
+    }
+    formats::HeadAsset head = heads::default_head();
+    for (formats::MeshPart& part : head.mesh.parts) {
+        if (inside_part(part.name)) part.base_color = {0, 1, 0, 1};
+        if (part.name == "lips") part.base_color = {0, 0, 1, 1};
+    }
+    std::vector<codec::FapFrame> frames = targets("dominance-mpeg4.json");
+    for (const codec::FapFrame& f : targets("dominance-zh.json")) frames.push_back(f);
+    // The widest jaw with the widest stretch and the strongest pucker of those targets.
+    int jaw = 0, stretch = 0, pucker = 0;
+    for (const codec::FapFrame& f : frames) {
+        jaw = std::max(jaw, f.value(3));
+        stretch = std::max(stretch, f.value(6));
+        pucker = std::min(pucker, f.value(6));
+    }
+    for (int s : {stretch, pucker}) {
+        codec::FapFrame f;
+        f.set(3, jaw);
+        for (int fap : {6, 7}) f.set(fap, s);
+        for (int fap : {53, 54}) f.set(fap, s * 85 / 100);
+        frames.push_back(f);
+    }
+    player::FaceRig rig(head);
+    player::RenderOptions ro;
+    ro.width = ro.height = 384;
+    ro.samples = 1;
+    player::Renderer renderer(*ctx, rig, ro);
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+        renderer.update(rig, rig.apply(frames[k]));
+        renderer.render();
+        const player::Image img = renderer.read_image();
+        // Each row's lip extent, then taken over the 3 rows either side: where the lips meet at
+        // a corner, the row through its tip may hold the inside's last pixels and no lip.
+        std::vector<int> lip_lo(static_cast<std::size_t>(img.height), img.width),
+            lip_hi(static_cast<std::size_t>(img.height), -1);
+        for (int y = 0; y < img.height; ++y)
+            for (int x = 0; x < img.width; ++x)
+                if (flagged(img.pixel(x, y), 2)) {
+                    lip_lo[static_cast<std::size_t>(y)] =
+                        std::min(lip_lo[static_cast<std::size_t>(y)], x);
+                    lip_hi[static_cast<std::size_t>(y)] = x;
+                }
+        int inside = 0, beside = 0;
+        for (int y = 0; y < img.height; ++y) {
+            int lo = img.width, hi = -1;
+            for (int d = std::max(0, y - 3); d <= std::min(img.height - 1, y + 3); ++d) {
+                lo = std::min(lo, lip_lo[static_cast<std::size_t>(d)]);
+                hi = std::max(hi, lip_hi[static_cast<std::size_t>(d)]);
+            }
+            for (int x = 0; x < img.width; ++x) {
+                if (!flagged(img.pixel(x, y), 1)) continue;
+                ++inside;
+                if (x < lo - 2 || x > hi + 2) ++beside;
+            }
+        }
+        INFO("frame " << k << ": open_jaw " << frames[k].value(3) << ", stretch "
+                      << frames[k].value(6) << ": " << inside << " inside pixels, " << beside
+                      << " of them beside the lips");
+        if (beside > 0 && std::getenv("FACECAST_TEAR_PNG"))
+            player::write_png(
+                std::string(std::getenv("FACECAST_TEAR_PNG")) + std::to_string(k) + ".png", img);
+        CHECK(beside == 0);
+    }
+}
