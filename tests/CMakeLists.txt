@@ -86,7 +86,7 @@ facecast_test(facecast_player_tests
   SOURCES
     player/face_rig_test.cpp
     player/render_test.cpp
-    player/mouth_tear_test.cpp
+    player/head_look_test.cpp
     player/av_sync_test.cpp
     player/window_context_test.cpp
   LIBS facecast::player facecast::heads)

@@ -193,7 +193,7 @@ void build_mouth(Builder& B, double detail) {
     // The cavity: an ellipsoid seen from inside, open at the front behind the lips. Its widest
     // part, wider than the mouth, sits well back: its front follows the lip corners outward
     // (default_head_fields.cpp), and nearer the front its sides came out through the cheeks
-    // beside stretched corners (tests/player/mouth_tear_test.cpp).
+    // beside stretched corners (tests/player/head_look_test.cpp).
     const double zf = teeth_front_z();
     const D3 c{0, kMouthY - 0.004, zf - 0.040};
     const double ax = 0.0335, ay = 0.021, az = 0.0435;

@@ -138,7 +138,9 @@ constexpr std::array<IctPart, 12> kIctParts{{
     {"M_LacrimalFluid", "lacrimal_fluid", {0.9f, 0.8f, 0.8f, 1}, 0.1f, true},
     {"M_EyeBlend", "eye_blend", {0.7f, 0.6f, 0.6f, 1}, 0.5f, true},
     {"M_EyeOcclusion", "eye_occlusion", {0.5f, 0.4f, 0.4f, 1}, 0.5f, true},
-    {"M_EyeLashes", "lashes", {0.08f, 0.06f, 0.05f, 1}, 0.8f, false},
+    // Lash cards, made to be drawn with transparency: opaque, they were dark bands round the
+    // eyes (tests/player/head_look_test.cpp).
+    {"M_EyeLashes", "lashes", {0.08f, 0.06f, 0.05f, 1}, 0.8f, true},
 }};
 
 // The 68 landmarks (iBUG order) -> MPEG-4 feature points, a landmark or the midpoint of two.

@@ -1,9 +1,12 @@
-// The default head does not tear at the mouth: swept over the mouth shapes the encoder makes (the
-// targets of every viseme of both shipped dominance parameter sets, and the widest jaw with the
-// widest stretch and pucker they reach), rendered with the mouth's inside (cavity, teeth, tongue)
-// in a flag colour and the lips in another, no inside pixel lies beside the lips in its row.
-// Before the cavity was moved back (issue 17), stretched corners showed it through the cheeks
-// beside them.
+// Heads that look right (issue 17), rendered headless as a user would see them:
+//   - the default head does not tear at the mouth: swept over the mouth shapes the encoder makes
+//     (the targets of every viseme of both shipped dominance parameter sets, and the widest jaw
+//     with the widest stretch and pucker they reach), rendered with the mouth's inside (cavity,
+//     teeth, tongue) in a flag colour and the lips in another, no inside pixel lies beside the
+//     lips in its row. Before the cavity was moved back, stretched corners showed it through the
+//     cheeks beside them (10 of the 38 frames);
+//   - the ICT-FaceKit head with its eyes closed shows skin over them, not the dark bands that its
+//     eyelash cards (meant to be drawn with transparency) made drawn opaque.
 #include <catch2/catch.hpp>
 
 #include <cstdlib>
@@ -12,6 +15,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+
+#include <filesystem>
 
 #include "facecast/heads/head_builder.hpp"
 #include "facecast/player/face_rig.hpp"
@@ -49,16 +54,28 @@ bool flagged(const std::uint8_t* p, int channel) {
     return c >= 8 && c * 2 > o1 * 3 && c * 2 > o2 * 3;
 }
 
+// One headless context for the file's tests; nullptr when EGL truly cannot make one.
+player::HeadlessContext* context() {
+    static std::unique_ptr<player::HeadlessContext> ctx;
+    static bool tried = false;
+    if (!tried) {
+        tried = true;
+        try {
+            ctx = std::make_unique<player::HeadlessContext>();
+        } catch (const player::GlError& e) {
+            WARN("skipped: no headless OpenGL context (" << e.what() << ")");
+        }
+    }
+    return ctx.get();
+}
+
+int luma(const std::uint8_t* p) { return (p[0] * 299 + p[1] * 587 + p[2] * 114) / 1000; }
+
 }  // namespace
 
 TEST_CASE("the default head's mouth inside shows only between the lips", "[player][render]") {
-    std::unique_ptr<player::HeadlessContext> ctx;
-    try {
-        ctx = std::make_unique<player::HeadlessContext>();
-    } catch (const player::GlError& e) {
-        WARN("skipped: no headless OpenGL context (" << e.what() << ")");
-        return;
-    }
+    player::HeadlessContext* ctx = context();
+    if (!ctx) return;
     formats::HeadAsset head = heads::default_head();
     for (formats::MeshPart& part : head.mesh.parts) {
         if (inside_part(part.name)) part.base_color = {0, 1, 0, 1};
@@ -121,4 +138,33 @@ TEST_CASE("the default head's mouth inside shows only between the lips", "[playe
                 std::string(std::getenv("FACECAST_TEAR_PNG")) + std::to_string(k) + ".png", img);
         CHECK(beside == 0);
     }
+}
+
+TEST_CASE("the ICT head's closed eyes are skin, with no dark bands", "[player][render]") {
+    const std::filesystem::path dir =
+        std::filesystem::path(FACECAST_SHARED_DIR) / "assets" / "ict-facekit";
+    if (!std::filesystem::exists(dir / "generic_neutral_mesh.obj.gz")) {
+        WARN("skipped: no ICT-FaceKit in " << dir);
+        return;
+    }
+    player::HeadlessContext* ctx = context();
+    if (!ctx) return;
+    const formats::HeadAsset head = heads::ict_head(dir);
+    player::FaceRig rig(head);
+    player::RenderOptions ro;
+    ro.width = ro.height = 256;
+    ro.samples = 1;
+    player::Renderer renderer(*ctx, rig, ro);
+    codec::FapFrame closed;
+    for (int fap : {19, 20}) closed.set(fap, 1000);
+    renderer.update(rig, rig.apply(closed));
+    renderer.render();
+    const player::Image img = renderer.read_image();
+    // The band of the eyes (the head is framed chin to brow), inside the face's width.
+    int dark = 0;
+    for (int y = img.height / 4; y < img.height / 2; ++y)
+        for (int x = img.width / 5; x < img.width * 4 / 5; ++x)
+            if (luma(img.pixel(x, y)) < 70) ++dark;
+    INFO(dark << " dark pixels around the closed eyes");
+    CHECK(dark < 10);
 }
