@@ -9,6 +9,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "ogg_mapping.hpp"
+#include "opus_toc.hpp"
 
 namespace facecast::formats {
 
@@ -110,15 +111,7 @@ using namespace ogg_detail;
 
 int opus_packet_duration(std::span<const std::uint8_t> packet) {
     if (packet.empty()) return 0;
-    const int config = packet[0] >> 3;
-    int frame = 0;  // 48 kHz samples per frame
-    if (config < 12) {
-        frame = std::array{480, 960, 1920, 2880}[static_cast<std::size_t>(config & 3)];  // SILK
-    } else if (config < 16) {
-        frame = (config & 1) != 0 ? 960 : 480;  // Hybrid
-    } else {
-        frame = std::array{120, 240, 480, 960}[static_cast<std::size_t>(config & 3)];  // CELT
-    }
+    const int frame = detail::opus_frame_samples(packet[0]);
     int frames = 1;
     switch (packet[0] & 3) {
         case 0:
@@ -134,7 +127,7 @@ int opus_packet_duration(std::span<const std::uint8_t> packet) {
             if (frames == 0) return 0;
     }
     const int total = frame * frames;
-    return total > kMaxOpusSamples ? 0 : total;
+    return total > detail::kMaxOpusSamples ? 0 : total;
 }
 
 OggError::OggError(std::string file, std::uint64_t offset, const std::string& message)

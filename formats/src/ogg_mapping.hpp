@@ -35,7 +35,6 @@ inline constexpr long kMaxPendingPacketBytes = 1L << 20;  // reader: a larger pa
 // granule offset without overflowing.
 inline constexpr std::int64_t kMaxGranule = std::int64_t{1} << 62;
 inline constexpr std::size_t kReadChunk = 4096;
-inline constexpr int kMaxOpusSamples = 5760;  // 120 ms
 
 void put_le16(Bytes& v, unsigned x);
 void put_le32(Bytes& v, std::uint32_t x);

@@ -1,6 +1,7 @@
 #include "facecast/formats/wire.hpp"
 
 #include "facecast/codec/clock.hpp"
+#include "opus_toc.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -357,18 +358,8 @@ std::vector<std::uint8_t> encode_media(const MediaHeader& header,
 
 std::optional<int> opus_packet_samples(std::span<const std::uint8_t> p) {
     constexpr std::size_t kMaxFrame = 1275;
-    if (p.empty()) return std::nullopt;  // R1
-    const int config = p[0] >> 3;
-    int frame = 0;  // 48 kHz samples per frame
-    if (config < 12) {
-        constexpr int silk[4] = {480, 960, 1920, 2880};
-        frame = silk[config % 4];
-    } else if (config < 16) {
-        frame = config % 2 == 0 ? 480 : 960;
-    } else {
-        constexpr int celt[4] = {120, 240, 480, 960};
-        frame = celt[config % 4];
-    }
+    if (p.empty()) return std::nullopt;                  // R1
+    const int frame = detail::opus_frame_samples(p[0]);  // 48 kHz samples per frame
     const std::size_t n = p.size();
     // One or two bytes of a frame length (section 3.2.1); 0 if they do not fit.
     auto frame_length = [&](std::size_t& at, std::size_t& len) {
@@ -401,7 +392,7 @@ std::optional<int> opus_packet_samples(std::span<const std::uint8_t> p) {
             const bool vbr = (p[1] & 0x80) != 0;
             const bool padded = (p[1] & 0x40) != 0;
             const int count = p[1] & 0x3F;
-            if (count == 0 || count * frame > 5760) return std::nullopt;  // R5
+            if (count == 0 || count * frame > detail::kMaxOpusSamples) return std::nullopt;  // R5
             std::size_t at = 2, padding = 0;
             if (padded) {
                 for (;;) {
