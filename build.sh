@@ -26,6 +26,8 @@ PACKAGES=(
   nlohmann-json3-dev libstb-dev fonts-dejavu-core
   # the live server and the player's live source
   libwebsockets-dev
+  # live/'s cluster link (hiredis), and the Redis its tests and benchmark start
+  libhiredis-dev redis-server
   # player: Draco glTF head, headless and windowed OpenGL, audio out, MP4
   libdraco-dev draco libtinygltf-dev libglm-dev zlib1g-dev
   libegl-dev libgl-dev libopengl-dev libgl1-mesa-dri libglfw3-dev libasound2-dev ffmpeg

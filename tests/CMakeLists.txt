@@ -102,6 +102,17 @@ facecast_test(facecast_live_tests
   SOURCES live/url_test.cpp live/server_test.cpp live/server_attack_test.cpp player/live_room_test.cpp
   LIBS facecast::live facecast::player facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
+# live/'s cluster (Redis): a redis-server the tests start, nodes in-process and facecast-serve
+# processes. Labelled "cluster", not "unit": the Release run has them, the sanitizer run not.
+add_executable(facecast_cluster_tests live/cluster_test.cpp)
+target_link_libraries(facecast_cluster_tests PRIVATE facecast::live facecast::encoder
+  Catch2::Catch2WithMain)
+target_include_directories(facecast_cluster_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_include_directories(facecast_cluster_tests SYSTEM PRIVATE /usr/include/nlohmann)
+target_compile_definitions(facecast_cluster_tests PRIVATE FACECAST_BINARY_DIR="${CMAKE_BINARY_DIR}")
+add_dependencies(facecast_cluster_tests facecast-serve)
+catch_discover_tests(facecast_cluster_tests PROPERTIES LABELS cluster TIMEOUT 120)
+
 facecast_test(facecast_conformance_tests
   SOURCES conformance/conformance_test.cpp
   LIBS facecast::conformance)

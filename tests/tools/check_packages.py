@@ -24,7 +24,7 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 COMMANDS = ("cmake ninja g++ pkg-config emcc node npm chromium espeak-ng ffmpeg ffprobe "
-            "xvfb-run xauth clang clang++ gzip zstd time dpkg-shlibdeps").split()
+            "xvfb-run xauth clang clang++ gzip zstd time dpkg-shlibdeps redis-server").split()
 SCANNED = ("encoder", "live", "heads", "player", "formats", "codec", "conformance", "bench", "tests", "web/test",
            "web/build.sh", "build.sh")
 
