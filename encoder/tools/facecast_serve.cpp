@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "facecast/cli/args.hpp"
@@ -27,7 +28,8 @@ constexpr const char* kUsage =
     "                      [--max-message BYTES] [--viewer-queue S] [--viewer-timeout S]\n"
     "                      [--max-connections N] [--settle-on-heard yes|no]\n"
     "                      [--max-wait S] [--mouth-estimator auto|on|off] [--model DIR]\n"
-    "                      [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n";
+    "                      [--dict FILE] [--phone-lm FILE] [--phone-map FILE] [--quiet]\n"
+    "                      [--cluster redis://HOST:PORT[/DB] [--node-name NAME]]\n";
 
 live::Server* g_server = nullptr;
 
@@ -47,6 +49,7 @@ ServerOptions parse(int argc, char** argv) {
     ServerOptions o;
     o.port = -1;
     bool quiet = false;
+    std::optional<std::string> node_name;
     cli::ArgReader args(argc, argv);
     while (args.next()) {
         if (args.is("--port"))
@@ -101,12 +104,25 @@ ServerOptions parse(int argc, char** argv) {
             o.recognizer.phone_map = args.value();
         else if (args.is("--quiet"))
             quiet = true;
+        else if (args.is("--cluster")) {
+            const std::string url = args.value();
+            try {
+                live::parse_redis_url(url);
+            } catch (const std::invalid_argument& e) {
+                throw UsageError(std::string("--cluster: ") + e.what());
+            }
+            if (!o.cluster) o.cluster.emplace();
+            o.cluster->url = url;
+        } else if (args.is("--node-name"))
+            node_name = args.value();
         else if (args.is_option())
             args.unknown();
         else
             throw UsageError("unknown argument '" + args.arg() + "'");
     }
     if (o.port < 0) throw UsageError("--port N is required");
+    if (node_name && !o.cluster) throw UsageError("--node-name goes with --cluster");
+    if (node_name) o.cluster->node = *node_name;
     if (o.publish_token.empty())
         throw UsageError("--publish-token or --publish-token-file is required");
     if (o.tls_cert.empty() != o.tls_key.empty())

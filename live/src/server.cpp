@@ -36,6 +36,9 @@ std::string new_instance_id() {
     return b;
 }
 
+// A publisher refused while the cluster's broker cannot be reached (RFC 6455's 1013).
+constexpr int kCloseTryAgainLater = 1013;
+
 // A publisher's backlog limit: seconds of its audio, in samples at its announced rate.
 std::int64_t throttle_samples(double seconds, const wire::Start& format) {
     return static_cast<std::int64_t>(seconds * format.sample_rate);
@@ -72,11 +75,16 @@ struct Conn {
     bool killed = false;
 
     // Publishing.
+    bool lease_pending = false;  // waiting for the cluster's lease (not read meanwhile)
+    std::vector<std::pair<bool, std::vector<std::uint8_t>>> held;  // what came meanwhile
     bool in_audio_session = false;
     wire::Start format;
     bool throttled = false;
     SteadyClock::time_point last_intra_request{};
     RoomSession* worker = nullptr;  // its encoding session
+
+    // Viewing a room of another node: the hello waits until the room's state is known.
+    bool awaiting_hello = false;
 };
 
 struct Room {
@@ -90,6 +98,22 @@ struct Room {
     wire::PublisherState state = wire::PublisherState::None;
     std::uint64_t session = 0;
     RoomSession* newest() const { return workers.empty() ? nullptr : workers.back().get(); }
+
+    // The cluster. Published here: the lease, and this node's run of the room (its messages are
+    // numbered for the other nodes).
+    bool lease_held = false;
+    std::uint64_t stream = 0, seq = 0;
+    // Viewed here, published elsewhere (if anywhere): the node's subscription, and the run of
+    // the room that comes through it.
+    bool watching = false;
+    bool known = true;   // its state is known (a room first watched is not, until Watching)
+    bool gap = false;    // messages were lost: viewers restart at the next intra plane
+    bool resync = false;  // the sequence goes on from the next message
+    std::string remote_instance;
+    std::uint64_t remote_stream = 0, remote_seq = 0;
+    std::int64_t mono_offset = 0, last_mono = 0, last_ts = 0;
+    SteadyClock::time_point last_remote_intra{};
+    bool remote_intra_due = false;
 };
 
 struct Pss {
@@ -226,6 +250,9 @@ struct Server::Impl {
     Tick tick{};
 
     std::map<std::string, std::unique_ptr<Room>> rooms;
+    std::unique_ptr<Cluster> cluster;  // none: alone
+    std::uint64_t next_stream = 0;
+    SteadyClock::time_point last_report{};
     std::list<std::unique_ptr<Conn>> conns;
     std::unordered_map<Conn*, std::list<std::unique_ptr<Conn>>::iterator> conn_index;
     std::uint64_t next_id = 1;
@@ -262,7 +289,7 @@ struct Server::Impl {
         h.publisher = r.state;
         h.session = r.session;
         h.server = opt.version;
-        h.instance = instance;
+        h.instance = r.watching && !r.remote_instance.empty() ? r.remote_instance : instance;
         return h;
     }
 
@@ -275,7 +302,13 @@ struct Server::Impl {
         return *r;
     }
     void maybe_remove_room(Room* r) {
-        if (r && r->viewers.empty() && !r->publisher && r->workers.empty()) rooms.erase(r->name);
+        if (r && r->viewers.empty() && !r->publisher && r->workers.empty() && !r->lease_held &&
+            !r->watching)
+            rooms.erase(r->name);
+    }
+    Room* find_room(const std::string& name) {
+        auto it = rooms.find(name);
+        return it == rooms.end() ? nullptr : it->second.get();
     }
 
     // ---- sending ----
@@ -343,14 +376,13 @@ struct Server::Impl {
         c.waiting_intra = !at_intra;
         wake(c);
         update_stats([](ServerStats& st) { ++st.skips; });
-        if (c.waiting_intra && c.room && c.room->newest())
-            c.room->newest()->post(Incoming(Incoming::Kind::Intra));
+        if (c.waiting_intra && c.room) want_intra(*c.room);
         log("room " + (c.room ? c.room->name : "?") + ": viewer " + std::to_string(c.id) +
             " is slow: skipped " + std::to_string(s.from) + ".." + std::to_string(s.to));
     }
 
     void deliver(Conn& c, const OutPtr& m) {
-        if (c.closing || c.killed) return;
+        if (c.closing || c.killed || c.awaiting_hello) return;
         if (m->media && c.waiting_intra) {
             if (!(m->face && m->intra)) return;
             c.waiting_intra = false;
@@ -445,6 +477,7 @@ struct Server::Impl {
     // ---- the sessions' output ----
 
     void drain() {
+        if (cluster) cluster_events();
         std::vector<Room*> emptied;
         for (auto& [name, r] : rooms) {
             while (!r->workers.empty()) {
@@ -464,6 +497,7 @@ struct Server::Impl {
                                     push(*r->publisher, o.msg);
                             }
                             for (Conn* v : r->viewers) deliver(*v, o.msg);
+                            cluster_publish(*r, o.msg);
                             break;
                         case Outgoing::Kind::ClosePublisher:
                             if (r->publisher && r->publisher->worker == &w)
@@ -480,6 +514,14 @@ struct Server::Impl {
                     r->state = wire::PublisherState::Idle;
                 else
                     r->state = wire::PublisherState::None;
+                share_state(*r);
+                if (r->workers.empty() && !r->publisher && r->lease_held) {
+                    cluster->release_lease(r->name);
+                    r->lease_held = false;
+                    log("room " + r->name + ": the room's lease given up");
+                    update_watch(*r);
+                    count_roles();
+                }
             }
             Conn* p = r->publisher;
             if (p && p->throttled && p->worker &&
@@ -493,6 +535,320 @@ struct Server::Impl {
         note_queue();
     }
 
+    // ---- the cluster (cluster.hpp): rooms published here for other nodes, rooms published
+    // elsewhere viewed here ----
+
+    // An intra plane soon: from the room's session here, or asked of the node that publishes it
+    // (at most every 250 ms per room; one asked meanwhile goes when that has passed).
+    void want_intra(Room& r) {
+        if (r.newest()) {
+            r.newest()->post(Incoming(Incoming::Kind::Intra));
+            return;
+        }
+        if (!cluster || !r.watching || r.state != wire::PublisherState::Live) return;
+        const auto now = SteadyClock::now();
+        if (now - r.last_remote_intra < std::chrono::milliseconds(250)) {
+            r.remote_intra_due = true;
+            return;
+        }
+        r.last_remote_intra = now;
+        r.remote_intra_due = false;
+        cluster->request_intra(r.name);
+    }
+
+    // A room is watched while it has viewers here and no publisher here.
+    void update_watch(Room& r) {
+        if (!cluster) return;
+        const bool want = !r.viewers.empty() && !r.lease_held && !r.publisher;
+        if (want == r.watching) return;
+        r.watching = want;
+        if (want) {
+            // What it was here stays known (its state after a publisher here left); a room new
+            // here is known once the broker has told its state.
+            if (r.state == wire::PublisherState::None && r.session == 0 && r.workers.empty()) {
+                r.known = false;
+                for (Conn* v : r.viewers) v->waiting_intra = true;  // (greeted meanwhile)
+            }
+            r.remote_instance.clear();
+            r.remote_stream = r.remote_seq = 0;
+            cluster->watch(r.name);
+        } else {
+            cluster->unwatch(r.name);
+            r.known = true;
+            r.gap = false;
+        }
+    }
+
+    void cluster_publish(Room& r, const OutPtr& m) {
+        if (!cluster || !r.lease_held) return;
+        ClusterMessage h;
+        h.instance = instance;
+        h.stream = r.stream;
+        h.seq = ++r.seq;
+        h.mono = m->mono;
+        h.binary = m->binary;
+        h.media = m->media;
+        h.face = m->face;
+        h.intra = m->intra;
+        cluster->publish(r.name, h, m);
+    }
+
+    // The room's state for the other nodes, when it changes here without a message to viewers
+    // (a publisher connected; its last session was flushed).
+    void share_state(Room& r) {
+        if (!cluster || !r.lease_held) return;
+        wire::PublisherMessage p;
+        p.state = r.state == wire::PublisherState::Idle ? wire::PublisherState::Idle
+                                                         : wire::PublisherState::Gone;
+        if (r.state == wire::PublisherState::Live) return;  // its session's messages say it
+        p.session = r.session;
+        ClusterMessage h;
+        h.instance = instance;
+        h.stream = r.stream;
+        h.seq = ++r.seq;
+        h.state_only = true;
+        h.wire = wire::encode_control(p);
+        cluster->publish(r.name, h, nullptr);
+    }
+
+    // A viewer of a watched room lost messages: it is told, and restarts at an intra plane.
+    void restart_at_intra(Room& r, Conn& v) {
+        if (v.closing || v.killed || v.awaiting_hello || v.waiting_intra) return;
+        wire::Skipped s;
+        s.from = s.to = r.last_ts;
+        s.reason = "cluster";
+        push(v, text_message(s));
+        v.waiting_intra = true;
+    }
+    void lost_messages(Room& r) {
+        update_stats([](ServerStats& s) { ++s.cluster_gaps; });
+        if (r.state != wire::PublisherState::Live) return;
+        for (Conn* v : r.viewers) restart_at_intra(r, *v);
+        want_intra(r);
+    }
+
+    void apply_state(Room& r, const wire::PublisherMessage& p, bool state_only) {
+        r.session = p.session;
+        r.state = p.state;
+        if (state_only && p.state == wire::PublisherState::Gone) r.state = wire::PublisherState::None;
+    }
+
+    // The message as this node's viewers get it, checked as a client would.
+    OutPtr to_out(Room& r, const ClusterMessage& m) {
+        auto o = std::make_shared<OutMsg>();
+        o->buf.resize(message_headroom() + m.wire.size());
+        std::memcpy(o->buf.data() + message_headroom(), m.wire.data(), m.wire.size());
+        o->binary = m.binary;
+        const std::span<const std::uint8_t> data(o->buf.data() + message_headroom(), m.wire.size());
+        if (m.binary) {
+            const wire::MediaView v = wire::parse_media(data, wire::Sender::Server, opt.max_message);
+            o->media = true;
+            o->face = v.type() == wire::MediaType::Face;
+            o->intra = o->face && (v.header.flags & wire::kFlagIntra) != 0;
+            o->ts = v.header.timestamp;
+            o->mono = m.mono + r.mono_offset;
+            r.last_mono = std::max(r.last_mono, o->mono);
+            r.last_ts = o->ts;
+        } else {
+            const wire::Control c = wire::parse_control(m.wire, wire::Sender::Server, opt.max_message);
+            if (const auto* p = std::get_if<wire::PublisherMessage>(&c)) o->state = *p;
+        }
+        return o;
+    }
+
+    // Another node publishes the room now (or the same one, again): its clock follows ours.
+    void adopt_stream(Room& r, const ClusterMessage& m) {
+        r.remote_instance = m.instance;
+        r.remote_stream = m.stream;
+        r.remote_seq = 0;
+        r.resync = false;
+        if (r.last_mono > 0) r.mono_offset = r.last_mono + codec::kClockRate - m.mono;
+    }
+
+    void on_message(Room& r, const ClusterMessage& m) {
+        if (!r.watching) return;
+        if (m.instance != r.remote_instance || m.stream != r.remote_stream) adopt_stream(r, m);
+        if (r.resync) {
+            r.resync = false;
+            r.remote_seq = m.seq - 1;
+        }
+        if (m.seq <= r.remote_seq) return;  // had it
+        const bool lost = m.seq != r.remote_seq + 1;
+        r.remote_seq = m.seq;
+        OutPtr out;
+        try {
+            out = to_out(r, m);
+        } catch (const std::exception& e) {
+            log("room " + r.name + ": a message from node instance " + m.instance + ": " +
+                e.what() + " (dropped)");
+            lost_messages(r);
+            return;
+        }
+        update_stats([](ServerStats& s) { ++s.cluster_messages; });
+        if (out->state) apply_state(r, *out->state, m.state_only);
+        if (!r.known) return;  // Watching will say the rest
+        if (lost || r.gap) lost_messages(r);
+        r.gap = false;
+        if (m.state_only) return;
+        for (Conn* v : r.viewers) deliver(*v, out);
+    }
+
+    void on_watching(Room& r, const std::vector<ClusterMessage>& late) {
+        if (!r.watching) return;
+        // (The key may be ahead of the subscription: what it holds past the last message taken
+        // is on its way, not lost.)
+        bool lost = r.gap;
+        if (!late.empty()) {
+            const ClusterMessage& h = late.front();
+            const bool same = h.instance == r.remote_instance && h.stream == r.remote_stream;
+            if (!same) {
+                lost = lost || (r.known && !r.remote_instance.empty());
+                adopt_stream(r, h);
+                r.resync = true;  // the next message's number is where the sequence goes on
+            }
+            if (!h.binary && !same) {
+                try {
+                    const wire::Control c = wire::parse_control(h.wire, wire::Sender::Server);
+                    if (const auto* p = std::get_if<wire::PublisherMessage>(&c))
+                        apply_state(r, *p, h.state_only);
+                } catch (const std::exception& e) {
+                    log("room " + r.name + ": late-join state: " + e.what());
+                }
+            }
+        } else if (!r.known) {
+            r.state = wire::PublisherState::None;
+        }
+        r.known = true;
+        r.gap = false;
+        log("room " + r.name + ": watched through the cluster (" +
+            std::string(wire::to_string(r.state)) + ", session " + std::to_string(r.session) +
+            (r.remote_instance.empty() ? "" : ", from instance " + r.remote_instance) + ")");
+        if (lost) lost_messages(r);
+        for (Conn* v : r.viewers)
+            if (v->awaiting_hello && !v->closing && !v->killed) greet(r, *v);
+        count_roles();
+    }
+
+    void on_lease(const ClusterEvent& e) {
+        Room* r = find_room(e.room);
+        Conn* c = nullptr;
+        for (const auto& cp : conns)
+            if (cp->id == e.ticket) c = cp.get();
+        if (!c || !c->lease_pending || c->room != r || !r) {
+            // Its publisher left meanwhile: the lease goes too, unless another one waits for it.
+            if (e.granted && !(r && (r->publisher || r->lease_held))) cluster->release_lease(e.room);
+            return;
+        }
+        Room& room = *r;
+        c->lease_pending = false;
+        lws_rx_flow_control(c->wsi, 1);
+        if (!e.granted) {
+            update_stats([](ServerStats& s) { ++s.cluster_refused; });
+            if (e.unreachable)
+                fail(*c, kCloseTryAgainLater, e.holder + ": cannot take the room's lease");
+            else
+                fail(*c, wire::kCloseRoomBusy, "room has a publisher (on node " + e.holder + ")");
+            room.publisher = nullptr;
+            c->room = nullptr;
+            update_watch(room);
+            count_roles();
+            maybe_remove_room(&room);
+            return;
+        }
+        if (!room.lease_held) {
+            room.lease_held = true;
+            room.stream = ++next_stream;
+            room.seq = 0;
+            // Its sessions go on counting from the cluster's last one.
+            std::uint64_t last = std::max<std::uint64_t>(room.session, e.last_session);
+            std::uint64_t cur = room.clock->session.load();
+            while (cur < last && !room.clock->session.compare_exchange_weak(cur, last)) {
+            }
+            room.session = std::max(room.session, e.last_session);
+        }
+        log("room " + room.name + ": the room's lease is this node's");
+        begin_publishing(room, *c);
+        for (Conn* v : room.viewers)
+            if (v->awaiting_hello && !v->closing && !v->killed) greet(room, *v);
+        auto held = std::move(c->held);
+        for (auto& [binary, bytes] : held) {
+            if (c->closing || c->killed) break;
+            c->rx = std::move(bytes);
+            c->rx_binary = binary;
+            try {
+                message(*c);
+            } catch (const wire::WireError& ex) {
+                fail(*c, ex.close_code(), ex.what());
+            }
+        }
+        c->rx.clear();
+        count_roles();
+    }
+
+    void cluster_events() {
+        for (ClusterEvent& e : cluster->take()) {
+            switch (e.kind) {
+                case ClusterEvent::Kind::Lease:
+                    on_lease(e);
+                    break;
+                case ClusterEvent::Kind::LeaseLost:
+                    if (Room* r = find_room(e.room); r && r->lease_held) {
+                        log("room " + r->name + ": node " + e.holder +
+                            " took the room's lease: its publisher here is closed");
+                        r->lease_held = false;
+                        if (r->publisher)
+                            fail(*r->publisher, wire::kCloseRoomBusy,
+                                 "room has a publisher (on node " + e.holder + ")");
+                        count_roles();
+                    }
+                    break;
+                case ClusterEvent::Kind::Watching:
+                    if (Room* r = find_room(e.room)) on_watching(*r, e.late);
+                    break;
+                case ClusterEvent::Kind::Message:
+                    if (Room* r = find_room(e.room)) on_message(*r, e.message);
+                    break;
+                case ClusterEvent::Kind::Intra:
+                    if (Room* r = find_room(e.room); r && r->newest())
+                        r->newest()->post(Incoming(Incoming::Kind::Intra));
+                    break;
+                case ClusterEvent::Kind::Down:
+                    update_stats([](ServerStats& s) { s.cluster_up = false; });
+                    log("cluster: the broker is unreachable: rooms published elsewhere wait");
+                    for (auto& [name, r] : rooms) {
+                        if (!r->watching || !r->known) continue;
+                        r->gap = true;
+                        if (r->state == wire::PublisherState::Live)
+                            for (Conn* v : r->viewers) restart_at_intra(*r, *v);
+                    }
+                    break;
+                case ClusterEvent::Kind::Up:
+                    update_stats([](ServerStats& s) { s.cluster_up = true; });
+                    log("cluster: the broker is back");
+                    break;
+            }
+        }
+    }
+
+    void cluster_housekeeping(SteadyClock::time_point now) {
+        for (auto& [name, r] : rooms)
+            if (r->remote_intra_due && now - r->last_remote_intra >= std::chrono::milliseconds(250))
+                want_intra(*r);
+        if (now - last_report < std::chrono::seconds(1)) return;
+        last_report = now;
+        NodeLoad load;
+        load.address = (opt.bind.empty() ? std::string("*") : opt.bind) + ":" + std::to_string(port);
+        for (const auto& [name, r] : rooms) {
+            NodeLoad::Room lr;
+            lr.name = name;
+            lr.viewers = r->viewers.size();
+            lr.publisher = r->lease_held;
+            load.viewers += lr.viewers;
+            load.rooms.push_back(std::move(lr));
+        }
+        cluster->report(std::move(load));
+    }
+
     // ---- housekeeping, every 100 ms ----
 
     void housekeeping() {
@@ -500,6 +856,7 @@ struct Server::Impl {
         const auto timeout = std::chrono::duration<double>(opt.viewer_timeout_seconds);
         const auto ping_every =
             std::chrono::duration<double>(std::clamp(opt.viewer_timeout_seconds / 3, 0.2, 5.0));
+        if (cluster) cluster_housekeeping(now);
         for (auto& cp : conns) {
             Conn& c = *cp;
             if (c.killed || c.closing || c.role != Conn::Role::View) continue;
@@ -543,11 +900,17 @@ struct Server::Impl {
                 const auto now = SteadyClock::now();
                 if (now - c.last_intra_request >
                         std::chrono::duration<double>(opt.intra_request_interval_seconds) &&
-                    c.room && c.room->newest()) {
+                    c.room) {
                     c.last_intra_request = now;
-                    c.room->newest()->post(Incoming(Incoming::Kind::Intra));
+                    want_intra(*c.room);
                 }
             }
+            return;
+        }
+        if (c.lease_pending) {  // (its socket is not read meanwhile: a few at most)
+            if (c.held.size() >= 64)
+                throw wire::WireError(wire::kClosePolicy, "too many messages before the hello");
+            c.held.emplace_back(c.rx_binary, c.rx);
             return;
         }
         RoomSession* w = c.worker;
@@ -687,22 +1050,49 @@ struct Server::Impl {
                 return;
             }
             room.publisher = c;
-            room.workers.push_back(
-                sessions->start(room.name, room.clock, [ctx = ctx] { lws_cancel_service(ctx); }));
-            c->worker = room.workers.back().get();
-            if (room.workers.size() == 1) room.state = wire::PublisherState::Idle;
-            push(*c, text_message(hello(room, Conn::Role::Publish)));
-            log("room " + room.name + ": publisher " + std::to_string(c->id) + " connected");
+            if (cluster) {
+                // One publisher per room in the cluster: it is not read until the lease answers.
+                c->lease_pending = true;
+                lws_rx_flow_control(wsi, 0);
+                update_watch(room);
+                cluster->request_lease(room.name, c->id);
+                log("room " + room.name + ": publisher " + std::to_string(c->id) +
+                    " connected, asking for the room's lease");
+            } else {
+                begin_publishing(room, *c);
+            }
         } else {
             room.viewers.push_back(c);
-            push(*c, text_message(hello(room, Conn::Role::View)));
-            if (room.state == wire::PublisherState::Live) {
-                c->waiting_intra = true;
-                if (room.newest()) room.newest()->post(Incoming(Incoming::Kind::Intra));
+            update_watch(room);
+            if (room.known) {
+                greet(room, *c);
+            } else {
+                c->awaiting_hello = true;  // Watching tells the room's state
             }
-            log("room " + room.name + ": viewer " + std::to_string(c->id) + " joined");
+            log("room " + room.name + ": viewer " + std::to_string(c->id) + " joined" +
+                (room.watching ? " (published elsewhere, if anywhere)" : ""));
         }
         count_roles();
+    }
+
+    void begin_publishing(Room& room, Conn& c) {
+        room.workers.push_back(
+            sessions->start(room.name, room.clock, [ctx = ctx] { lws_cancel_service(ctx); }));
+        c.worker = room.workers.back().get();
+        if (room.workers.size() == 1) room.state = wire::PublisherState::Idle;
+        push(c, text_message(hello(room, Conn::Role::Publish)));
+        log("room " + room.name + ": publisher " + std::to_string(c.id) + " connected");
+        share_state(room);
+    }
+
+    // A viewer's hello; one that joins a running session waits for an intra plane.
+    void greet(Room& room, Conn& c) {
+        c.awaiting_hello = false;
+        push(c, text_message(hello(room, Conn::Role::View)));
+        if (room.state == wire::PublisherState::Live) {
+            c.waiting_intra = true;
+            want_intra(room);
+        }
     }
 
     void count_roles() {
@@ -711,10 +1101,17 @@ struct Server::Impl {
             if (!c->room) continue;
             (c->role == Conn::Role::View ? v : p) += 1;
         }
+        std::size_t watched = 0, leased = 0;
+        for (const auto& [name, r] : rooms) {
+            watched += r->watching && r->known;
+            leased += r->lease_held;
+        }
         update_stats([&](ServerStats& s) {
             s.viewers = v;
             s.publishers = p;
             s.rooms = rooms.size();
+            s.watched_rooms = watched;
+            s.leased_rooms = leased;
         });
     }
 
@@ -731,6 +1128,7 @@ struct Server::Impl {
                 log("room " + r->name + ": publisher " + std::to_string(c->id) + " left");
             }
             std::erase(r->viewers, c);
+            update_watch(*r);
         }
         auto it = conn_index.find(c);
         if (it != conn_index.end()) {
@@ -751,6 +1149,8 @@ struct Server::Impl {
             lws_return_http_status(wsi, HTTP_STATUS_METHOD_NOT_ALLOWED, nullptr);
             return done();
         }
+        if (uri && (std::string_view(uri) == "/cluster" || std::string_view(uri) == "/cluster/"))
+            return cluster_view(wsi) ? -1 : done();
         const auto file = static_file(web_root, uri ? std::string_view(uri) : std::string_view());
         if (!file) {
             lws_return_http_status(wsi, HTTP_STATUS_NOT_FOUND, nullptr);
@@ -772,6 +1172,30 @@ struct Server::Impl {
                                           static_cast<int>(p - headers));
         if (n < 0 || (n > 0 && lws_http_transaction_completed(wsi))) return -1;
         return 0;
+    }
+
+    // GET /cluster: the nodes and rooms of the cluster as JSON (docs/cluster.md); 404 alone.
+    // True when the connection must close.
+    bool cluster_view(lws* wsi) {
+        if (!cluster) {
+            lws_return_http_status(wsi, HTTP_STATUS_NOT_FOUND, "not in a cluster");
+            return false;
+        }
+        const std::string body = cluster->cluster_json();
+        std::vector<unsigned char> buf(LWS_PRE + 512 + body.size());
+        unsigned char* start = buf.data() + LWS_PRE;
+        unsigned char* p = start;
+        unsigned char* end = buf.data() + LWS_PRE + 512;
+        if (lws_add_http_common_headers(wsi, HTTP_STATUS_OK, "application/json", body.size(), &p,
+                                        end) ||
+            lws_add_http_header_by_name(
+                wsi, reinterpret_cast<const unsigned char*>("cache-control:"),
+                reinterpret_cast<const unsigned char*>("no-cache"), 8, &p, end) ||
+            lws_finalize_write_http_header(wsi, start, &p, end))
+            return true;
+        unsigned char* b = buf.data() + LWS_PRE;
+        std::memcpy(b, body.data(), body.size());
+        return lws_write(wsi, b, body.size(), LWS_WRITE_HTTP_FINAL) < static_cast<int>(body.size());
     }
 
     int callback(lws* wsi, lws_callback_reasons reason, void* user, void* in, std::size_t len) {
@@ -850,6 +1274,7 @@ Server::Server(ServerOptions options, std::shared_ptr<SessionFactory> sessions)
             throw std::runtime_error(o.web_root.string() + ": not a directory");
     }
     m.stream = m.sessions->stream();
+    if (o.cluster) m.cluster = make_redis_cluster(*o.cluster, m.instance, o.log);
     live::quiet_libwebsockets();
 
     m.protocols[0].name = wire::kSubprotocol;
@@ -896,6 +1321,11 @@ Server::Server(ServerOptions options, std::shared_ptr<SessionFactory> sessions)
             " (address in use?)");
     lws_vhost* vh = lws_get_vhost_by_name(m.ctx, "default");
     m.port = vh ? lws_get_vhost_listen_port(vh) : o.port;
+    if (m.cluster) {
+        m.cluster->start([ctx = m.ctx] { lws_cancel_service(ctx); });
+        m.log("cluster: node " + m.cluster->node() + " (instance " + m.instance + ") of " +
+              o.cluster->url);
+    }
     m.tick.impl = &m;
     lws_sul_schedule(m.ctx, 0, &m.tick.sul, &Impl::on_tick, 100 * LWS_US_PER_MS);
 }
@@ -907,6 +1337,7 @@ Server::~Server() {
     // The sessions end first (their threads wake the context), then the connections.
     for (auto& c : m.conns) c->worker = nullptr;
     for (auto& [name, r] : m.rooms) r->workers.clear();
+    m.cluster.reset();  // its threads wake the context: they end first
     m.stopping = true;
     lws_sul_cancel(&m.tick.sul);
     lws_context_destroy(m.ctx);

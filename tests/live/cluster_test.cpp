@@ -1,11 +1,127 @@
-// live/'s cluster link (live/cluster.hpp, docs/cluster.md): the broker's URL and the envelope
-// the nodes exchange.
+// Rooms across several nodes through Redis (live/cluster.hpp, docs/cluster.md), for real: a
+// redis-server started here on 127.0.0.1 (a free port, no persistence), nodes in-process on
+// libwebsockets and, where one must die by SIGKILL, facecast-serve processes; real espeak-ng and
+// Opus. Every wait is for an event, with a generous bound, not a sleep.
+#include <atomic>
 #include <catch2/catch.hpp>
+#include <chrono>
+#include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
+#include <vector>
 
+#include "cluster_fixture.hpp"
 #include "facecast/live/cluster.hpp"
+#include "live_server.hpp"
 
 using namespace facecast;
+using namespace facecast::test;
+using nlohmann::json;
+
+namespace {
+
+const std::string kServe = std::string(FACECAST_BINARY_DIR) + "/bin/facecast-serve";
+
+ServerOptions node_options(const RedisServer& redis, const std::string& node) {
+    ServerOptions o = test_options();
+    live::ClusterOptions c;
+    c.url = redis.url();
+    c.node = node;
+    o.cluster = c;
+    return o;
+}
+
+template <class F>
+bool eventually(F&& f, double seconds) {
+    const auto end = Clock::now() + std::chrono::duration<double>(seconds);
+    while (Clock::now() < end) {
+        if (f()) return true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return f();
+}
+
+struct Node {
+    explicit Node(const RedisServer& redis, const std::string& name)
+        : server(node_options(redis, name)) {
+        server.start();
+        REQUIRE(eventually([&] { return server.stats().cluster_up; }, 20));
+    }
+    Server server;
+};
+
+std::unique_ptr<live::Client> client_at(int port, const std::string& role,
+                                        const std::string& room = "demo") {
+    live::ClientOptions o;
+    o.url = "ws://127.0.0.1:" + std::to_string(port) + "/room/" + room;
+    o.role = role;
+    o.token = role == "publish" ? kToken : "";
+    return std::make_unique<live::Client>(o);
+}
+
+// Receives until the hello (a viewer of a room published elsewhere gets it once its node knows
+// the room's state).
+bool await_hello(live::Client& c, Stream& s, double timeout = 20) {
+    const auto end = Clock::now() + std::chrono::duration<double>(timeout);
+    while (!s.hello && Clock::now() < end) {
+        if (auto m = c.receive(0.2)) s.feed(*m);
+        if (c.closed()) break;
+    }
+    return s.hello.has_value();
+}
+
+// Receives until n face messages (or timeout).
+bool await_faces(live::Client& c, Stream& s, std::size_t n, double timeout = 30) {
+    const auto end = Clock::now() + std::chrono::duration<double>(timeout);
+    while (s.face.size() < n && Clock::now() < end)
+        if (auto m = c.receive(0.2)) s.feed(*m);
+    return s.face.size() >= n;
+}
+
+// A publisher whose hello came: the room's lease is its node's.
+std::unique_ptr<live::Client> publisher_at(int port) {
+    auto p = client_at(port, "publish");
+    REQUIRE(p->receive_control<wire::Hello>(20));
+    return p;
+}
+
+// A publisher on that node, once the room's lease is free (it is refused until then).
+std::unique_ptr<live::Client> publish_when_free(int port, Clock::time_point since, double timeout) {
+    while (Clock::now() - since < std::chrono::duration<double>(timeout)) {
+        auto p = client_at(port, "publish");
+        if (p->receive_control<wire::Hello>(5)) return p;
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return nullptr;
+}
+
+// What two viewers decoded of the same frames is the same: each face message of `part` is
+// the one of `whole` with its frame number, decoded alike; each audio packet is one of whole's.
+void check_same_frames(const Stream& whole, const Stream& part) {
+    REQUIRE(!part.face.empty());
+    std::size_t at = 0;
+    while (at < whole.face.size() && whole.face[at].frame != part.face.front().frame) ++at;
+    REQUIRE(at < whole.face.size());
+    REQUIRE(part.face.size() <= whole.face.size() - at);
+    for (std::size_t k = 0; k < part.face.size(); ++k) {
+        INFO("frame " << part.face[k].frame);
+        CHECK(part.face[k].frame == whole.face[at + k].frame);
+        CHECK(part.face[k].ts == whole.face[at + k].ts);
+        CHECK(part.face[k].decoded == whole.face[at + k].decoded);
+    }
+    std::size_t a = 0;
+    while (a < whole.audio.size() && whole.audio[a].first != part.audio.front().first) ++a;
+    REQUIRE(a < whole.audio.size());
+    REQUIRE(part.audio.size() <= whole.audio.size() - a);
+    for (std::size_t k = 0; k < part.audio.size(); ++k) {
+        INFO("audio packet " << k << " at " << part.audio[k].first << " (" << whole.audio[a + k].first
+                             << ")");
+        CHECK(part.audio[k] == whole.audio[a + k]);
+    }
+}
+
+}  // namespace
 
 TEST_CASE("cluster: the broker's URL and the envelope", "[cluster]") {
     const live::RedisAddress a = live::parse_redis_url("redis://127.0.0.1:6380/2");
@@ -37,4 +153,190 @@ TEST_CASE("cluster: the broker's URL and the envelope", "[cluster]") {
     CHECK_THROWS_WITH(live::decode_cluster_message(e.substr(0, 10)), Catch::Contains("byte"));
     CHECK_THROWS_WITH(live::decode_cluster_message("XY" + e.substr(2)),
                       Catch::Contains("not a facecast"));
+}
+
+TEST_CASE("cluster: viewers on three nodes decode the same, frame for frame and packet for packet",
+          "[cluster]") {
+    RedisServer redis;
+    Node a(redis, "a"), b(redis, "b"), c(redis, "c");
+    auto va = connect(a.server, "view"), vb = connect(b.server, "view"),
+         vc = connect(c.server, "view");
+    Stream sa, sb, sc;
+    REQUIRE(await_hello(*va, sa));
+    REQUIRE(await_hello(*vb, sb));
+    REQUIRE(await_hello(*vc, sc));
+    CHECK(sb.hello->publisher == wire::PublisherState::None);
+    auto pub = publisher_at(a.server.port());
+    pub->send(wire::Say{kSentence, "en"});
+    check_healthy(*va, sa);
+    check_healthy(*vb, sb);
+    check_healthy(*vc, sc);
+    for (const Stream* s : {&sb, &sc}) {
+        REQUIRE(s->face.size() == sa.face.size());
+        for (std::size_t k = 0; k < sa.face.size(); ++k) {
+            INFO("frame " << k);
+            CHECK(s->face[k].frame == sa.face[k].frame);
+            CHECK(s->face[k].ts == sa.face[k].ts);
+            CHECK(s->face[k].intra == sa.face[k].intra);
+            CHECK(s->face[k].decoded == sa.face[k].decoded);
+        }
+        CHECK(s->audio == sa.audio);
+        REQUIRE(s->states.size() == sa.states.size());
+        for (std::size_t k = 0; k < sa.states.size(); ++k) {
+            CHECK(s->states[k].state == sa.states[k].state);
+            CHECK(s->states[k].session == sa.states[k].session);
+        }
+    }
+    CHECK(b.server.stats().cluster_gaps == 0);
+    CHECK(b.server.stats().watched_rooms == 1);
+    CHECK(a.server.stats().leased_rooms == 1);
+    CHECK(a.server.stats().watched_rooms == 0);
+
+    // GET /cluster on any node: the three nodes, and where the room is published and viewed.
+    REQUIRE(eventually(
+        [&] {
+            const auto [status, body] = http_get(c.server.port(), "/cluster");
+            const json j = json::parse(body, nullptr, false);
+            return status.find("200") != std::string::npos && j.is_object() &&
+                   j["nodes"].size() == 3 && j["rooms"].contains("demo") &&
+                   j["rooms"]["demo"]["publisher"] == "a" && j["rooms"]["demo"]["viewers"] == 3;
+        },
+        10));
+    const json j = json::parse(http_get(b.server.port(), "/cluster").second);
+    CHECK(j["node"] == "b");
+    CHECK(j["rooms"]["demo"]["nodes"]["c"] == 1);
+    for (const json& n : j["nodes"]) CHECK(n.contains("cpu"));
+}
+
+TEST_CASE("cluster: a second publisher of a room on another node is refused", "[cluster]") {
+    RedisServer redis;
+    Node a(redis, "a"), b(redis, "b");
+    auto first = publisher_at(a.server.port());
+    auto second = client_at(b.server.port(), "publish");
+    CHECK(!second->receive_control<wire::Hello>(20));
+    CHECK(second->close_code() == wire::kCloseRoomBusy);
+    CHECK_THAT(second->close_reason(), Catch::Contains("node a"));
+    CHECK(b.server.stats().cluster_refused == 1);
+    // Once the first has gone, the room is free on any node.
+    first->close();
+    REQUIRE(eventually([&] { return a.server.stats().leased_rooms == 0; }, 10));
+    auto third = publish_when_free(b.server.port(), Clock::now(), 10);
+    REQUIRE(third);
+    CHECK(b.server.stats().leased_rooms == 1);
+}
+
+TEST_CASE("cluster: the publishing node is killed: the publisher moves, viewers see a new session",
+          "[cluster][fault]") {
+    RedisServer redis;
+    ServeProcess a(kServe, {"--publish-token", kToken, "--settle-on-heard", "no", "--cluster",
+                            redis.url(), "--node-name", "a"});
+    Node b(redis, "b"), c(redis, "c");
+    auto vc = connect(c.server, "view");
+    Stream sc;
+    REQUIRE(await_hello(*vc, sc));
+    // The publisher waits until node a's room is watched from c (the hello came after that).
+    auto pub = publisher_at(a.port());
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    REQUIRE(await_faces(*vc, sc, 25));
+    const std::uint64_t first_session = sc.states.back().session;
+    const auto killed = Clock::now();
+    a.kill9();
+    pub.reset();
+    // The publisher comes back on node b: refused while a's lease has not lapsed.
+    auto moved = publish_when_free(b.server.port(), killed, 20);
+    REQUIRE(moved);
+    moved->send(wire::Say{kSentence, "en"});
+    const std::size_t before = sc.states.size();
+    const auto end = Clock::now() + std::chrono::seconds(20);
+    while (Clock::now() < end &&
+           !(sc.states.size() > before && sc.states.back().state == wire::PublisherState::Live))
+        if (auto m = vc->receive(0.05)) sc.feed(*m);
+    REQUIRE(sc.states.size() > before);
+    const double waited = std::chrono::duration<double>(Clock::now() - killed).count();
+    INFO("the new session reached node c's viewer " << waited << " s after the kill");
+    CHECK(waited < 2.0);
+    CHECK(sc.states.back().session > first_session);  // the room counts on across nodes
+    // And it is a whole healthy session from its start.
+    Stream fresh;
+    fresh.states.push_back(sc.states.back());
+    REQUIRE(fresh.until(*vc, wire::PublisherState::Idle, 30));
+    CHECK(fresh.first_face_intra);
+    CHECK(fresh.skips.empty());
+    CHECK(fresh.face.size() > 50);
+    CHECK(fresh.face.front().frame == 0);
+    for (std::size_t k = 1; k < fresh.face.size(); ++k)
+        CHECK(fresh.face[k].frame == fresh.face[k - 1].frame + 1);
+}
+
+TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, remote ones catch up",
+          "[cluster][fault]") {
+    RedisServer redis;
+    Node a(redis, "a"), b(redis, "b");
+    auto va = connect(a.server, "view"), vb = connect(b.server, "view");
+    Stream sa, sb;
+    REQUIRE(await_hello(*va, sa));
+    REQUIRE(await_hello(*vb, sb));
+    auto pub = publisher_at(a.server.port());
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    REQUIRE(await_faces(*vb, sb, 25));
+    redis.stop();
+    // The remote viewer is told; the local one sees nothing of it.
+    REQUIRE(eventually(
+        [&] {
+            while (auto m = vb->receive(0)) sb.feed(*m);
+            while (auto m = va->receive(0)) sa.feed(*m);
+            return !sb.skips.empty();
+        },
+        10));
+    CHECK(sb.skips.front().reason == "cluster");
+    const std::size_t before = sb.face.size();
+    redis.start();
+    REQUIRE(eventually([&] { return b.server.stats().cluster_up; }, 20));
+    // b's viewer is back at an intra plane, soon (b asks a for one).
+    const auto back = Clock::now();
+    while (sb.face.size() == before && Clock::now() - back < std::chrono::seconds(10))
+        if (auto m = vb->receive(0.05)) sb.feed(*m);
+    REQUIRE(sb.face.size() > before);
+    CHECK(sb.face[before].intra);
+    check_healthy(*va, sa);
+    REQUIRE(sb.until(*vb, wire::PublisherState::Idle, 30));
+    // What b's viewer decoded after the outage is what a's did.
+    Stream after;
+    after.face.assign(sb.face.begin() + static_cast<long>(before), sb.face.end());
+    for (const auto& p : sb.audio)
+        if (p.first > after.face.front().ts) after.audio.push_back(p);
+    check_same_frames(sa, after);
+    CHECK(a.server.stats().peak_queued_bytes < (4u << 20));
+    CHECK(b.server.stats().peak_queued_bytes < (4u << 20));
+    CHECK(b.server.stats().cluster_gaps >= 1);
+}
+
+TEST_CASE("cluster: a viewer that moves between nodes picks the room up at an intra plane",
+          "[cluster]") {
+    RedisServer redis;
+    Node a(redis, "a"), b(redis, "b"), c(redis, "c");
+    auto va = connect(a.server, "view"), vb = connect(b.server, "view");
+    Stream sa, sb;
+    REQUIRE(await_hello(*va, sa));
+    REQUIRE(await_hello(*vb, sb));
+    auto pub = publisher_at(a.server.port());
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    REQUIRE(await_faces(*vb, sb, 25));
+    vb.reset();  // it leaves b, and joins c mid-session
+    REQUIRE(eventually([&] { return b.server.stats().watched_rooms == 0; }, 10));
+    const auto joined = Clock::now();
+    auto vc = connect(c.server, "view");
+    Stream sc;
+    REQUIRE(await_hello(*vc, sc));
+    CHECK(sc.hello->publisher == wire::PublisherState::Live);
+    CHECK(sc.hello->session == sb.states.back().session);
+    CHECK(sc.hello->instance == sa.hello->instance);  // the same room, the same session numbers
+    REQUIRE(await_faces(*vc, sc, 1));
+    // The intra plane was asked of node a: well before the scheduled one (2 s).
+    CHECK(std::chrono::duration<double>(Clock::now() - joined).count() < 1.5);
+    CHECK(sc.face.front().intra);
+    REQUIRE(sc.until(*vc, wire::PublisherState::Idle, 30));
+    check_healthy(*va, sa);
+    CHECK(sc.skips.empty());
+    check_same_frames(sa, sc);
 }

@@ -15,9 +15,11 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "facecast/formats/wire.hpp"
+#include "facecast/live/cluster.hpp"
 #include "facecast/live/room_session.hpp"
 
 namespace facecast::live {
@@ -56,6 +58,11 @@ struct ServerOptions {
     double throttle_resume_seconds = 2.0;
     std::string version = "facecast 0.1";  // the hello's "server"
 
+    // One node of a cluster (cluster.hpp, docs/cluster.md): rooms published on other nodes are
+    // viewed here through the broker, and one publisher per room across the cluster. Nothing:
+    // the server works alone.
+    std::optional<ClusterOptions> cluster;
+
     // One line per event (connections, sessions, closes); empty: silent.
     std::function<void(const std::string&)> log;
 };
@@ -75,9 +82,17 @@ struct ServerStats {
     std::size_t queued_bytes = 0;             // in viewer queues, now
     std::size_t peak_queued_bytes = 0;        // largest queued_bytes seen
     std::size_t peak_viewer_queue_bytes = 0;  // largest one viewer's queue
+    // The cluster (zero without one).
+    std::size_t watched_rooms = 0;        // now: rooms viewed here, published elsewhere, known
+    std::size_t leased_rooms = 0;         // now: rooms published here, with the cluster's lease
+    std::uint64_t cluster_messages = 0;   // messages of other nodes' rooms taken, ever
+    std::uint64_t cluster_gaps = 0;       // losses seen in them (viewers restart at an intra plane)
+    std::uint64_t cluster_refused = 0;    // publishers refused: the room is published elsewhere
+    bool cluster_up = false;              // the broker answers
 };
 
 // Threads: run() services every connection on one thread; stop() and stats() from any thread.
+// The cluster link (when there is one) works on threads of its own and never blocks run().
 class Server {
   public:
     // Listens (throws std::runtime_error when it cannot: port in use, unreadable certificate;
