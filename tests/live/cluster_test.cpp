@@ -253,7 +253,8 @@ TEST_CASE("cluster: the publishing node is killed: the publisher moves, viewers 
         if (auto m = vc->receive(0.05)) sc.feed(*m);
     REQUIRE(sc.states.size() > before);
     const double waited = std::chrono::duration<double>(Clock::now() - killed).count();
-    INFO("the new session reached node c's viewer " << waited << " s after the kill");
+    std::fprintf(stderr, "cluster: the new session reached node c's viewer %.2f s after the kill\n",
+                 waited);
     CHECK(waited < 2.0);
     CHECK(sc.states.back().session > first_session);  // the room counts on across nodes
     // And it is a whole healthy session from its start.
