@@ -36,9 +36,6 @@ std::string new_instance_id() {
     return b;
 }
 
-// A publisher refused while the cluster's broker cannot be reached (RFC 6455's 1013).
-constexpr int kCloseTryAgainLater = 1013;
-
 // A publisher's backlog limit: seconds of its audio, in samples at its announced rate.
 std::int64_t throttle_samples(double seconds, const wire::Start& format) {
     return static_cast<std::int64_t>(seconds * format.sample_rate);
@@ -745,7 +742,7 @@ struct Server::Impl {
         if (!e.granted) {
             update_stats([](ServerStats& s) { ++s.cluster_refused; });
             if (e.unreachable)
-                fail(*c, kCloseTryAgainLater, e.holder + ": cannot take the room's lease");
+                fail(*c, wire::kCloseClusterUnavailable, e.holder + ": cannot take the room's lease");
             else
                 fail(*c, wire::kCloseRoomBusy, "room has a publisher (on node " + e.holder + ")");
             room.publisher = nullptr;

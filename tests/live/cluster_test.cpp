@@ -290,6 +290,11 @@ TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, rem
         },
         10));
     CHECK(sb.skips.front().reason == "cluster");
+    // Meanwhile a new publisher cannot get a room's lease: try again later.
+    auto refused = client_at(b.server.port(), "publish", "other");
+    CHECK(!refused->receive_control<wire::Hello>(20));
+    CHECK(refused->close_code() == wire::kCloseClusterUnavailable);
+    CHECK_THAT(refused->close_reason(), Catch::Contains("unreachable"));
     const std::size_t before = sb.face.size();
     redis.start();
     REQUIRE(eventually([&] { return b.server.stats().cluster_up; }, 20));

@@ -103,7 +103,7 @@ function connect() {
     if (ws !== socket) return;
     state.connected = false;
     stopMic(false);
-    const reasons = { 4403: 'bad token', 4409: 'the room has a publisher', 1008: 'refused' };
+    const reasons = { 4403: 'bad token', 4409: 'the room has a publisher', 4503: 'the cluster is unavailable: try again', 1008: 'refused' };
     const why = e.reason || reasons[e.code] || '';
     setStatus(`disconnected (${e.code}${why ? ': ' + why : ''})`, e.code === 1000 ? null : `closed ${e.code} ${why}`);
     showState();

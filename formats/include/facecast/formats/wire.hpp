@@ -42,6 +42,7 @@ enum CloseCode : int {
     kCloseTooBig = 1009,  // over the size limit
     kCloseBadToken = 4403,
     kCloseRoomBusy = 4409,
+    kCloseClusterUnavailable = 4503,  // a cluster's broker is unreachable: try again later
 };
 
 // A message that breaks the protocol. close_code() is what the receiver closes with; what() is
