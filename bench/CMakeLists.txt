@@ -32,6 +32,10 @@ target_link_libraries(facecast-bench-soak PRIVATE facecast::encoder facecast::li
 target_include_directories(facecast-bench-soak PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_executable(facecast-bench-live-load live_load_bench.cpp)
 target_link_libraries(facecast-bench-live-load PRIVATE facecast::encoder facecast::live facecast::player)
+# One room on three nodes of a cluster (a redis-server of its own, tests/support's fixture).
+add_executable(facecast-bench-cluster cluster_bench.cpp)
+target_link_libraries(facecast-bench-cluster PRIVATE facecast::encoder facecast::live facecast::player)
+target_include_directories(facecast-bench-cluster PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 
 # Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader).
 add_executable(facecast-bench-human human_bench.cpp)
