@@ -200,6 +200,7 @@ int main(int argc, char** argv) {
             most_frames = std::max(most_frames, s.frames);
             most_packets = std::max(most_packets, s.packets);
         }
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));  // their last stats
         std::vector<ServerStats> st;
         for (auto& n : nodes) {
             n->stop();

@@ -5,6 +5,7 @@
 #   bench/run.sh speech     the recognizer and the viseme agreement (issues 3 and 13)
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
+#   bench/run.sh cluster    one room on three nodes through Redis: 300 and 1000 viewers (issue 15)
 #   bench/run.sh hour       facecast-encode's peak memory on 25 s and on an hour of speech (~16 min)
 #   bench/run.sh soak       the live server for 30 minutes of comings and goings (issue 19)
 #   bench/run.sh fuzz       each fuzz target for 10 minutes, its corpus kept (issue 19; ~55 min)
@@ -103,6 +104,14 @@ if [ "$what" = all ] || [ "$what" = hour ]; then
   done
   rm -f "$OUT/hour.wav" "$OUT/hour.ogg"
   echo
+fi
+if [ "$what" = all ] || [ "$what" = cluster ]; then
+  echo "# Cluster: one room on three nodes through Redis, viewers spread, 60 s"
+  echo
+  for n in ${CLUSTER_VIEWERS:-300 1000}; do
+    "$BIN/facecast-bench-cluster" --viewers "$n" --seconds 60 || echo "(losses at $n viewers)"
+    echo
+  done
 fi
 # Not part of "all": they take half an hour and an hour.
 if [ "$what" = soak ]; then
