@@ -346,3 +346,39 @@ TEST_CASE("cluster: a viewer that moves between nodes picks the room up at an in
     CHECK(sc.skips.empty());
     check_same_frames(sa, sc);
 }
+
+TEST_CASE("cluster: remote viewers have the same token, slow-viewer and not-reading rules",
+          "[cluster][fault]") {
+    RedisServer redis;
+    auto options = [&](const std::string& name) {
+        ServerOptions o = node_options(redis, name);
+        o.view_tokens["demo"] = "view-secret";
+        o.viewer_queue_seconds = 0.5;
+        o.viewer_timeout_seconds = 1.5;
+        o.intra_seconds = 0.2;  // an intra plane in every queue's worth
+        o.pace_text = false;    // the whole sentence at once: more than any queue holds
+        return o;
+    };
+    Server a(options("a")), b(options("b"));
+    a.start();
+    b.start();
+    REQUIRE(eventually([&] { return a.stats().cluster_up && b.stats().cluster_up; }, 20));
+    CHECK_THROWS(client_at(b.port(), "view"));  // no token: 403 at the upgrade, as on one node
+    auto viewer = connect(b, "view", "demo", "view-secret");
+    Stream s;
+    REQUIRE(await_hello(*viewer, s));
+    Raw sleeper(b.port(), 2048);  // takes its hello and never reads again
+    REQUIRE(sleeper.upgrade("/room/demo?token=view-secret").find("101") != std::string::npos);
+    auto pub = publisher_at(a.port());
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    // The burst is more than b's viewer queue holds: skipped, resumed at an intra plane.
+    REQUIRE(!s.skips.empty());
+    CHECK(s.skips.front().reason == "slow");
+    CHECK(s.first_face_intra);
+    CHECK(!s.face.empty());
+    CHECK(b.stats().skips >= 1);
+    // The one that does not read is dropped once its queue has not emptied for 1.5 s.
+    CHECK(eventually([&] { return b.stats().dropped_not_reading == 1; }, 15));
+    CHECK(b.stats().peak_viewer_queue_bytes < 1024 * 1024);
+}
