@@ -532,6 +532,24 @@ class RedisCluster final : public Cluster {
                [this](const redisReply* r) { view_answer(r); });
     }
 
+    // Which watched rooms have no lease (their publishing node died, or they have no publisher).
+    void check_leases(redisContext* c, std::vector<Handler>& pending) {
+        std::vector<std::string> rooms;
+        {
+            std::lock_guard lock(sub_mu_);
+            rooms.assign(want_rooms_.begin(), want_rooms_.end());
+        }
+        for (const std::string& room : rooms)
+            append(c, pending, {"EXISTS", lease_key(room)}, [this, room](const redisReply* r) {
+                if (r && r->type == REDIS_REPLY_INTEGER && r->integer == 0) {
+                    ClusterEvent e;
+                    e.kind = ClusterEvent::Kind::Unleased;
+                    e.room = room;
+                    emit(std::move(e));
+                }
+            });
+    }
+
     void view_answer(const redisReply* r) {
         if (!r || r->type != REDIS_REPLY_ARRAY) return;
         json nodes = json::array();
@@ -610,10 +628,9 @@ class RedisCluster final : public Cluster {
                 renew(c.get(), pending);
                 next_renew = now + std::chrono::duration_cast<SteadyClock::duration>(renew_every);
             }
-            if (load) {
-                report_now(c.get(), pending, std::move(*load));
-                next_report = now + report_every;
-            } else if (now >= next_report) {
+            if (now >= next_report) {
+                if (load) report_now(c.get(), pending, std::move(*load));
+                check_leases(c.get(), pending);
                 next_report = now + report_every;
             }
             if (!flush(c, pending)) {

@@ -108,9 +108,14 @@ struct Room {
     bool resync = false;  // the sequence goes on from the next message
     std::string remote_instance;
     std::uint64_t remote_stream = 0, remote_seq = 0;
+    std::uint64_t state_seq = 0;  // the sequence number of the last state taken
     std::int64_t mono_offset = 0, last_mono = 0, last_ts = 0;
     SteadyClock::time_point last_remote_intra{};
     bool remote_intra_due = false;
+    // Its publishing node died (no lease, nothing from it for a lease's time): its viewers were
+    // told "gone"; media of that stream are dropped until a publisher state comes.
+    SteadyClock::time_point last_remote_message{};
+    bool orphaned = false;
 };
 
 struct Pss {
@@ -658,6 +663,7 @@ struct Server::Impl {
         r.remote_instance = m.instance;
         r.remote_stream = m.stream;
         r.remote_seq = 0;
+        r.state_seq = 0;
         r.resync = false;
         if (r.last_mono > 0) r.mono_offset = r.last_mono + codec::kClockRate - m.mono;
     }
@@ -672,6 +678,7 @@ struct Server::Impl {
         if (m.seq <= r.remote_seq) return;  // had it
         const bool lost = m.seq != r.remote_seq + 1;
         r.remote_seq = m.seq;
+        r.last_remote_message = SteadyClock::now();
         OutPtr out;
         try {
             out = to_out(r, m);
@@ -682,7 +689,12 @@ struct Server::Impl {
             return;
         }
         update_stats([](ServerStats& s) { ++s.cluster_messages; });
-        if (out->state) apply_state(r, *out->state, m.state_only);
+        if (r.orphaned && !out->state) return;  // the rest of a session its viewers saw end
+        r.orphaned = false;
+        if (out->state) {
+            apply_state(r, *out->state, m.state_only);
+            r.state_seq = m.seq;
+        }
         if (!r.known) return;  // Watching will say the rest
         if (lost || r.gap) lost_messages(r);
         r.gap = false;
@@ -703,11 +715,14 @@ struct Server::Impl {
                 adopt_stream(r, h);
                 r.resync = true;  // the next message's number is where the sequence goes on
             }
-            if (!h.binary && !same) {
+            // Its head is the room's state when the key was read, unless a newer one came since.
+            if (!h.binary && (!same || h.seq > r.state_seq)) {
                 try {
                     const wire::Control c = wire::parse_control(h.wire, wire::Sender::Server);
-                    if (const auto* p = std::get_if<wire::PublisherMessage>(&c))
+                    if (const auto* p = std::get_if<wire::PublisherMessage>(&c)) {
                         apply_state(r, *p, h.state_only);
+                        r.state_seq = h.seq;
+                    }
                 } catch (const std::exception& e) {
                     log("room " + r.name + ": late-join state: " + e.what());
                 }
@@ -724,6 +739,22 @@ struct Server::Impl {
         for (Conn* v : r.viewers)
             if (v->awaiting_hello && !v->closing && !v->killed) greet(r, *v);
         count_roles();
+    }
+
+    // No node holds the room's lease: if it had a publisher, and nothing has come from it for
+    // a lease's time, its node died; the viewers are told it is gone, as on one node.
+    void on_unleased(Room& r) {
+        if (!r.watching || !r.known || r.state == wire::PublisherState::None ||
+            r.state == wire::PublisherState::Gone)
+            return;
+        const auto quiet = std::chrono::duration<double>(opt.cluster->lease_seconds);
+        if (SteadyClock::now() - r.last_remote_message < quiet) return;
+        log("room " + r.name + ": its publishing node (instance " + r.remote_instance +
+            ") is gone: so is its publisher");
+        const OutPtr gone = text_message(wire::PublisherMessage{wire::PublisherState::Gone, r.session});
+        for (Conn* v : r.viewers) deliver(*v, gone);
+        r.state = wire::PublisherState::None;
+        r.orphaned = true;
     }
 
     void on_lease(const ClusterEvent& e) {
@@ -818,6 +849,9 @@ struct Server::Impl {
                         if (r->state == wire::PublisherState::Live)
                             for (Conn* v : r->viewers) restart_at_intra(*r, *v);
                     }
+                    break;
+                case ClusterEvent::Kind::Unleased:
+                    if (Room* r = find_room(e.room)) on_unleased(*r);
                     break;
                 case ClusterEvent::Kind::Up:
                     update_stats([](ServerStats& s) { s.cluster_up = true; });

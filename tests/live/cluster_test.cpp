@@ -234,10 +234,18 @@ TEST_CASE("cluster: the publishing node is killed: the publisher moves, viewers 
     auto vc = connect(c.server, "view");
     Stream sc;
     REQUIRE(await_hello(*vc, sc));
+    // A second room on node a, whose publisher will not come back.
+    auto lone_viewer = connect(c.server, "view", "lone");
+    Stream lone;
+    REQUIRE(await_hello(*lone_viewer, lone));
+    auto lone_pub = client_at(a.port(), "publish", "lone");
+    REQUIRE(lone_pub->receive_control<wire::Hello>(20));
+    lone_pub->send(wire::Say{kSentence + " " + kSentence, "en"});
     // The publisher waits until node a's room is watched from c (the hello came after that).
     auto pub = publisher_at(a.port());
     pub->send(wire::Say{kSentence + " " + kSentence, "en"});
     REQUIRE(await_faces(*vc, sc, 25));
+    REQUIRE(await_faces(*lone_viewer, lone, 25));
     const std::uint64_t first_session = sc.states.back().session;
     const auto killed = Clock::now();
     a.kill9();
@@ -267,6 +275,22 @@ TEST_CASE("cluster: the publishing node is killed: the publisher moves, viewers 
     CHECK(fresh.face.front().frame == 0);
     for (std::size_t k = 1; k < fresh.face.size(); ++k)
         CHECK(fresh.face[k].frame == fresh.face[k - 1].frame + 1);
+    // The room whose publisher did not come back: its viewers were told it is gone, as on one
+    // node when a publisher's connection ends (within the lease and a check: 2 s, and slack).
+    std::optional<Clock::time_point> gone_at;
+    while (!gone_at) {
+        auto m = lone_viewer->receive(10);
+        REQUIRE(m);
+        lone.feed(*m);
+        if (!m->binary && !lone.states.empty() &&
+            lone.states.back().state == wire::PublisherState::Gone)
+            gone_at = m->received;
+    }
+    const double gone_after = std::chrono::duration<double>(*gone_at - killed).count();
+    std::fprintf(stderr, "cluster: the lone room's viewer was told gone %.2f s after the kill\n",
+                 gone_after);
+    CHECK(gone_after < 4.0);
+    CHECK(c.server.stats().rooms == 2);
 }
 
 TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, remote ones catch up",

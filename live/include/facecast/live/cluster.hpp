@@ -86,6 +86,7 @@ struct ClusterEvent {
         Intra,     // a viewer on another node asks for an intra plane of a leased room
         Down,      // the broker is unreachable: watched rooms lose messages until Watching again
         Up,        // the broker is back
+        Unleased,  // a watched room has no lease: no node publishes it (checked every second)
     } kind = Kind::Message;
     std::string room;
     std::uint64_t ticket = 0;  // Lease: the request's
