@@ -11,7 +11,11 @@
 // session), skips, and face latency percentiles (arrival - the moment the frame's sample left
 // the publisher); the difference is what the broker adds. Then each process's CPU and RSS.
 //
-// Usage: facecast-bench-cluster [--viewers N] [--seconds S]
+// With --rooms R, R rooms are published on node a at once (a publisher each, the same speech
+// started 0.1 s apart) and the viewers are spread over rooms and nodes: how many rooms one node
+// encodes within the latency goal.
+//
+// Usage: facecast-bench-cluster [--viewers N] [--rooms R] [--seconds S]
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -67,15 +71,19 @@ struct Group {
 
 int main(int argc, char** argv) {
     int viewers = 300;
+    int rooms = 1;
     double seconds = 60;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--viewers" && i + 1 < argc)
             viewers = std::clamp(std::atoi(argv[++i]), 3, 3000);
+        else if (a == "--rooms" && i + 1 < argc)
+            rooms = std::clamp(std::atoi(argv[++i]), 1, 64);
         else if (a == "--seconds" && i + 1 < argc)
             seconds = std::clamp(std::atof(argv[++i]), 1.0, 600.0);
         else {
-            std::fprintf(stderr, "usage: facecast-bench-cluster [--viewers N] [--seconds S]\n");
+            std::fprintf(stderr,
+                         "usage: facecast-bench-cluster [--viewers N] [--rooms R] [--seconds S]\n");
             return 2;
         }
     }
@@ -94,8 +102,9 @@ int main(int argc, char** argv) {
             o.cluster = c;
             nodes.push_back(std::make_unique<bench::ServerProcess>(o));
         }
-        auto url = [&](std::size_t node) {
-            return "ws://127.0.0.1:" + std::to_string(nodes[node]->port()) + "/room/load";
+        auto url = [&](std::size_t node, int room) {
+            return "ws://127.0.0.1:" + std::to_string(nodes[node]->port()) + "/room/load" +
+                   std::to_string(room);
         };
         std::vector<float> one;
         for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
@@ -116,10 +125,13 @@ int main(int argc, char** argv) {
         auto hub = std::make_shared<player::LiveHub>();
         std::vector<std::unique_ptr<player::LiveSource>> sources;
         Group local, remote;
+        std::vector<int> room_of;
         for (int v = 0; v < viewers; ++v) {
             const std::size_t node = static_cast<std::size_t>(v) % nodes.size();
+            const int room = (v / static_cast<int>(nodes.size())) % rooms;
+            room_of.push_back(room);
             player::LiveSourceOptions vo;
-            vo.url = url(node);
+            vo.url = url(node, room);
             vo.decode_audio = false;
             vo.max_pending_seconds = 120;
             (node == 0 ? local : remote).members.push_back(sources.size());
@@ -127,24 +139,33 @@ int main(int argc, char** argv) {
         }
         // The other nodes know the room (their viewers are greeted) before it starts.
         const auto ready_by = Clock::now() + std::chrono::seconds(30);
-        while (Clock::now() < ready_by &&
-               !(nodes[1]->stats().watched_rooms == 1 && nodes[2]->stats().watched_rooms == 1))
+        const auto want = static_cast<std::size_t>(std::min(rooms, (viewers + 2) / 3));
+        while (Clock::now() < ready_by && !(nodes[1]->stats().watched_rooms >= want &&
+                                            nodes[2]->stats().watched_rooms >= want))
             std::this_thread::sleep_for(std::chrono::milliseconds(50));
         const double connect_s = std::chrono::duration<double>(Clock::now() - t0).count();
 
-        live::ClientOptions po;
-        po.url = url(0);
-        po.role = "publish";
-        po.token = "bench";
-        live::Client pub(po);
-        if (!pub.receive_control<formats::wire::Hello>(20))
-            throw std::runtime_error("the publisher got no hello (the room's lease)");
-        std::vector<Clock::time_point> entered = bench::realtime_messages(pcm);
-        std::atomic<bool> published{false};
-        std::thread publisher([&] {
-            bench::publish_realtime(pub, pcm, entered);
-            published = true;
-        });
+        std::vector<std::unique_ptr<live::Client>> pubs;
+        std::vector<std::vector<Clock::time_point>> entered;
+        for (int r = 0; r < rooms; ++r) {
+            live::ClientOptions po;
+            po.url = url(0, r);
+            po.role = "publish";
+            po.token = "bench";
+            pubs.push_back(std::make_unique<live::Client>(po));
+            if (!pubs.back()->receive_control<formats::wire::Hello>(20))
+                throw std::runtime_error("a publisher got no hello (the room's lease)");
+            entered.push_back(bench::realtime_messages(pcm));
+        }
+        std::atomic<int> published{0};
+        std::vector<std::thread> publishers;
+        for (int r = 0; r < rooms; ++r)
+            publishers.emplace_back([&, r] {
+                std::this_thread::sleep_for(std::chrono::milliseconds(100 * r));
+                bench::publish_realtime(*pubs[static_cast<std::size_t>(r)], pcm,
+                                        entered[static_cast<std::size_t>(r)]);
+                ++published;
+            });
 
         std::vector<Seen> seen(sources.size());
         std::vector<int> group_of(sources.size(), 0);
@@ -176,11 +197,12 @@ int main(int argc, char** argv) {
                 const auto& [n, t] = nt;
                 const std::int64_t t48 = codec::frame_time(n, 25);
                 if (static_cast<std::size_t>(t48 / 3) >= pcm.size()) continue;
+                const auto& ent = entered[static_cast<std::size_t>(room_of[v])];
                 const std::size_t k = std::min(
-                    static_cast<std::size_t>(t48 / 3) / bench::kRealtimeChunk, entered.size() - 1);
+                    static_cast<std::size_t>(t48 / 3) / bench::kRealtimeChunk, ent.size() - 1);
                 (group_of[v] ? remote : local)
                     .latency.push_back(
-                        std::chrono::duration<double, std::milli>(t - entered[k]).count());
+                        std::chrono::duration<double, std::milli>(t - ent[k]).count());
             }
             pending.clear();
             if (Clock::now() - last_sample > std::chrono::seconds(5)) {
@@ -188,12 +210,12 @@ int main(int argc, char** argv) {
                     samples[n].push_back(sample(nodes[n]->pid(), t0));
                 last_sample = Clock::now();
             }
-            if ((all_idle && published) || Clock::now() > deadline) break;
+            if ((all_idle && published == rooms) || Clock::now() > deadline) break;
             std::this_thread::sleep_for(std::chrono::milliseconds(20));
         }
         for (std::size_t n = 0; n < nodes.size(); ++n)
             samples[n].push_back(sample(nodes[n]->pid(), t0));
-        publisher.join();
+        for (auto& t : publishers) t.join();
 
         std::size_t most_frames = 0, most_packets = 0;
         for (const Seen& s : seen) {
@@ -208,10 +230,11 @@ int main(int argc, char** argv) {
         }
 
         std::printf(
-            "3 nodes, %d viewers (%zu on node a, which the publisher is on; %zu on b and c), "
-            "%.0f s of speech (one session); viewers connected and the room known everywhere in "
-            "%.2f s.\n\n",
-            viewers, local.members.size(), remote.members.size(), seconds, connect_s);
+            "3 nodes, %d room%s published on node a, %d viewers (%zu on node a; %zu on b and c), "
+            "%.0f s of speech (one session a room); viewers connected and the rooms known "
+            "everywhere in %.2f s.\n\n",
+            rooms, rooms == 1 ? "" : "s", viewers, local.members.size(), remote.members.size(),
+            seconds, connect_s);
         std::printf(
             "| viewers | frames per viewer (most %zu) | viewers with nothing lost | frames lost | "
             "gaps | packets per viewer (most %zu) | skips | face latency p50 / p90 / p99 / max "

@@ -5,7 +5,7 @@
 #   bench/run.sh speech     the recognizer and the viseme agreement (issues 3 and 13)
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
-#   bench/run.sh cluster    one room on three nodes through Redis: 300 and 1000 viewers (issue 15)
+#   bench/run.sh cluster    three nodes through Redis: one room, 300 and 1000 viewers; 3, 6, 12 rooms on one node (issue 15)
 #   bench/run.sh hour       facecast-encode's peak memory on 25 s and on an hour of speech (~16 min)
 #   bench/run.sh soak       the live server for 30 minutes of comings and goings (issue 19)
 #   bench/run.sh fuzz       each fuzz target for 10 minutes, its corpus kept (issue 19; ~55 min)
@@ -110,6 +110,12 @@ if [ "$what" = all ] || [ "$what" = cluster ]; then
   echo
   for n in ${CLUSTER_VIEWERS:-300 1000}; do
     "$BIN/facecast-bench-cluster" --viewers "$n" --seconds 60 || echo "(losses at $n viewers)"
+    echo
+  done
+  echo "# Cluster: rooms one node encodes at once (all on node a), 36 viewers, 60 s"
+  echo
+  for r in ${CLUSTER_ROOMS:-3 6 12}; do
+    "$BIN/facecast-bench-cluster" --viewers 36 --rooms "$r" --seconds 60 || echo "(losses at $r rooms)"
     echo
   done
 fi
