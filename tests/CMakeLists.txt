@@ -133,6 +133,10 @@ add_test(NAME facecast_play_live_cli
           $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)
 set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180
   RESOURCE_LOCK x_server)  # its window player runs under xvfb-run -a (see above)
+# facecast-serve's --cluster and --node-name on the command line (usage errors; no broker).
+add_test(NAME facecast_serve_cluster_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_serve_cluster_test.sh $<TARGET_FILE:facecast-serve>)
+set_tests_properties(facecast_serve_cluster_cli PROPERTIES LABELS "unit;cli;cluster" TIMEOUT 60)
 # facecast-play reads heads and links no Draco encoder (formats' head_writer is apart).
 add_test(NAME facecast_play_links_no_encoder_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/play_links_no_encoder_test.sh $<TARGET_FILE:facecast-play>
