@@ -406,3 +406,20 @@ TEST_CASE("cluster: remote viewers have the same token, slow-viewer and not-read
     CHECK(eventually([&] { return b.stats().dropped_not_reading == 1; }, 15));
     CHECK(b.stats().peak_viewer_queue_bytes < 1024 * 1024);
 }
+
+TEST_CASE("cluster: what a publisher sends before its hello (the lease) is held, not lost",
+          "[cluster]") {
+    RedisServer redis;
+    Node a(redis, "a"), b(redis, "b");
+    auto vb = connect(b.server, "view");
+    Stream sb;
+    REQUIRE(await_hello(*vb, sb));
+    auto pub = client_at(a.server.port(), "publish");
+    pub->send(wire::Say{"Hello there, how are you?", "en"});  // at once, no waiting
+    REQUIRE(sb.until(*vb, wire::PublisherState::Idle, 30));
+    CHECK(sb.first_face_intra);
+    CHECK(sb.face.size() > 20);
+    CHECK(sb.skips.empty());
+    REQUIRE(pub->receive_control<wire::Hello>(5));
+    CHECK(!pub->closed());
+}
