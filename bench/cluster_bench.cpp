@@ -15,7 +15,9 @@
 // started 0.1 s apart) and the viewers are spread over rooms and nodes: how many rooms one node
 // encodes within the latency goal.
 //
-// Usage: facecast-bench-cluster [--viewers N] [--rooms R] [--seconds S]
+// --hubs H puts the viewers on H client threads instead of one.
+//
+// Usage: facecast-bench-cluster [--viewers N] [--rooms R] [--hubs H] [--seconds S]
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -72,18 +74,21 @@ struct Group {
 int main(int argc, char** argv) {
     int viewers = 300;
     int rooms = 1;
+    int hub_count = 1;
     double seconds = 60;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--viewers" && i + 1 < argc)
             viewers = std::clamp(std::atoi(argv[++i]), 3, 3000);
+        else if (a == "--hubs" && i + 1 < argc)
+            hub_count = std::clamp(std::atoi(argv[++i]), 1, 8);
         else if (a == "--rooms" && i + 1 < argc)
             rooms = std::clamp(std::atoi(argv[++i]), 1, 64);
         else if (a == "--seconds" && i + 1 < argc)
             seconds = std::clamp(std::atof(argv[++i]), 1.0, 600.0);
         else {
             std::fprintf(stderr,
-                         "usage: facecast-bench-cluster [--viewers N] [--rooms R] [--seconds S]\n");
+                         "usage: facecast-bench-cluster [--viewers N] [--rooms R] [--hubs H] [--seconds S]\n");
             return 2;
         }
     }
@@ -122,7 +127,9 @@ int main(int argc, char** argv) {
         std::vector<std::vector<ProcSample>> samples(nodes.size());
         for (std::size_t n = 0; n < nodes.size(); ++n)
             samples[n].push_back(sample(nodes[n]->pid(), t0));
-        auto hub = std::make_shared<player::LiveHub>();
+        // The viewers on --hubs client threads (one by default).
+        std::vector<std::shared_ptr<player::LiveHub>> hubs;
+        for (int h = 0; h < hub_count; ++h) hubs.push_back(std::make_shared<player::LiveHub>());
         std::vector<std::unique_ptr<player::LiveSource>> sources;
         Group local, remote;
         std::vector<int> room_of;
@@ -135,7 +142,8 @@ int main(int argc, char** argv) {
             vo.decode_audio = false;
             vo.max_pending_seconds = 120;
             (node == 0 ? local : remote).members.push_back(sources.size());
-            sources.push_back(std::make_unique<player::LiveSource>(vo, hub));
+            sources.push_back(std::make_unique<player::LiveSource>(
+                vo, hubs[static_cast<std::size_t>(v) % hubs.size()]));
         }
         // The other nodes know the room (their viewers are greeted) before it starts.
         const auto ready_by = Clock::now() + std::chrono::seconds(30);

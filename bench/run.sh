@@ -109,7 +109,7 @@ if [ "$what" = all ] || [ "$what" = cluster ]; then
   echo "# Cluster: one room on three nodes through Redis, viewers spread, 60 s"
   echo
   for n in ${CLUSTER_VIEWERS:-300 1000}; do
-    "$BIN/facecast-bench-cluster" --viewers "$n" --seconds 60 || echo "(losses at $n viewers)"
+    "$BIN/facecast-bench-cluster" --viewers "$n" --hubs 2 --seconds 60 || echo "(losses at $n viewers)"
     echo
   done
   echo "# Cluster: rooms one node encodes at once (all on node a), 36 viewers, 60 s"
