@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
             seconds = std::clamp(std::atof(argv[++i]), 1.0, 600.0);
         else {
             std::fprintf(stderr,
-                         "usage: facecast-bench-cluster [--viewers N] [--rooms R] [--hubs H] [--seconds S]\n");
+                         "usage: facecast-bench-cluster [--viewers N] [--rooms R] [--hubs H] "
+                         "[--seconds S]\n");
             return 2;
         }
     }
@@ -259,8 +260,8 @@ int main(int argc, char** argv) {
                 lost += most_frames - s.frames;
                 gaps += s.gaps;
                 skips += s.skips;
-                whole += s.frames == most_frames && s.packets == most_packets && !s.gaps &&
-                         !s.skips;
+                whole +=
+                    s.frames == most_frames && s.packets == most_packets && !s.gaps && !s.skips;
             }
             lost_all += lost + gaps + skips;
             std::printf(
@@ -271,10 +272,11 @@ int main(int argc, char** argv) {
                 pct(g->latency, 50), pct(g->latency, 90), pct(g->latency, 99),
                 pct(g->latency, 100));
         }
-        std::printf("\nWhat the broker adds (nodes b and c against node a): p50 %+.1f ms, p99 %+.1f "
-                    "ms.\n\n",
-                    pct(remote.latency, 50) - pct(local.latency, 50),
-                    pct(remote.latency, 99) - pct(local.latency, 99));
+        std::printf(
+            "\nWhat the broker adds (nodes b and c against node a): p50 %+.1f ms, p99 %+.1f "
+            "ms.\n\n",
+            pct(remote.latency, 50) - pct(local.latency, 50),
+            pct(remote.latency, 99) - pct(local.latency, 99));
         std::printf(
             "| node | CPU over the session (%% of one core) | peak RSS (MB) | media sent | skips | "
             "cluster messages taken | cluster gaps |\n|---|---:|---:|---:|---:|---:|---:|\n");

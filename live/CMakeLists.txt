@@ -14,6 +14,7 @@ add_library(facecast_live
   src/redis_cluster.cpp
   src/room_session.cpp
   src/server.cpp
+  src/server_cluster.cpp
   src/url.cpp
 )
 add_library(facecast::live ALIAS facecast_live)

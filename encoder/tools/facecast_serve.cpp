@@ -124,8 +124,7 @@ ServerOptions parse(int argc, char** argv) {
     if (node_name && !o.cluster) throw UsageError("--node-name goes with --cluster");
     if (node_name && (node_name->empty() || node_name->size() > 64 ||
                       node_name->find_first_of(" \t\r\n") != std::string::npos))
-        throw UsageError("--node-name '" + *node_name +
-                         "': 1 to 64 characters, no spaces");
+        throw UsageError("--node-name '" + *node_name + "': 1 to 64 characters, no spaces");
     if (node_name) o.cluster->node = *node_name;
     if (o.publish_token.empty())
         throw UsageError("--publish-token or --publish-token-file is required");

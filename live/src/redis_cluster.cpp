@@ -124,11 +124,14 @@ class RedisCluster final : public Cluster {
   public:
     RedisCluster(const ClusterOptions& o, std::string instance,
                  std::function<void(const std::string&)> log)
-        : opt_(o), addr_(parse_redis_url(o.url)), instance_(std::move(instance)), log_(std::move(log)) {
-        if (!(opt_.lease_seconds >= 0.1) || !(opt_.state_seconds > 0) ||
-            !(opt_.node_seconds > 1) || !(opt_.connect_timeout_seconds > 0) ||
-            opt_.max_pending_bytes < 65536)
-            throw std::invalid_argument("bad cluster settings (lease at least 0.1 s, node key more than 1 s)");
+        : opt_(o),
+          addr_(parse_redis_url(o.url)),
+          instance_(std::move(instance)),
+          log_(std::move(log)) {
+        if (!(opt_.lease_seconds >= 0.1) || !(opt_.state_seconds > 0) || !(opt_.node_seconds > 1) ||
+            !(opt_.connect_timeout_seconds > 0) || opt_.max_pending_bytes < 65536)
+            throw std::invalid_argument(
+                "bad cluster settings (lease at least 0.1 s, node key more than 1 s)");
         node_ = opt_.node.empty() ? default_node_name() : opt_.node;
         if (node_.size() > 64 || node_.find_first_of(" \t\r\n") != std::string::npos)
             throw std::invalid_argument("cluster node name '" + node_ +
@@ -229,12 +232,16 @@ class RedisCluster final : public Cluster {
         std::size_t bytes = 0;
     };
     struct Leased {
-        std::string header;  // the room's last state message, as stored
+        std::string header;      // the room's last state message, as stored
         bool late_open = false;  // the late key holds an intra plane: media since are appended
     };
 
-    std::string lease_key(const std::string& room) const { return "facecast:room:" + room + ":lease"; }
-    std::string late_key(const std::string& room) const { return "facecast:room:" + room + ":late"; }
+    std::string lease_key(const std::string& room) const {
+        return "facecast:room:" + room + ":lease";
+    }
+    std::string late_key(const std::string& room) const {
+        return "facecast:room:" + room + ":late";
+    }
     std::string room_channel(const std::string& room) const { return prefix_ + "room:" + room; }
     std::string intra_channel(const std::string& room) const { return prefix_ + "intra:" + room; }
 
@@ -297,8 +304,8 @@ class RedisCluster final : public Cluster {
         if (addr_.db != 0) {
             Reply r(static_cast<redisReply*>(redisCommand(c.get(), "SELECT %d", addr_.db)));
             if (!r || r->type == REDIS_REPLY_ERROR) {
-                log("SELECT " + std::to_string(addr_.db) + " failed: " +
-                    (r ? reply_string(r.get()) : std::string(c->errstr)));
+                log("SELECT " + std::to_string(addr_.db) +
+                    " failed: " + (r ? reply_string(r.get()) : std::string(c->errstr)));
                 return nullptr;
             }
         }
@@ -311,8 +318,8 @@ class RedisCluster final : public Cluster {
 
     using Handler = std::function<void(const redisReply*)>;  // nullptr: the command failed
 
-    void append(redisContext* c, std::vector<Handler>& pending, const std::vector<std::string>& args,
-                Handler h = {}) {
+    void append(redisContext* c, std::vector<Handler>& pending,
+                const std::vector<std::string>& args, Handler h = {}) {
         std::vector<const char*> argv;
         std::vector<std::size_t> lens;
         for (const auto& a : args) {
@@ -350,10 +357,11 @@ class RedisCluster final : public Cluster {
             case Job::Lease: {
                 const std::string room = j.room;
                 const std::uint64_t ticket = j.ticket;
-                append(c, pending,
-                       {"EVAL", kAcquire, "2", lease_key(room), late_key(room), lease_value_,
-                        ms(opt_.lease_seconds)},
-                       [this, room, ticket](const redisReply* r) { lease_answer(room, ticket, r); });
+                append(
+                    c, pending,
+                    {"EVAL", kAcquire, "2", lease_key(room), late_key(room), lease_value_,
+                     ms(opt_.lease_seconds)},
+                    [this, room, ticket](const redisReply* r) { lease_answer(room, ticket, r); });
                 break;
             }
             case Job::Release:
@@ -393,7 +401,8 @@ class RedisCluster final : public Cluster {
                 set_intra_subscription(room, true);
                 if (r->element[1]->type == REDIS_REPLY_STRING) {
                     try {
-                        const ClusterMessage h = decode_cluster_message(reply_string(r->element[1]));
+                        const ClusterMessage h =
+                            decode_cluster_message(reply_string(r->element[1]));
                         if (!h.binary) {
                             const wire::Control c =
                                 wire::parse_control(h.wire, wire::Sender::Server);
@@ -519,9 +528,8 @@ class RedisCluster final : public Cluster {
         json rooms = json::array();
         for (const auto& r : load.rooms)
             rooms.push_back({{"name", r.name}, {"viewers", r.viewers}, {"publisher", r.publisher}});
-        const json j = {{"node", node_},           {"instance", instance_},
-                        {"address", load.address}, {"rooms", rooms},
-                        {"viewers", load.viewers}, {"cpu", load.cpu},
+        const json j = {{"node", node_},       {"instance", instance_},   {"address", load.address},
+                        {"rooms", rooms},      {"viewers", load.viewers}, {"cpu", load.cpu},
                         {"time_ms", unix_ms()}};
         const long long t = unix_ms();
         append(c, pending,
@@ -563,11 +571,13 @@ class RedisCluster final : public Cluster {
                 if (!room.is_object() || !room.contains("name") || !room["name"].is_string())
                     continue;
                 json& e = rooms[room["name"].get<std::string>()];
-                if (e.is_null()) e = {{"publisher", nullptr}, {"viewers", 0}, {"nodes", json::object()}};
+                if (e.is_null())
+                    e = {{"publisher", nullptr}, {"viewers", 0}, {"nodes", json::object()}};
                 const std::size_t v = room.value("viewers", std::size_t{0});
                 e["viewers"] = e["viewers"].get<std::size_t>() + v;
                 e["nodes"][n.value("node", std::string("?"))] = v;
-                if (room.value("publisher", false)) e["publisher"] = n.value("node", std::string("?"));
+                if (room.value("publisher", false))
+                    e["publisher"] = n.value("node", std::string("?"));
             }
         }
         const json view = {{"node", node_}, {"nodes", nodes}, {"rooms", rooms}};
@@ -618,7 +628,8 @@ class RedisCluster final : public Cluster {
                 if (!c) {
                     fail_jobs(batch);
                     std::unique_lock lock(job_mu_);
-                    job_cv_.wait_for(lock, std::chrono::milliseconds(200), [&] { return stopping_; });
+                    job_cv_.wait_for(lock, std::chrono::milliseconds(200),
+                                     [&] { return stopping_; });
                     continue;
                 }
             }
@@ -667,8 +678,9 @@ class RedisCluster final : public Cluster {
         const std::string rooms = prefix_ + "room:", intras = prefix_ + "intra:";
         const bool is_room = channel.rfind(rooms, 0) == 0;
         const bool is_intra = channel.rfind(intras, 0) == 0;
-        const std::string room =
-            is_room ? channel.substr(rooms.size()) : is_intra ? channel.substr(intras.size()) : "";
+        const std::string room = is_room    ? channel.substr(rooms.size())
+                                 : is_intra ? channel.substr(intras.size())
+                                            : "";
         if (room.empty()) return;
         if (kind == "subscribe" && is_room) {
             Job j;

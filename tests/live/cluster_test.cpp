@@ -115,8 +115,8 @@ void check_same_frames(const Stream& whole, const Stream& part) {
     REQUIRE(a < whole.audio.size());
     REQUIRE(part.audio.size() <= whole.audio.size() - a);
     for (std::size_t k = 0; k < part.audio.size(); ++k) {
-        INFO("audio packet " << k << " at " << part.audio[k].first << " (" << whole.audio[a + k].first
-                             << ")");
+        INFO("audio packet " << k << " at " << part.audio[k].first << " ("
+                             << whole.audio[a + k].first << ")");
         CHECK(part.audio[k] == whole.audio[a + k]);
     }
 }

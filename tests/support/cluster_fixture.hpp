@@ -63,8 +63,7 @@ class Child {
         const int rc = posix_spawn(&pid_, argv[0].c_str(), &fa, nullptr, a.data(), environ);
         posix_spawn_file_actions_destroy(&fa);
         ::close(devnull);
-        if (rc != 0)
-            throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
+        if (rc != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
     }
     ~Child() { kill(SIGKILL); }
     Child(Child&& o) noexcept : pid_(o.pid_) { o.pid_ = -1; }

@@ -51,10 +51,10 @@ struct ClusterOptions {
 // One room message between nodes: the wire message as viewers get it, with what the server
 // keeps beside it (OutMsg's flags) and where it comes in the room's sequence.
 struct ClusterMessage {
-    std::string instance;    // the publishing node's server instance (the hello's "instance")
+    std::string instance;      // the publishing node's server instance (the hello's "instance")
     std::uint64_t stream = 0;  // which run of the room on that instance (one per lease taken)
     std::uint64_t seq = 0;     // 1, 2, ... in the stream: a gap is a loss
-    std::int64_t mono = 0;   // OutMsg::mono on the publishing node
+    std::int64_t mono = 0;     // OutMsg::mono on the publishing node
     bool binary = false, media = false, face = false, intra = false;
     bool state_only = false;  // a room state for other nodes, not a message for viewers
     std::string wire;         // the message's bytes (formats/wire.hpp)
@@ -79,14 +79,14 @@ struct NodeLoad {
 
 struct ClusterEvent {
     enum class Kind {
-        Lease,     // the answer to request_lease: granted, or held by `holder`
-        LeaseLost, // a held lease was found taken by another node (holder)
-        Watching,  // a watched room's channel is subscribed; `late` is its late-join state
-        Message,   // a watched room's message (message)
-        Intra,     // a viewer on another node asks for an intra plane of a leased room
-        Down,      // the broker is unreachable: watched rooms lose messages until Watching again
-        Up,        // the broker is back
-        Unleased,  // a watched room has no lease: no node publishes it (checked every second)
+        Lease,      // the answer to request_lease: granted, or held by `holder`
+        LeaseLost,  // a held lease was found taken by another node (holder)
+        Watching,   // a watched room's channel is subscribed; `late` is its late-join state
+        Message,    // a watched room's message (message)
+        Intra,      // a viewer on another node asks for an intra plane of a leased room
+        Down,       // the broker is unreachable: watched rooms lose messages until Watching again
+        Up,         // the broker is back
+        Unleased,   // a watched room has no lease: no node publishes it (checked every second)
     } kind = Kind::Message;
     std::string room;
     std::uint64_t ticket = 0;  // Lease: the request's

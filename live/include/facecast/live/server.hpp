@@ -83,12 +83,12 @@ struct ServerStats {
     std::size_t peak_queued_bytes = 0;        // largest queued_bytes seen
     std::size_t peak_viewer_queue_bytes = 0;  // largest one viewer's queue
     // The cluster (zero without one).
-    std::size_t watched_rooms = 0;        // now: rooms viewed here, published elsewhere, known
-    std::size_t leased_rooms = 0;         // now: rooms published here, with the cluster's lease
-    std::uint64_t cluster_messages = 0;   // messages of other nodes' rooms taken, ever
-    std::uint64_t cluster_gaps = 0;       // losses seen in them (viewers restart at an intra plane)
-    std::uint64_t cluster_refused = 0;    // publishers refused: the room is published elsewhere
-    bool cluster_up = false;              // the broker answers
+    std::size_t watched_rooms = 0;       // now: rooms viewed here, published elsewhere, known
+    std::size_t leased_rooms = 0;        // now: rooms published here, with the cluster's lease
+    std::uint64_t cluster_messages = 0;  // messages of other nodes' rooms taken, ever
+    std::uint64_t cluster_gaps = 0;      // losses seen in them (viewers restart at an intra plane)
+    std::uint64_t cluster_refused = 0;   // publishers refused: the room is published elsewhere
+    bool cluster_up = false;             // the broker answers
 };
 
 // Threads: run() services every connection on one thread; stop() and stats() from any thread.
