@@ -104,6 +104,17 @@ facecast_test(facecast_live_tests
   SOURCES live/url_test.cpp live/server_test.cpp live/server_attack_test.cpp player/live_room_test.cpp
   LIBS facecast::live facecast::player facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
+# live/'s cluster (Redis): a redis-server the tests start, nodes in-process and facecast-serve
+# processes. Labelled "cluster", not "unit": the Release run has them, the sanitizer run not.
+add_executable(facecast_cluster_tests live/cluster_test.cpp)
+target_link_libraries(facecast_cluster_tests PRIVATE facecast::live facecast::encoder
+  Catch2::Catch2WithMain)
+target_include_directories(facecast_cluster_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_include_directories(facecast_cluster_tests SYSTEM PRIVATE /usr/include/nlohmann)
+target_compile_definitions(facecast_cluster_tests PRIVATE FACECAST_BINARY_DIR="${CMAKE_BINARY_DIR}")
+add_dependencies(facecast_cluster_tests facecast-serve)
+catch_discover_tests(facecast_cluster_tests PROPERTIES LABELS cluster TIMEOUT 120)
+
 facecast_test(facecast_conformance_tests
   SOURCES conformance/conformance_test.cpp
   LIBS facecast::conformance)
@@ -124,6 +135,10 @@ add_test(NAME facecast_play_live_cli
           $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)
 set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180
   RESOURCE_LOCK x_server)  # its window player runs under xvfb-run -a (see above)
+# facecast-serve's --cluster and --node-name on the command line (usage errors; no broker).
+add_test(NAME facecast_serve_cluster_cli
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_serve_cluster_test.sh $<TARGET_FILE:facecast-serve>)
+set_tests_properties(facecast_serve_cluster_cli PROPERTIES LABELS "unit;cli;cluster" TIMEOUT 60)
 # facecast-play reads heads and links no Draco encoder (formats' head_writer is apart).
 add_test(NAME facecast_play_links_no_encoder_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/play_links_no_encoder_test.sh $<TARGET_FILE:facecast-play>
