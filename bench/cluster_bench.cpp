@@ -69,60 +69,143 @@ struct Group {
     std::vector<double> latency;
 };
 
-}  // namespace
-
-int main(int argc, char** argv) {
+struct Options {
     int viewers = 300;
     int rooms = 1;
-    int hub_count = 1;
+    int hubs = 1;
     double seconds = 60;
+};
+
+// Returns false on a usage error (printed).
+bool parse(int argc, char** argv, Options& o) {
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--viewers" && i + 1 < argc)
-            viewers = std::clamp(std::atoi(argv[++i]), 3, 3000);
+            o.viewers = std::clamp(std::atoi(argv[++i]), 3, 3000);
         else if (a == "--hubs" && i + 1 < argc)
-            hub_count = std::clamp(std::atoi(argv[++i]), 1, 8);
+            o.hubs = std::clamp(std::atoi(argv[++i]), 1, 8);
         else if (a == "--rooms" && i + 1 < argc)
-            rooms = std::clamp(std::atoi(argv[++i]), 1, 64);
+            o.rooms = std::clamp(std::atoi(argv[++i]), 1, 64);
         else if (a == "--seconds" && i + 1 < argc)
-            seconds = std::clamp(std::atof(argv[++i]), 1.0, 600.0);
+            o.seconds = std::clamp(std::atof(argv[++i]), 1.0, 600.0);
         else {
             std::fprintf(stderr,
                          "usage: facecast-bench-cluster [--viewers N] [--rooms R] [--hubs H] "
                          "[--seconds S]\n");
-            return 2;
+            return false;
         }
     }
+    return true;
+}
+
+// The five librivox sentences, looped to `seconds` (16 kHz).
+std::vector<float> looped_speech(double seconds) {
+    std::vector<float> one;
+    for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
+        const auto f = read_audio_file(
+            kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"), 16000);
+        one.insert(one.end(), f.begin(), f.end());
+    }
+    std::vector<float> pcm;
+    while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
+        pcm.insert(pcm.end(), one.begin(), one.end());
+    pcm.resize(static_cast<std::size_t>(seconds * 16000));
+    return pcm;
+}
+
+// Nodes a, b and c of a cluster on this Redis, with the live defaults.
+std::vector<std::unique_ptr<bench::ServerProcess>> start_nodes(const std::string& redis_url) {
+    std::vector<std::unique_ptr<bench::ServerProcess>> nodes;
+    for (const char* name : {"a", "b", "c"}) {
+        ServerOptions o;
+        o.bind = "127.0.0.1";
+        o.port = 0;
+        o.publish_token = "bench";
+        live::ClusterOptions c;
+        c.url = redis_url;
+        c.node = name;
+        o.cluster = c;
+        nodes.push_back(std::make_unique<bench::ServerProcess>(o));
+    }
+    return nodes;
+}
+
+// A publisher of the room at `url`, its hello received (it holds the room's lease).
+std::unique_ptr<live::Client> connect_publisher(const std::string& url) {
+    live::ClientOptions po;
+    po.url = url;
+    po.role = "publish";
+    po.token = "bench";
+    auto c = std::make_unique<live::Client>(po);
+    if (!c->receive_control<formats::wire::Hello>(20))
+        throw std::runtime_error("a publisher got no hello (the room's lease)");
+    return c;
+}
+
+// The viewers' table (node a's own, then the others'); returns the frames and packets lost.
+std::size_t print_viewers(const Group& local, const Group& remote, const std::vector<Seen>& seen,
+                          std::size_t most_frames, std::size_t most_packets) {
+    std::size_t lost_all = 0;
+    for (const Group* g : {&local, &remote}) {
+        std::size_t least_frames = SIZE_MAX, least_packets = SIZE_MAX, whole = 0, lost = 0,
+                    gaps = 0, skips = 0;
+        for (std::size_t m : g->members) {
+            const Seen& s = seen[m];
+            least_frames = std::min(least_frames, s.frames);
+            least_packets = std::min(least_packets, s.packets);
+            lost += most_frames - s.frames;
+            gaps += s.gaps;
+            skips += s.skips;
+            whole += s.frames == most_frames && s.packets == most_packets && !s.gaps && !s.skips;
+        }
+        lost_all += lost + gaps + skips;
+        std::printf(
+            "| %s (%zu) | %zu .. %zu | %zu | %zu | %zu | %zu .. %zu | %zu | %.0f / %.0f / %.0f "
+            "/ %.0f |\n",
+            g == &local ? "node a's own" : "nodes b and c", g->members.size(), least_frames,
+            most_frames, whole, lost, gaps, least_packets, most_packets, skips, pct(g->latency, 50),
+            pct(g->latency, 90), pct(g->latency, 99), pct(g->latency, 100));
+    }
+    return lost_all;
+}
+
+// The nodes' CPU, memory and traffic over the run.
+void print_nodes(const std::vector<std::vector<ProcSample>>& samples,
+                 const std::vector<ServerStats>& st) {
+    std::printf(
+        "| node | CPU over the session (%% of one core) | peak RSS (MB) | media sent | skips | "
+        "cluster messages taken | cluster gaps |\n|---|---:|---:|---:|---:|---:|---:|\n");
+    for (std::size_t n = 0; n < samples.size(); ++n) {
+        const auto& s = samples[n];
+        long peak = 0;
+        for (const auto& p : s) peak = std::max(peak, p.rss_kb);
+        const double cpu =
+            100 * (s.back().cpu - s.front().cpu) / std::max(1e-9, s.back().t - s.front().t);
+        std::printf("| %c | %.0f | %.1f | %llu | %llu | %llu | %llu |\n",
+                    static_cast<char>('a' + n), cpu, static_cast<double>(peak) / 1024,
+                    static_cast<unsigned long long>(st[n].media_sent),
+                    static_cast<unsigned long long>(st[n].skips),
+                    static_cast<unsigned long long>(st[n].cluster_messages),
+                    static_cast<unsigned long long>(st[n].cluster_gaps));
+    }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options opt;
+    if (!parse(argc, argv, opt)) return 2;
+    const int viewers = opt.viewers, rooms = opt.rooms, hub_count = opt.hubs;
+    const double seconds = opt.seconds;
     int rc = 0;
     try {
         test::RedisServer redis;  // (a child process, started before any thread exists)
-        std::vector<std::unique_ptr<bench::ServerProcess>> nodes;
-        for (const char* name : {"a", "b", "c"}) {
-            ServerOptions o;
-            o.bind = "127.0.0.1";
-            o.port = 0;
-            o.publish_token = "bench";
-            live::ClusterOptions c;
-            c.url = redis.url();
-            c.node = name;
-            o.cluster = c;
-            nodes.push_back(std::make_unique<bench::ServerProcess>(o));
-        }
+        std::vector<std::unique_ptr<bench::ServerProcess>> nodes = start_nodes(redis.url());
         auto url = [&](std::size_t node, int room) {
             return "ws://127.0.0.1:" + std::to_string(nodes[node]->port()) + "/room/load" +
                    std::to_string(room);
         };
-        std::vector<float> one;
-        for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
-            const auto f = read_audio_file(
-                kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"),
-                16000);
-            one.insert(one.end(), f.begin(), f.end());
-        }
-        std::vector<float> pcm;
-        while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
-            pcm.insert(pcm.end(), one.begin(), one.end());
-        pcm.resize(static_cast<std::size_t>(seconds * 16000));
+        const std::vector<float> pcm = looped_speech(seconds);
 
         const auto t0 = Clock::now();
         std::vector<std::vector<ProcSample>> samples(nodes.size());
@@ -157,13 +240,7 @@ int main(int argc, char** argv) {
         std::vector<std::unique_ptr<live::Client>> pubs;
         std::vector<std::vector<Clock::time_point>> entered;
         for (int r = 0; r < rooms; ++r) {
-            live::ClientOptions po;
-            po.url = url(0, r);
-            po.role = "publish";
-            po.token = "bench";
-            pubs.push_back(std::make_unique<live::Client>(po));
-            if (!pubs.back()->receive_control<formats::wire::Hello>(20))
-                throw std::runtime_error("a publisher got no hello (the room's lease)");
+            pubs.push_back(connect_publisher(url(0, r)));
             entered.push_back(bench::realtime_messages(pcm));
         }
         std::atomic<int> published{0};
@@ -249,50 +326,13 @@ int main(int argc, char** argv) {
             "gaps | packets per viewer (most %zu) | skips | face latency p50 / p90 / p99 / max "
             "(ms) |\n|---|---|---:|---:|---:|---|---:|---|\n",
             most_frames, most_packets);
-        std::size_t lost_all = 0;
-        for (const Group* g : {&local, &remote}) {
-            std::size_t least_frames = SIZE_MAX, least_packets = SIZE_MAX, whole = 0, lost = 0,
-                        gaps = 0, skips = 0;
-            for (std::size_t m : g->members) {
-                const Seen& s = seen[m];
-                least_frames = std::min(least_frames, s.frames);
-                least_packets = std::min(least_packets, s.packets);
-                lost += most_frames - s.frames;
-                gaps += s.gaps;
-                skips += s.skips;
-                whole +=
-                    s.frames == most_frames && s.packets == most_packets && !s.gaps && !s.skips;
-            }
-            lost_all += lost + gaps + skips;
-            std::printf(
-                "| %s (%zu) | %zu .. %zu | %zu | %zu | %zu | %zu .. %zu | %zu | %.0f / %.0f / %.0f "
-                "/ %.0f |\n",
-                g == &local ? "node a's own" : "nodes b and c", g->members.size(), least_frames,
-                most_frames, whole, lost, gaps, least_packets, most_packets, skips,
-                pct(g->latency, 50), pct(g->latency, 90), pct(g->latency, 99),
-                pct(g->latency, 100));
-        }
+        const std::size_t lost_all = print_viewers(local, remote, seen, most_frames, most_packets);
         std::printf(
             "\nWhat the broker adds (nodes b and c against node a): p50 %+.1f ms, p99 %+.1f "
             "ms.\n\n",
             pct(remote.latency, 50) - pct(local.latency, 50),
             pct(remote.latency, 99) - pct(local.latency, 99));
-        std::printf(
-            "| node | CPU over the session (%% of one core) | peak RSS (MB) | media sent | skips | "
-            "cluster messages taken | cluster gaps |\n|---|---:|---:|---:|---:|---:|---:|\n");
-        for (std::size_t n = 0; n < nodes.size(); ++n) {
-            const auto& s = samples[n];
-            long peak = 0;
-            for (const auto& p : s) peak = std::max(peak, p.rss_kb);
-            const double cpu =
-                100 * (s.back().cpu - s.front().cpu) / std::max(1e-9, s.back().t - s.front().t);
-            std::printf("| %c | %.0f | %.1f | %llu | %llu | %llu | %llu |\n",
-                        static_cast<char>('a' + n), cpu, static_cast<double>(peak) / 1024,
-                        static_cast<unsigned long long>(st[n].media_sent),
-                        static_cast<unsigned long long>(st[n].skips),
-                        static_cast<unsigned long long>(st[n].cluster_messages),
-                        static_cast<unsigned long long>(st[n].cluster_gaps));
-        }
+        print_nodes(samples, st);
         if (lost_all) rc = 3;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "facecast-bench-cluster: %s\n", e.what());
