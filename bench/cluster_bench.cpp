@@ -51,8 +51,6 @@ using bench::sample;
 using namespace facecast::encoder;
 using Clock = std::chrono::steady_clock;
 
-const std::filesystem::path kData = "/usr/share/pocketsphinx/test/data/librivox";
-
 double pct(const std::vector<double>& v, double p) {
     return v.empty() ? 0 : bench::percentile(v, p / 100);
 }
@@ -96,21 +94,6 @@ bool parse(int argc, char** argv, Options& o) {
         }
     }
     return true;
-}
-
-// The five librivox sentences, looped to `seconds` (16 kHz).
-std::vector<float> looped_speech(double seconds) {
-    std::vector<float> one;
-    for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
-        const auto f = read_audio_file(
-            kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"), 16000);
-        one.insert(one.end(), f.begin(), f.end());
-    }
-    std::vector<float> pcm;
-    while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
-        pcm.insert(pcm.end(), one.begin(), one.end());
-    pcm.resize(static_cast<std::size_t>(seconds * 16000));
-    return pcm;
 }
 
 // Nodes a, b and c of a cluster on this Redis, with the live defaults.
@@ -205,7 +188,7 @@ int main(int argc, char** argv) {
             return "ws://127.0.0.1:" + std::to_string(nodes[node]->port()) + "/room/load" +
                    std::to_string(room);
         };
-        const std::vector<float> pcm = looped_speech(seconds);
+        const std::vector<float> pcm = bench::looped_librivox(seconds);
 
         const auto t0 = Clock::now();
         std::vector<std::vector<ProcSample>> samples(nodes.size());

@@ -46,24 +46,7 @@ using namespace facecast::encoder;
 namespace wire = facecast::formats::wire;
 using Clock = std::chrono::steady_clock;
 
-const std::filesystem::path kData = "/usr/share/pocketsphinx/test/data/librivox";
-
 double pct(const std::vector<double>& v, double p) { return bench::percentile(v, p / 100); }
-
-// The speech: the five sentences, looped to `seconds`.
-std::vector<float> looped_speech(double seconds) {
-    std::vector<float> one;
-    for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
-        const auto f = read_audio_file(
-            kData / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"), 16000);
-        one.insert(one.end(), f.begin(), f.end());
-    }
-    std::vector<float> pcm;
-    while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
-        pcm.insert(pcm.end(), one.begin(), one.end());
-    pcm.resize(static_cast<std::size_t>(seconds * 16000));
-    return pcm;
-}
 
 // What one viewer saw.
 struct Seen {
@@ -133,7 +116,7 @@ int main(int argc, char** argv) {
         bench::ServerProcess server(o);  // before any thread exists
         const pid_t child = server.pid();
         const std::string url = "ws://127.0.0.1:" + std::to_string(server.port()) + "/room/load";
-        const std::vector<float> pcm = looped_speech(seconds);
+        const std::vector<float> pcm = bench::looped_librivox(seconds);
 
         const auto t0 = Clock::now();
         std::vector<ProcSample> samples{sample(child, t0)};

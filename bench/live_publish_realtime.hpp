@@ -6,10 +6,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <filesystem>
 #include <span>
+#include <string>
 #include <thread>
 #include <vector>
 
+#include "facecast/formats/audio.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
 #include "facecast/live/pace.hpp"
@@ -17,6 +20,23 @@
 namespace facecast::bench {
 
 inline constexpr std::size_t kRealtimeChunk = 320;  // 20 ms at 16 kHz
+
+// What the live benchmarks speak: the five sentences of pocketsphinx-testdata's librivox reader,
+// looped to `seconds` (16 kHz mono).
+inline std::vector<float> looped_librivox(double seconds) {
+    const std::filesystem::path dir = "/usr/share/pocketsphinx/test/data/librivox";
+    std::vector<float> one;
+    for (const char* id : {"0870", "0880", "0890", "0920", "0930"}) {
+        const auto f = formats::read_audio_file(
+            dir / ("sense_and_sensibility_01_austen_64kb-" + std::string(id) + ".wav"), 16000);
+        one.insert(one.end(), f.begin(), f.end());
+    }
+    std::vector<float> pcm;
+    while (pcm.size() < static_cast<std::size_t>(seconds * 16000))
+        pcm.insert(pcm.end(), one.begin(), one.end());
+    pcm.resize(static_cast<std::size_t>(seconds * 16000));
+    return pcm;
+}
 
 // One time point per message to come (what publish_realtime() fills).
 inline std::vector<std::chrono::steady_clock::time_point> realtime_messages(

@@ -10,18 +10,18 @@
 #include <catch2/catch.hpp>
 
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <filesystem>
-
 #include "facecast/heads/head_builder.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
 #include "facecast/player/renderer.hpp"
+#include "headless_gl.hpp"
 
 using namespace facecast;
 
@@ -54,20 +54,7 @@ bool flagged(const std::uint8_t* p, int channel) {
     return c >= 8 && c * 2 > o1 * 3 && c * 2 > o2 * 3;
 }
 
-// One headless context for the file's tests; nullptr when EGL truly cannot make one.
-player::HeadlessContext* context() {
-    static std::unique_ptr<player::HeadlessContext> ctx;
-    static bool tried = false;
-    if (!tried) {
-        tried = true;
-        try {
-            ctx = std::make_unique<player::HeadlessContext>();
-        } catch (const player::GlError& e) {
-            WARN("skipped: no headless OpenGL context (" << e.what() << ")");
-        }
-    }
-    return ctx.get();
-}
+player::HeadlessContext* context() { return test::headless_context(); }
 
 int luma(const std::uint8_t* p) { return (p[0] * 299 + p[1] * 587 + p[2] * 114) / 1000; }
 

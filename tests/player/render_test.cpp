@@ -18,27 +18,13 @@
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
 #include "facecast/player/renderer.hpp"
+#include "headless_gl.hpp"
 
 using namespace facecast;
 
 namespace {
 
-// One headless context for the whole test run; nullptr when EGL truly cannot make one.
-player::HeadlessContext* context() {
-    static std::unique_ptr<player::HeadlessContext> ctx;
-    static std::string error;
-    static bool tried = false;
-    if (!tried) {
-        tried = true;
-        try {
-            ctx = std::make_unique<player::HeadlessContext>();
-        } catch (const player::GlError& e) {
-            error = e.what();
-        }
-    }
-    if (!ctx) WARN("skipped: no headless OpenGL context (" << error << ")");
-    return ctx.get();
-}
+player::HeadlessContext* context() { return test::headless_context(); }
 
 struct Scene {
     player::FaceRig rig;
