@@ -93,8 +93,11 @@ facecast_test(facecast_player_tests
 # The window tests, under an X server without a screen. Two `xvfb-run -a` started at once can
 # both take the first free display and one then talks to the other's server, which goes away
 # with it ("Failed to open display :99", seen in CI): the tests with an X server hold one lock.
+# And -noreset: by default the server resets when its last client leaves, and a window opened
+# again just then (GLFW initialised anew) could not connect: 1 run in 15 on a loaded machine.
 add_test(NAME facecast_window_contexts
-  COMMAND xvfb-run -a $<TARGET_FILE:facecast_player_tests> "[.window]")
+  COMMAND xvfb-run -a -s "-screen 0 640x480x24 -noreset" $<TARGET_FILE:facecast_player_tests>
+          "[.window]")
 set_tests_properties(facecast_window_contexts PROPERTIES LABELS window TIMEOUT 60
   RESOURCE_LOCK x_server)
 # live/: its client's URL parser, the server (with the encoder's session, so this binary links

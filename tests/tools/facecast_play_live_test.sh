@@ -58,7 +58,7 @@ awk -v v="$v" -v a="$a" 'BEGIN { d = v - a; exit !(v > 7.5 && v < 12 && d < 0.1 
 if command -v xvfb-run > /dev/null; then
   # (In the sanitizer build: X11/Mesa's own leaks at exit are suppressed, see lsan_window.supp.)
   LSAN_OPTIONS="suppressions=$(dirname "$0")/lsan_window.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}" \
-  timeout 120 xvfb-run -a "$PLAY" "$URL" --size 128x128 --sessions 1 --duration 90 \
+  timeout 120 xvfb-run -a -s "-screen 0 640x480x24 -noreset" "$PLAY" "$URL" --size 128x128 --sessions 1 --duration 90 \
     > /dev/null 2> "$t/window.log" &
   WP=$!; pids+=("$WP")
   sleep 2
