@@ -176,16 +176,16 @@ void NonVerbalModel::read_prosody(double until_seconds) {
             peak_ = -1e9;
             continue;
         }
-        // The median of the voiced run's last five frames: a single frame an octave off (the
-        // pitch tracker's usual slip where the voicing ends) does not make an accent.
         double raw = 12.0 * std::log2(f.pitch_hz / 100.0);
-        // An octave slip (the tracker's other usual error) is moved back next to the speaker's
-        // median: no voice makes a 9-semitone accent.
+        // An octave slip (a tracker's usual error) is moved back next to the speaker's median:
+        // no voice makes a 9-semitone accent.
         if (recent_pitch_.size() >= 30) {
             const double median = median_of(recent_pitch_);
             while (raw - median > 9) raw -= 12;
             while (median - raw > 9) raw += 12;
         }
+        // The median of the voiced run's last five frames: a single frame off (where the
+        // voicing starts or ends) does not make an accent.
         run_pitch_.push_back(raw);
         if (run_pitch_.size() > 5) run_pitch_.pop_front();
         const double st = median_of(run_pitch_);
