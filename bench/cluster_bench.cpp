@@ -42,6 +42,7 @@
 #include "live_publish_realtime.hpp"
 #include "server_process.hpp"
 #include "stats.hpp"
+#include "viewer_tally.hpp"
 
 namespace {
 
@@ -55,11 +56,7 @@ double pct(const std::vector<double>& v, double p) {
     return v.empty() ? 0 : bench::percentile(v, p / 100);
 }
 
-struct Seen {
-    std::size_t frames = 0, packets = 0, gaps = 0, skips = 0;
-    std::int64_t last = -1;
-    bool idle = false;
-};
+using bench::Seen;
 
 // One group of viewers: those of the publishing node, or those of the others.
 struct Group {
@@ -245,21 +242,10 @@ int main(int argc, char** argv) {
         for (;;) {
             bool all_idle = true;
             for (std::size_t v = 0; v < sources.size(); ++v) {
-                player::LiveSource::Batch b = sources[v]->take();
                 Seen& s = seen[v];
-                for (const auto& f : b.frames) {
-                    ++s.frames;
-                    if (s.last >= 0 && f.number != s.last + 1) ++s.gaps;
-                    s.last = f.number;
-                    pending.push_back({v, {f.number, f.received}});
-                }
-                s.packets += b.audio.size();
-                for (const auto& e : b.events) {
-                    if (e.kind == player::LiveEvent::Kind::Skipped) ++s.skips;
-                    if (e.kind == player::LiveEvent::Kind::Idle ||
-                        e.kind == player::LiveEvent::Kind::Closed)
-                        s.idle = true;
-                }
+                s.add(sources[v]->take(), [&](std::uint32_t n, Clock::time_point t) {
+                    pending.push_back({v, {n, t}});
+                });
                 all_idle = all_idle && s.idle;
             }
             for (const auto& [v, nt] : pending) {

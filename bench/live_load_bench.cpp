@@ -36,6 +36,7 @@
 #include "live_publish_realtime.hpp"
 #include "server_process.hpp"
 #include "stats.hpp"
+#include "viewer_tally.hpp"
 
 namespace {
 
@@ -49,11 +50,7 @@ using Clock = std::chrono::steady_clock;
 double pct(const std::vector<double>& v, double p) { return bench::percentile(v, p / 100); }
 
 // What one viewer saw.
-struct Seen {
-    std::size_t frames = 0, packets = 0, gaps = 0, skips = 0;
-    std::int64_t last = -1;
-    bool idle = false;
-};
+using bench::Seen;
 
 // All viewers together. Every viewer must have seen every frame and packet the best-served one
 // saw: lost counts the frames each is short of it.
@@ -153,21 +150,10 @@ int main(int argc, char** argv) {
         for (;;) {
             bool all_idle = true;
             for (std::size_t v = 0; v < sources.size(); ++v) {
-                player::LiveSource::Batch b = sources[v]->take();
                 Seen& s = seen[v];
-                for (const auto& f : b.frames) {
-                    ++s.frames;
-                    if (s.last >= 0 && f.number != s.last + 1) ++s.gaps;
-                    s.last = f.number;
-                    pending_latency.emplace_back(f.number, f.received);
-                }
-                s.packets += b.audio.size();
-                for (const auto& e : b.events) {
-                    if (e.kind == player::LiveEvent::Kind::Skipped) ++s.skips;
-                    if (e.kind == player::LiveEvent::Kind::Idle ||
-                        e.kind == player::LiveEvent::Kind::Closed)
-                        s.idle = true;
-                }
+                s.add(sources[v]->take(), [&](std::uint32_t n, Clock::time_point t) {
+                    pending_latency.emplace_back(n, t);
+                });
                 all_idle = all_idle && s.idle;
             }
             // Latency needs the publisher's times, written before the frame could exist.
