@@ -112,14 +112,9 @@ Args parse(int argc, char** argv) {
             a.mouth = args.choice({"auto", "on", "off"});
         else if (args.is("--still"))
             a.nonverbal.enabled = false;
-        else if (args.is("--expression")) {
-            const std::string v = args.value();
-            try {
-                a.nonverbal.expression = codec::parse_expression_choice(v);
-            } catch (const std::invalid_argument& e) {
-                throw UsageError(std::string("--expression: ") + e.what());
-            }
-        } else if (args.is("--seed"))
+        else if (args.is("--expression"))
+            a.nonverbal.expression = args.parsed(codec::parse_expression_choice);
+        else if (args.is("--seed"))
             a.nonverbal.seed = static_cast<std::uint64_t>(args.integer(0, 4294967295LL));
         else if (args.is("--quiet"))
             a.quiet = true;

@@ -54,13 +54,9 @@ Args parse(int argc, char** argv) {
             a.text = args.value();
         else if (args.is("--lang"))
             a.lang = args.choice({"en", "zh"});
-        else if (args.is("--expression")) {
-            try {
-                a.expression = codec::parse_expression_choice(args.value());
-            } catch (const std::invalid_argument& e) {
-                throw UsageError(std::string("--expression: ") + e.what());
-            }
-        } else if (args.is("--realtime"))
+        else if (args.is("--expression"))
+            a.expression = args.parsed(codec::parse_expression_choice);
+        else if (args.is("--realtime"))
             a.realtime = true;
         else if (args.is("--insecure"))
             a.insecure = true;

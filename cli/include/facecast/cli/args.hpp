@@ -79,6 +79,17 @@ class ArgReader {
                              std::to_string(hi) + ", got '" + v + "'");
         return n;
     }
+    // The value read by `parse`, a parser that throws std::invalid_argument for text it does not
+    // take: its message becomes the usage error, after the option's name.
+    template <class Parse>
+    auto parsed(Parse&& parse) {
+        const std::string v = value();
+        try {
+            return parse(std::string_view(v));
+        } catch (const std::invalid_argument& e) {
+            throw UsageError(arg_ + ": " + e.what());
+        }
+    }
     // One of `choices`.
     std::string choice(std::initializer_list<std::string_view> choices) {
         const std::string v = value();
