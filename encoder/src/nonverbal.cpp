@@ -153,6 +153,7 @@ double NonVerbalModel::uniform(double lo, double hi) {
 }
 
 void NonVerbalModel::push_prosody(std::span<const ProsodyFrame> frames) {
+    if (!opt_.enabled) return;  // apply() reads none of it
     prosody_.insert(prosody_.end(), frames.begin(), frames.end());
 }
 

@@ -165,8 +165,13 @@ void FaceEncoder::push(const PhoneSequence& phones, const std::optional<PhoneSeg
     m.code_frames();
 }
 
+bool FaceEncoder::wants_prosody() const {
+    return impl_->opt.low_level && impl_->opt.nonverbal.enabled;
+}
+
 void FaceEncoder::push_prosody(std::span<const ProsodyFrame> frames) {
-    impl_->nonverbal.push_prosody(frames);
+    // Kept only for a model that reads it: otherwise it would pile up unread.
+    if (wants_prosody()) impl_->nonverbal.push_prosody(frames);
 }
 
 void FaceEncoder::set_expression(const ExpressionChoice& expression) {
@@ -198,9 +203,11 @@ double FaceEncoder::fps() const { return impl_->opt.model.fps; }
 
 void push_spoken(FaceEncoder& face, std::span<const float> pcm, int sample_rate,
                  const PhoneSequence& phones) {
-    ProsodyTracker prosody(sample_rate);
-    face.push_prosody(prosody.push(pcm));
-    face.push_prosody(prosody.finish());
+    if (face.wants_prosody()) {
+        ProsodyTracker prosody(sample_rate);
+        face.push_prosody(prosody.push(pcm));
+        face.push_prosody(prosody.finish());
+    }
     face.push(phones);
 }
 
@@ -242,14 +249,15 @@ void SpeechEncoder::push(std::span<const float> pcm) {
     Impl& m = *impl_;
     m.recognizer->push(pcm);
     for (OpusPacket& p : m.opus.push(pcm)) m.out.audio.push_back(std::move(p));
-    m.face.push_prosody(m.prosody.push(pcm));           // before the phones of the same audio
+    if (m.face.wants_prosody())
+        m.face.push_prosody(m.prosody.push(pcm));       // before the phones of the same audio
     PhoneSequence phones = m.recognizer->take_final();  // before heard(), which follows it
     m.feed(std::move(phones), m.recognizer->heard());
 }
 
 void SpeechEncoder::finish() {
     Impl& m = *impl_;
-    m.face.push_prosody(m.prosody.finish());
+    if (m.face.wants_prosody()) m.face.push_prosody(m.prosody.finish());
     m.feed(m.recognizer->finish());
     m.face.finish();
     for (OpusPacket& p : m.opus.finish()) m.out.audio.push_back(std::move(p));

@@ -60,6 +60,9 @@ class FaceEncoder {
     // The audio's prosody (ProsodyTracker's frames from the stream's start), before the phones
     // of the same audio: the non-verbal model reads it as the face frames reach it.
     void push_prosody(std::span<const ProsodyFrame> frames);
+    // Whether the face reads prosody at all (the non-verbal model is on and low-level FAPs are
+    // sent): if not, push_prosody() drops it and callers need not measure it.
+    bool wants_prosody() const;
     // The expression from the next coded frame on (a live room's control).
     void set_expression(const ExpressionChoice& expression);
     void finish();                  // no more phones
