@@ -21,6 +21,11 @@ bool interpolable(const std::vector<TrackFrame>& f, std::size_t a, std::size_t b
     for (std::size_t j = a + 1; j < b; ++j) {
         const FapFrame& fj = f[j].faps;
         if (!same_high_level(fa, fj)) return false;
+        // A blend within one of its 63 steps of the line, as low-level FAPs are held to theirs.
+        if (fa.has(1) && std::abs(interpolate(fa.viseme.blend, fb.viseme.blend, f[a].number,
+                                              f[b].number, f[j].number) -
+                                  fj.viseme.blend) > 1)
+            return false;
         for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap) {
             if (!fa.has(fap)) continue;
             const int v =
@@ -129,6 +134,9 @@ std::vector<TrackFrame> frames_between(const TrackFrame& a, const TrackFrame& b)
     std::vector<TrackFrame> out;
     for (std::int64_t n = a.number + 1; n < b.number; ++n) {
         TrackFrame t{n, a.faps};
+        if (a.faps.has(1) && b.faps.has(1) && detail::same_visemes(a.faps.viseme, b.faps.viseme))
+            t.faps.viseme.blend =
+                interpolate(a.faps.viseme.blend, b.faps.viseme.blend, a.number, b.number, n);
         for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap)
             if (a.faps.has(fap) && b.faps.has(fap))
                 t.faps.values[static_cast<std::size_t>(fap)] =

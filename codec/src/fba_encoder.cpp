@@ -154,6 +154,7 @@ EncodedFrame FbaEncoder::encode(const FapFrame& frame, int skip_after) {
     return impl_->encode(frame, skip_after);
 }
 void FbaEncoder::request_intra() { impl_->force_intra = true; }
+void FbaEncoder::set_limits(const FapLimitTable& limits) { impl_->opt.limits = limits; }
 std::uint64_t FbaEncoder::bits_written() const { return impl_->w.bit_count(); }
 const FbaEncoderOptions& FbaEncoder::options() const { return impl_->opt; }
 
@@ -426,7 +427,7 @@ void FbaEncoder::Impl::write_predictive(const FapFrame& in, std::int64_t number,
 }
 
 FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant,
-                         const std::array<int, kNumFaps + 1>& steps) {
+                         const std::array<int, kNumFaps + 1>& steps, LimitMargin margin) {
     FapLimitTable t{};
     std::array<bool, kNumFaps + 1> seen{};
     for (std::size_t k = 0; k < frames.size(); ++k) {
@@ -451,6 +452,7 @@ FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant,
     }
     // The closed loop codes the step from the previous reconstruction, which is off by up to
     // half a quantiser step; one step of margin covers it.
+    if (margin == LimitMargin::None) return t;
     for (int f = kFirstLowLevelFap; f <= kNumFaps; ++f) {
         const auto i = static_cast<std::size_t>(f);
         if (!seen[i]) continue;

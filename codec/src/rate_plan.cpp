@@ -171,12 +171,19 @@ Solution best_values(const FapSeries& s, const std::vector<std::int64_t>& number
 // The step and price of error with the fewest bits whose error stays within the budget.
 // Returns false when none does at these kept frames: the values are then the closest the
 // finest step can come, and the price is left as it was.
+// With `near`, only the step chosen before and prices within a factor 16 of the one chosen
+// before are tried first (the frames changed a little, the best values a little): a tenth of
+// the work; the full search runs only if that finds nothing within the budget.
 bool choose_values(FapSeries& s, const std::vector<std::int64_t>& numbers,
-                   const std::vector<std::size_t>& kept, int search) {
+                   const std::vector<std::size_t>& kept, int search, bool near = false) {
     std::vector<int> steps;
-    for (double share : {1.0, 0.7, 0.5, 0.0}) {  // 0: the plain step, should all else fail
-        const int st = std::max(1, static_cast<int>(s.widest_step * share / s.base)) * s.base;
-        if (std::find(steps.begin(), steps.end(), st) == steps.end()) steps.push_back(st);
+    if (near) {
+        steps.push_back(s.step);
+    } else {
+        for (double share : {1.0, 0.7, 0.5, 0.0}) {  // 0: the plain step, should all else fail
+            const int st = std::max(1, static_cast<int>(s.widest_step * share / s.base)) * s.base;
+            if (std::find(steps.begin(), steps.end(), st) == steps.end()) steps.push_back(st);
+        }
     }
     bool found = false;
     Solution best;
@@ -184,10 +191,10 @@ bool choose_values(FapSeries& s, const std::vector<std::int64_t>& numbers,
         if (found && step == s.base && steps.size() > 1) break;
         // The error falls as its price rises: bisect (in log scale) for the cheapest price
         // that keeps within the budget.
-        double lo = 1e-3, hi = 1e3;
+        double lo = near ? s.lambda / 16 : 1e-3, hi = near ? s.lambda * 16 : 1e3;
         Solution at_hi = best_values(s, numbers, kept, step, hi, search);
         if (at_hi.error > s.budget) continue;
-        for (int it = 0; it < 12; ++it) {
+        for (int it = 0; it < (near ? 6 : 12); ++it) {
             const double mid = std::sqrt(lo * hi);
             Solution sol = best_values(s, numbers, kept, step, mid, search);
             if (sol.error <= s.budget) {
@@ -204,6 +211,7 @@ bool choose_values(FapSeries& s, const std::vector<std::int64_t>& numbers,
             s.lambda = hi;
         }
     }
+    if (!found && near) return choose_values(s, numbers, kept, search);
     if (!found) {
         s.step = s.base;
         best = best_values(s, numbers, kept, s.step, 1e3, search);
@@ -320,11 +328,14 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
         FapSeries s;
         s.fap = fap;
         s.base = std::max(fap_info(fap).quant_step * o.fap_quant, 1);
+        const int budget_span = o.budget_ranges && o.budget_ranges->present.test(i)
+                                    ? std::max(o.budget_ranges->span(fap), used.span(fap))
+                                    : used.span(fap);
         s.widest_step = std::max(
             s.base,
-            static_cast<int>(4.0 * o.error_percent / 100.0 * used.span(fap) / s.base) * s.base);
+            static_cast<int>(4.0 * o.error_percent / 100.0 * budget_span / s.base) * s.base);
         s.step = s.widest_step;
-        s.budget = o.error_percent / 100.0 * used.span(fap) * static_cast<double>(n);
+        s.budget = o.error_percent / 100.0 * budget_span * static_cast<double>(n);
         s.x.reserve(n);
         for (const TrackFrame& t : f) s.x.push_back(t.faps.value(fap));
         s.x_min = *std::min_element(s.x.begin(), s.x.end());
@@ -343,10 +354,19 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
 
     // Every frame kept first: the budgets can then be met, and the prices of error found.
     double best_bits = 0;
-    for (FapSeries& s : series) {
+    std::vector<bool> over_budget(series.size(), false);
+    for (std::size_t k = 0; k < series.size(); ++k) {
+        FapSeries& s = series[k];
         choose_values(s, numbers, kept, o.search);
         learn_costs(s);
-        choose_values(s, numbers, kept, o.search);
+        // A budget no lattice keeps even with every frame coded (one finer than the plain
+        // step's rounding) would leave every frame kept for all FAPs: hold that FAP to a fifth
+        // more than what it can do then, and report it.
+        if (!choose_values(s, numbers, kept, o.search)) {
+            over_budget[k] = true;
+            s.budget = 1.2 * s.error;
+            choose_values(s, numbers, kept, o.search);
+        }
         best_bits += s.bits;
     }
     std::vector<FapSeries> best = series;
@@ -371,7 +391,7 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
             bool feasible = true;
             double bits = plane_bits(k);
             for (FapSeries& s : trial) {
-                feasible = choose_values(s, numbers, k, o.search) && feasible;
+                feasible = choose_values(s, numbers, k, o.search, true) && feasible;
                 bits += s.bits;
                 if (!feasible) break;
             }
@@ -395,11 +415,12 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
         for (const FapSeries& s : series) t.faps.set(s.fap, s.value[i]);
         plan.track.frames.push_back(std::move(t));
     }
-    for (const FapSeries& s : series) {
+    for (std::size_t k = 0; k < series.size(); ++k) {
+        const FapSeries& s = series[k];
         const auto i = static_cast<std::size_t>(s.fap);
         plan.steps[i] = s.step;
         plan.mean_error[i] = s.error / static_cast<double>(n);
-        plan.within_budget = plan.within_budget && s.error <= s.budget;
+        plan.within_budget = plan.within_budget && !over_budget[k] && s.error <= s.budget;
     }
     return plan;
 }

@@ -16,10 +16,16 @@ inline int interpolate(int va, int vb, std::int64_t na, std::int64_t nb, std::in
     return static_cast<int>(std::lround(va + (vb - va) * t));
 }
 
-// Frames of the same kind: the same FAPs present, the same FAP 1 and FAP 2. Only between
-// such frames may frames be skipped.
+// The same two visemes (FAP 1's blend may differ: a skipped frame's blend is interpolated
+// like a low-level FAP, so a transition from one viseme to the next can be skipped through).
+inline bool same_visemes(const VisemeFap& a, const VisemeFap& b) {
+    return a.select1 == b.select1 && a.select2 == b.select2 && a.define == b.define;
+}
+
+// Frames of the same kind: the same FAPs present, the same visemes and the same FAP 2. Only
+// between such frames may frames be skipped.
 inline bool same_high_level(const FapFrame& a, const FapFrame& b) {
-    return a.mask == b.mask && (!a.has(1) || a.viseme == b.viseme) &&
+    return a.mask == b.mask && (!a.has(1) || same_visemes(a.viseme, b.viseme)) &&
            (!a.has(2) || a.expression == b.expression);
 }
 

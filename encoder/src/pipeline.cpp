@@ -2,22 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <stdexcept>
 #include <utility>
 
 #include "facecast/codec/fap_track.hpp"
+#include "facecast/codec/rate_plan.hpp"
 
 namespace facecast::encoder {
 
-codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
-                                          const FaceEncoderOptions& o) {
-    codec::FbaEncoderOptions f;
-    f.fap_quant = o.fap_quant;
-    f.frame_rate = codec::FrameRate::nearest(o.model.fps);
-    f.intra_interval = std::max(1, static_cast<int>(std::lround(o.intra_seconds * o.model.fps)));
-    f.frame_rate_on_every_intra = true;
-    f.bounds = codec::BoundsMode::Fitted;
-    f.overflow = codec::OverflowPolicy::Intra;
+codec::UsedRanges face_ranges(const DominanceParams& params, const FaceEncoderOptions& o) {
     codec::UsedRanges targets;
     for (std::size_t k = 0; k < params.faps.size(); ++k) {
         const auto i = static_cast<std::size_t>(params.faps[k]);
@@ -30,25 +24,41 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
         targets.min[i] = static_cast<int>(std::floor(lo));
         targets.max[i] = static_cast<int>(std::ceil(hi));
     }
+    if (!o.low_level || !o.nonverbal.enabled) return targets;
     // The non-verbal FAPs: their own ranges, and an expression's shift of the mouth's.
-    codec::FapMask nonverbal_only;
-    if (o.low_level && o.nonverbal.enabled) {
-        const codec::UsedRanges nv = nonverbal_ranges(o.nonverbal.expression);
-        for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
-            const auto i = static_cast<std::size_t>(fap);
-            if (!nv.present.test(i)) continue;
-            if (!targets.present.test(i)) {
-                nonverbal_only.set(i);
-                targets.present.set(i);
-                targets.min[i] = nv.min[i];
-                targets.max[i] = nv.max[i];
-            } else {
-                targets.min[i] += nv.min[i];
-                targets.max[i] += nv.max[i];
-            }
+    const codec::UsedRanges nv = nonverbal_ranges(o.nonverbal.expression);
+    for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
+        const auto i = static_cast<std::size_t>(fap);
+        if (!nv.present.test(i)) continue;
+        if (!targets.present.test(i)) {
+            targets.present.set(i);
+            targets.min[i] = nv.min[i];
+            targets.max[i] = nv.max[i];
+        } else {
+            targets.min[i] += nv.min[i];
+            targets.max[i] += nv.max[i];
         }
     }
-    if (o.error_percent > 0)
+    return targets;
+}
+
+codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
+                                          const FaceEncoderOptions& o) {
+    const bool planned = o.planning == FacePlanning::IntraPeriod;
+    codec::FbaEncoderOptions f;
+    f.fap_quant = o.fap_quant;
+    f.frame_rate = codec::FrameRate::nearest(o.model.fps);
+    // A planned face asks for its intra planes itself, one at the start of each period.
+    f.intra_interval =
+        planned ? 0 : std::max(1, static_cast<int>(std::lround(o.intra_seconds * o.model.fps)));
+    f.frame_rate_on_every_intra = true;
+    f.bounds = codec::BoundsMode::Fitted;
+    f.overflow = codec::OverflowPolicy::Intra;
+    const codec::UsedRanges targets = face_ranges(params, o);
+    std::set<int> mouth(params.faps.begin(), params.faps.end());
+    // The planner puts values on its own lattices (multiples of the plain step), which the
+    // plain step codes exactly.
+    if (o.error_percent > 0 && !planned)
         f.steps = codec::steps_for_error(targets, o.error_percent, o.fap_quant);
     for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
         const auto i = static_cast<std::size_t>(fap);
@@ -57,9 +67,10 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
             std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
         // Values stay within the targets' span; a frame-to-frame step of the mouth rarely takes
         // more than a third of it, and a larger one widens the bounds at an intra frame
-        // (OverflowPolicy::Intra). A blink or a saccade crosses its whole span in a frame.
+        // (OverflowPolicy::Intra). A blink or a saccade crosses its whole span in a frame, and
+        // so may a planned FAP across the frames it skips.
         const int span = targets.max[i] - targets.min[i];
-        const int delta = nonverbal_only.test(i) ? span : span / 3;
+        const int delta = planned || !mouth.contains(fap) ? span : span / 3;
         f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -delta - step, delta + step};
     }
     return f;
@@ -77,6 +88,12 @@ struct FaceEncoder::Impl {
     std::vector<VisemeSegment> visemes;
     std::vector<FacePlane> ready;
     bool finished = false;
+    // FacePlanning::IntraPeriod: the period's frames so far, as the model made them and as
+    // they are to be coded.
+    std::vector<codec::TrackFrame> period_model;
+    codec::FapTrack period;
+    codec::RatePlanOptions plan_options;
+    std::size_t period_frames = 1;
 
     Impl(PhoneSet ps, const FaceEncoderOptions& o, DominanceParams p)
         : phone_set(ps),
@@ -86,7 +103,18 @@ struct FaceEncoder::Impl {
           mapper(ps, o.viseme_set),
           fba_opt(face_fba_options(params, o)),
           fba(fba_opt),
-          nonverbal(o.nonverbal, o.model.fps) {}
+          nonverbal(o.nonverbal, o.model.fps) {
+        plan_options.error_percent = o.error_percent > 0 ? o.error_percent : 0.75;
+        plan_options.fap_quant = o.fap_quant;
+        plan_options.budget_ranges = face_ranges(params, o);
+        // One round and two candidates either side: within 3% of the bits of three rounds and
+        // three candidates (bench/RESULTS.md), at a quarter of the planning time.
+        plan_options.passes = 1;
+        plan_options.search = 2;
+        period.fps = o.model.fps;
+        period_frames =
+            static_cast<std::size_t>(std::max(1L, std::lround(o.intra_seconds * o.model.fps)));
+    }
 
     // The model's open segments: the viseme the mapper holds back (it may still grow), and
     // with settle_on_heard the one the recognizer hears after it (or, with nothing heard, the
@@ -133,13 +161,54 @@ struct FaceEncoder::Impl {
                         f.value(left) == f.value(fap))
                         f.clear(fap);
                 }
-            FacePlane plane;
-            plane.frame = tf;
-            plane.coded = fba.encode(f);
-            plane.bits = fba.take_bits();
-            plane.time = codec::frame_time(tf.number, opt.model.fps);
-            ready.push_back(std::move(plane));
+            // FAP 1 beside the jaw and lips says less than they do, and players show the
+            // low-level FAPs where both are sent: it costs bits and shows nothing.
+            if (opt.low_level && !opt.visemes_with_low_level) f.clear(1);
+            if (opt.planning == FacePlanning::EachFrame) {
+                emit(tf, f, {});
+                continue;
+            }
+            period_model.push_back(tf);
+            period.frames.push_back({tf.number, f});
+            if (period.frames.size() >= period_frames) code_period();
         }
+    }
+
+    // Codes one plane, `skipped` being the model's frames it skips after it.
+    void emit(const codec::TrackFrame& model_frame, const codec::FapFrame& f,
+              std::vector<codec::TrackFrame> skipped) {
+        FacePlane plane;
+        plane.frame = model_frame;
+        plane.coded = fba.encode(f, static_cast<int>(skipped.size()));
+        plane.bits = fba.take_bits();
+        plane.time = codec::frame_time(model_frame.number, opt.model.fps);
+        plane.skipped = std::move(skipped);
+        ready.push_back(std::move(plane));
+    }
+
+    // Plans the intra period held so far and codes it, from an intra plane.
+    void code_period() {
+        if (period.frames.empty()) return;
+        const codec::RatePlan plan = codec::plan_rate(period, plan_options);
+        std::vector<codec::FapFrame> planned;
+        for (const codec::TrackFrame& t : plan.track.frames) planned.push_back(t.faps);
+        fba.set_limits(codec::fit_limits(planned, opt.fap_quant, {}, codec::LimitMargin::None));
+        fba.request_intra();
+        std::size_t at = 0;  // into the period's frames
+        for (std::size_t k = 0; k < plan.track.frames.size(); ++k) {
+            const codec::TrackFrame& kept = plan.track.frames[k];
+            while (period_model[at].number != kept.number) ++at;
+            const std::int64_t next = k + 1 < plan.track.frames.size()
+                                          ? plan.track.frames[k + 1].number
+                                          : kept.number + 1;
+            const std::size_t model_at = at;
+            std::vector<codec::TrackFrame> skipped;
+            for (++at; at < period_model.size() && period_model[at].number < next; ++at)
+                skipped.push_back(period_model[at]);
+            emit(period_model[model_at], kept.faps, std::move(skipped));
+        }
+        period.frames.clear();
+        period_model.clear();
     }
 };
 
@@ -185,6 +254,7 @@ void FaceEncoder::finish() {
     m.push_segments(m.mapper.finish());
     m.model.finish();
     m.code_frames();
+    m.code_period();
 }
 
 std::vector<FacePlane> FaceEncoder::take() { return std::exchange(impl_->ready, {}); }

@@ -37,7 +37,8 @@ constexpr const char* kUsage =
     "  facecast-encode IN.wav -o OUT.ogg [--text \"...\" | --text-file F] [--lang en|zh]\n"
     "                  [--fps N] [--fap OUT.fap] [--fba OUT.fba] [--visemes OUT.tsv]\n"
     "                  [--viseme-set mpeg4|zh] [--plot OUT.png|OUT.svg] [--fap-quant N]\n"
-    "                  [--lookahead SECONDS] [--params DOMINANCE.json] [--visemes-only]\n"
+    "                  [--intra-seconds S] [--unplanned] [--lookahead SECONDS]\n"
+    "                  [--params DOMINANCE.json] [--visemes-only]\n"
     "                  [--recognizer auto|words|phones] [--word-lm FILE] [--model DIR]\n"
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
     "                  [--mouth-estimator auto|on|off] [--still] [--expression NAME[:0..1]]\n"
@@ -57,7 +58,11 @@ struct Args {
     std::string mouth = "auto";  // fuse the acoustic mouth estimator with the phones
     std::optional<VisemeSet> set;
     double fps = 25, lookahead = 0.3;
-    int fap_quant = 1;
+    // fap_quant 2 halves every predictive alphabet (each symbol of which the adaptive models
+    // start at a count of one); the planner still keeps each FAP's error budget with it.
+    int fap_quant = 2;
+    double intra_seconds = 30;
+    bool planned = true;  // --unplanned: each frame coded as it settles, as live rooms do
     bool quiet = false, visemes_only = false;
     NonVerbalOptions nonverbal;  // blinks, gaze, brows, head; --still turns them off
 };
@@ -106,6 +111,10 @@ Args parse(int argc, char** argv) {
             a.recognizer = args.choice({"auto", "words", "phones"});
         else if (args.is("--word-lm"))
             a.word_lm = args.value();
+        else if (args.is("--intra-seconds"))
+            a.intra_seconds = args.number(0.04, 3600);
+        else if (args.is("--unplanned"))
+            a.planned = false;
         else if (args.is("--visemes-only"))
             a.visemes_only = true;
         else if (args.is("--mouth-estimator"))
@@ -165,11 +174,16 @@ class Outputs {
         for (const FacePlane& p : face) {
             ogg_.write_fba_bits(p.bits, p.time);
             if (!args_.fba.empty()) codec::append_bits(fba_, p.bits);
-            if (fap_) fap_->write(p.frame);
+            if (fap_) {
+                fap_->write(p.frame);
+                for (const codec::TrackFrame& f : p.skipped) fap_->write(f);
+            }
             // The plot shows the first PlotOptions::max_seconds only: keep no more.
-            if (!args_.plot.empty() && codec::clock_seconds(p.time) <= PlotOptions{}.max_seconds)
+            if (!args_.plot.empty() && codec::clock_seconds(p.time) <= PlotOptions{}.max_seconds) {
                 track_.frames.push_back(p.frame);
-            ++frames_;
+                track_.frames.insert(track_.frames.end(), p.skipped.begin(), p.skipped.end());
+            }
+            frames_ += 1 + p.skipped.size();
             last_time_ = p.time;
             events_ += p.coded.events.size();
         }
@@ -252,6 +266,10 @@ FaceEncoderOptions face_options(const Args& a) {
     f.fap_quant = a.fap_quant;
     f.low_level = !a.visemes_only;
     f.nonverbal = a.nonverbal;
+    // A file is read from its start (or sought to an intra plane): fewer intra planes, and each
+    // intra period planned whole.
+    f.planning = a.planned ? FacePlanning::IntraPeriod : FacePlanning::EachFrame;
+    f.intra_seconds = a.intra_seconds;
     return f;
 }
 

@@ -220,12 +220,13 @@ TEST_CASE("plan_rate codes every frame where the kind of frame changes, and reje
     }
 
     CHECK(plan.within_budget);
-    // A budget the finest step cannot keep: said so, and nothing is skipped.
+    // A budget the finest step cannot keep: said so; such a FAP is held to a fifth more than
+    // its error with every frame kept, so it does not stop the others from skipping frames.
     RatePlanOptions coarse;
     coarse.fap_quant = 31;
     const RatePlan over = plan_rate(t, coarse);
     CHECK_FALSE(over.within_budget);
-    CHECK(over.track.frames.size() == t.frames.size());
+    CHECK(over.track.frames.size() < t.frames.size());
 
     CHECK(plan_rate(FapTrack{}, {}).track.frames.empty());
     RatePlanOptions bad;
@@ -261,4 +262,41 @@ TEST_CASE("drop_outer_lips leaves to the decoder only the outer lips that copy t
     CHECK(lip_contour_counterpart(60) == 13);
     CHECK(lip_contour_counterpart(3) == 0);
     CHECK(lip_contour_counterpart(14) == 0);
+}
+
+TEST_CASE("plan_rate skips through a viseme blend and budgets against the ranges it is given",
+          "[codec][plan]") {
+    FapTrack t = speech_like(100, 5);
+    drop_mirrored(t, 0);
+    drop_outer_lips(t, 0);
+    // One transition from viseme 3 to viseme 7 over the whole track: the blend falls.
+    for (TrackFrame& f : t.frames) {
+        f.faps.set_viseme({3, 7, static_cast<int>(63 - f.number * 63 / 99), false});
+    }
+    const RatePlan plan = plan_rate(t, {});
+    REQUIRE(plan.track.frames.size() < t.frames.size() * 8 / 10);  // 100 if the blend pinned them
+    // Players rebuild the skipped blends on the line between the coded ones.
+    const FapTrack filled = fill_skipped_frames(plan.track);
+    REQUIRE(filled.frames.size() == t.frames.size());
+    for (std::size_t k = 0; k < t.frames.size(); ++k) {
+        CHECK(filled.frames[k].faps.viseme.select1 == 3);
+        CHECK(std::abs(filled.frames[k].faps.viseme.blend - t.frames[k].faps.viseme.blend) <= 1);
+    }
+
+    // The same budget as a share of ranges twice as wide as the track uses: more error allowed,
+    // fewer bits.
+    UsedRanges wide = used_ranges(t);
+    for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap) {
+        const auto i = static_cast<std::size_t>(fap);
+        wide.max[i] += wide.span(fap);
+    }
+    RatePlanOptions o;
+    o.budget_ranges = wide;
+    const RatePlan loose = plan_rate(t, o);
+    CHECK(loose.estimated_bits < plan.estimated_bits);
+    for (int fap = kFirstLowLevelFap; fap <= kNumFaps; ++fap) {
+        const auto i = static_cast<std::size_t>(fap);
+        if (!loose.planned.test(i)) continue;
+        CHECK(loose.mean_error[i] <= o.error_percent / 100.0 * wide.span(fap) + 1e-9);
+    }
 }

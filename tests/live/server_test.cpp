@@ -266,7 +266,8 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     std::filesystem::create_directories(dir);
     const std::string cmd = tool.string() + " " + kWav + " -o " + (dir / "out.ogg").string() +
                             " --fba " + (dir / "out.fba").string() +
-                            " --lookahead 0.3 --recognizer phones --quiet";  // as rooms decode
+                            " --lookahead 0.3 --recognizer phones --quiet"   // as rooms decode
+                            " --unplanned --intra-seconds 2 --fap-quant 1";  // and code
     REQUIRE(std::system(cmd.c_str()) == 0);
 
     ServerOptions o = test_options();
@@ -284,9 +285,10 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
 
     // And text: a "say" is what facecast-encode --say writes.
     const std::string text = "Hello there, how are you?";
-    const std::string say_cmd = tool.string() + " --say \"" + text + "\" --lang en -o " +
-                                (dir / "say.ogg").string() + " --fba " +
-                                (dir / "say.fba").string() + " --lookahead 0.3 --quiet";
+    const std::string say_cmd =
+        tool.string() + " --say \"" + text + "\" --lang en -o " + (dir / "say.ogg").string() +
+        " --fba " + (dir / "say.fba").string() +
+        " --lookahead 0.3 --quiet --unplanned --intra-seconds 2 --fap-quant 1";
     REQUIRE(std::system(say_cmd.c_str()) == 0);
     pub->send(wire::Say{text, "en"});
     Stream t;

@@ -78,7 +78,7 @@ case " $(used "$t/live1.ogg") " in *" 48-5"*) ok "head, lids and brows by defaul
 case " $(used "$t/still.ogg") " in *" 48"*|*" 19"*|*" 31"*) bad "--still: $(used "$t/still.ogg")" ;;
   *) ok "--still: the mouth alone ($(used "$t/still.ogg"))" ;; esac
 "$ENC" --say "Good morning." --lang en -o "$t/joy.ogg" --expression joy:0.6 --quiet \
-  && case " $(used "$t/joy.ogg") " in *" 1-"*|*" 1 2 "*) ok "--expression joy:0.6: FAP 2" ;;
+  && case " $(used "$t/joy.ogg") " in *" 2-"*|*" 2 "*) ok "--expression joy:0.6: FAP 2" ;;
        *) bad "--expression: $(used "$t/joy.ogg")" ;; esac || bad "--expression joy:0.6"
 "$ENC" --say hi -o "$t/x.ogg" --expression happy 2> "$t/err"; [ $? -eq 2 ] && grep -q "joy sadness" "$t/err" \
   && ok "bad --expression: usage naming the expressions" || bad "bad --expression: $(cat "$t/err")"

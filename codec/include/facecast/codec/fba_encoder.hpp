@@ -92,6 +92,10 @@ class FbaEncoder {
     EncodedFrame encode(const FapFrame& frame, int skip_after = 0);
     // The next frame will be an intra frame (a late joiner can start there).
     void request_intra();
+    // The limits the next intra frames' bounds are fitted to (BoundsMode::Fitted): an encoder
+    // that knows the next intra period's values (a planner) sends the smallest bounds for them,
+    // and so the smallest alphabets. Values beyond them are handled as the overflow policy says.
+    void set_limits(const FapLimitTable& limits);
 
     // Complete bytes written since the last take (a partial last byte stays behind).
     std::vector<std::uint8_t> take_bytes();
@@ -109,10 +113,16 @@ class FbaEncoder {
     std::unique_ptr<Impl> impl_;
 };
 
+// Room in fit_limits() for the closed loop's quantisation error: a step either side, unless
+// every value is already on its coding lattice (a planned track), which codes exactly.
+enum class LimitMargin { OneStep, None };
+
 // Limits that cover a whole track at this fap_quant (and these coarser steps, if any), with
-// room for the closed loop's quantisation error; Fitted bounds from these never overflow.
+// room for the closed loop's quantisation error; Fitted bounds from these never overflow. A
+// FAP that holds still then gets predictive bounds of 0, an alphabet of one symbol: no bits.
 FapLimitTable fit_limits(std::span<const FapFrame> frames, int fap_quant,
-                         const std::array<int, kNumFaps + 1>& steps = {});
+                         const std::array<int, kNumFaps + 1>& steps = {},
+                         LimitMargin margin = LimitMargin::OneStep);
 
 // Encodes a whole track into a complete stream (the fba_object start code to the end code).
 std::vector<std::uint8_t> encode_track(const FapTrack& track, const FbaEncoderOptions& options,

@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 
 #include "facecast/codec/fap_track.hpp"
 
@@ -22,6 +23,10 @@ struct RatePlanOptions {
     int max_gap = 12;             // frames skipped in a row at most (half a second at 25 fps)
     int search = 3;               // candidate values either side of each input, in steps
     int passes = 3;               // rounds of choosing frames, then values, then bit costs
+    // What error_percent is a share of, per FAP: the range the FAP's source can take (an
+    // encoder's model knows it), where present; else the range the track happens to use, which
+    // for a FAP that barely moves in a short track makes a budget finer than its coding step.
+    std::optional<UsedRanges> budget_ranges;
 };
 
 struct RatePlan {

@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/encoder/dominance.hpp"
 #include "facecast/encoder/nonverbal.hpp"
@@ -15,6 +16,17 @@
 #include "facecast/encoder/recognizer.hpp"
 
 namespace facecast::encoder {
+
+// How the face's planes are chosen.
+enum class FacePlanning {
+    // Each frame is coded as soon as the model settles it: nothing waits (live rooms).
+    EachFrame,
+    // The frames of an intra period (intra_seconds) are held until it is complete, then
+    // codec::plan_rate() picks which to code and which value each FAP sends, for the fewest bits
+    // with every FAP's mean error within error_percent of the range the model can give it
+    // (face_ranges()). Files: the face waits up to intra_seconds, which a file does not mind.
+    IntraPeriod,
+};
 
 struct FaceEncoderOptions {
     VisemeSet viseme_set = VisemeSet::Mpeg4;
@@ -25,7 +37,11 @@ struct FaceEncoderOptions {
                                   // model's targets span); 0 = plain QP x fap_quant
     bool symmetric = true;        // leave right-side FAPs to the decoder's symmetry fill
     double intra_seconds = 2.0;   // an intra frame at least this often (late joiners start there)
-    bool low_level = true;        // the jaw and lip FAPs; false = FAP 1 (visemes) alone
+    FacePlanning planning = FacePlanning::EachFrame;
+    bool low_level = true;  // the jaw and lip FAPs; false = FAP 1 (visemes) alone
+    // FAP 1 too beside the jaw and lip FAPs, for a player that shows visemes alone; facecast's
+    // players show the low-level FAPs where both are sent, so by default FAP 1 is left out.
+    bool visemes_with_low_level = false;
     // Blinks, gaze, brows, head motion and an expression beside the mouth (nonverbal.hpp);
     // not with low_level false. Driven by push_prosody() (SpeechEncoder pushes it) and time.
     NonVerbalOptions nonverbal;
@@ -39,7 +55,10 @@ struct FaceEncoderOptions {
 
 // One coded plane: the frame the model made, what it was coded as, and its bits.
 struct FacePlane {
-    codec::TrackFrame frame;    // as the dominance model made it (before coding)
+    codec::TrackFrame frame;  // as the dominance model made it (before coding)
+    // The model's frames after it that the plane's skip count passes over (players rebuild
+    // them by interpolation, codec::frames_between()); empty unless the face is planned.
+    std::vector<codec::TrackFrame> skipped;
     codec::EncodedFrame coded;  // coded.reconstructed is what a decoder shows
     codec::BitChunk bits;       // the plane's bits (the first also carries the start code)
     std::int64_t time = 0;      // the frame's time, 48 kHz clock
@@ -88,6 +107,11 @@ class FaceEncoder {
 // sample_rate), then its phones. The caller then calls face.finish().
 void push_spoken(FaceEncoder& face, std::span<const float> pcm, int sample_rate,
                  const PhoneSequence& phones);
+
+// The range the face's model can give each FAP it sends: the span of the dominance model's
+// targets (its output is a weighted mean of them, so it never leaves that span), widened by the
+// non-verbal model's motion and expression. Error budgets are shares of it.
+codec::UsedRanges face_ranges(const DominanceParams& params, const FaceEncoderOptions& options);
 
 // The FBA options FaceEncoder uses: fitted bounds from the range of the model's targets (its
 // output is a weighted mean of them, so it never leaves that range), steps for the error
