@@ -201,6 +201,15 @@ LipSplit lip_split(int fap) {
     }
 }
 
+// A corner drawn in (negative stretch, from mouthPucker) moves the corner in, not the lips out:
+// their forward push is the push FAPs' (16, 17, made of mouthPucker too). With both whole, the
+// rounded visemes pushed the lips half a mouth width out.
+Vec3 corner_drawn_in(const BlendshapeRecipe& rec, const LipSplit& ls, Vec3 d) {
+    if (ls.corner && rec.negative && direction_of(rec.fap).value_or(Vec3{})[1] == 0)
+        d[2] = std::min(d[2], 0.0f);
+    return d;
+}
+
 // Brow thirds: 0 inner, 0.5 middle, 1 outer.
 std::optional<double> brow_knot(int fap) {
     if (fap >= 31 && fap <= 36) return 0.5 * ((fap - 31) / 2);
@@ -619,7 +628,7 @@ formats::HeadAsset head_from_blendshapes(
                 const double w = t.weight * region_weight(t.region, v, rec.fap) * split;
                 if (w != 0) acc = add(acc, mul(m.targets[shape.at(std::string(t.shape))][v], w));
             }
-            f[v] = acc;
+            f[v] = corner_drawn_in(rec, ls, acc);
         }
         // Scale: one FAP unit moves the feature point by one FAPU along the FAP's direction.
         std::string point(rec.feature_point);

@@ -9,6 +9,8 @@
 //     eyelash cards (meant to be drawn with transparency) made drawn opaque.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -154,4 +156,59 @@ TEST_CASE("the ICT head's closed eyes are skin, with no dark bands", "[player][r
             if (luma(img.pixel(x, y)) < 70) ++dark;
     INFO(dark << " dark pixels around the closed eyes");
     CHECK(dark < 10);
+}
+
+namespace {
+
+// How far a viseme target brings the lips forward and the corners in, in mouth widths: the
+// outer lip mids (8.1, 8.2) forward (z), the outer corners (8.3, 8.4) toward each other.
+struct Rounding {
+    double forward = 0, narrowing = 0;
+};
+Rounding rounding(const formats::HeadAsset& head, const codec::FapFrame& frame) {
+    player::FaceRig rig(head);
+    rig.apply(frame);
+    auto fp = [&](const char* name) {
+        for (const auto& [n, v] : head.feature_points)
+            if (n == name) return v;
+        FAIL("no feature point " << name);
+        return std::uint32_t{0};
+    };
+    const auto& rest = head.mesh.positions;
+    const auto& now = rig.positions();
+    const double mw = head.distances.mouth_width;
+    Rounding r;
+    for (const char* p : {"8.1", "8.2"})
+        r.forward = std::max(r.forward, (now[fp(p)][2] - rest[fp(p)][2]) / mw);
+    const std::uint32_t l = fp("8.3"), rr = fp("8.4");
+    r.narrowing = ((rest[l][0] - rest[rr][0]) - (now[l][0] - now[rr][0])) / mw;
+    return r;
+}
+
+}  // namespace
+
+// The rounded visemes (13 O, 14 U of dominance-mpeg4.json's targets) round the lips on both
+// heads without pushing them out into a trunk: the ICT head's corner FAPs took mouthPucker whole,
+// forward push and all, on top of the push FAPs (16, 17) made of it.
+TEST_CASE("the rounded visemes round the lips without a trunk", "[player]") {
+    const std::filesystem::path dir =
+        std::filesystem::path(FACECAST_SHARED_DIR) / "assets" / "ict-facekit";
+    std::vector<std::pair<std::string, formats::HeadAsset>> heads_;
+    heads_.emplace_back("default", heads::default_head());
+    if (std::filesystem::exists(dir / "generic_neutral_mesh.obj.gz"))
+        heads_.emplace_back("ICT", heads::ict_head(dir));
+    else
+        WARN("the ICT head skipped: no ICT-FaceKit in " << dir);
+    const std::vector<codec::FapFrame> t = targets("dominance-mpeg4.json");
+    REQUIRE(t.size() == 16);  // silence, the visemes 1-14, silence
+    for (const auto& [name, head] : heads_)
+        for (const std::size_t v : {13u, 14u}) {
+            const Rounding r = rounding(head, t[v]);
+            std::printf("%s head, viseme %zu: lips %.3f MW forward, corners %.3f MW closer\n",
+                        name.c_str(), v, r.forward, r.narrowing);
+            INFO(name << " head, viseme " << v << ": lips " << r.forward << " MW forward, corners "
+                      << r.narrowing << " MW closer");
+            CHECK(r.forward < 0.2);
+            CHECK(r.narrowing > 0.1);
+        }
 }
