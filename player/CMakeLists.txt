@@ -21,6 +21,13 @@ add_library(facecast_player
 )
 add_library(facecast::player ALIAS facecast_player)
 target_include_directories(facecast_player PUBLIC include PRIVATE src)
+# The face's fragment shader is one file for the native renderer and the web viewer
+# (web/build.sh copies it): embedded here as a string, configured again when it changes.
+set(FACECAST_FACE_SHADING_FILE ${CMAKE_CURRENT_SOURCE_DIR}/src/face_shading.frag)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${FACECAST_FACE_SHADING_FILE})
+file(READ ${FACECAST_FACE_SHADING_FILE} FACECAST_FACE_SHADING)
+configure_file(src/face_shading_source.hpp.in generated/face_shading_source.hpp @ONLY)
+target_include_directories(facecast_player PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(facecast_player
   PUBLIC facecast::codec facecast::formats facecast::live
   PRIVATE OpenGL::OpenGL OpenGL::EGL glfw PkgConfig::OPUSFILE PkgConfig::ALSA PkgConfig::PLAYER_STB)

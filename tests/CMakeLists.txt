@@ -173,6 +173,13 @@ add_test(NAME facecast_web_rig_golden COMMAND node --test ${CMAKE_SOURCE_DIR}/we
 set_tests_properties(facecast_web_rig_golden PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 120
   ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${CMAKE_BINARY_DIR}/share/facecast/head.glb;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output")
 
+# The web viewer and the native player draw the same face for the same frame: the native
+# renderer's pictures of the golden frames (facecast_rig_golden --render, headless GL) against
+# headless Chromium's (real WebGL 2 on SwiftShader) with the viewer's rig and shading.
+add_test(NAME facecast_web_render_compare COMMAND node --test ${CMAKE_SOURCE_DIR}/web/test/render_compare.test.mjs)
+set_tests_properties(facecast_web_render_compare PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 180
+  ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${CMAKE_BINARY_DIR}/share/facecast/head.glb;FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output")
+
 # ESLint on the web client and its tests (web/.eslintrc.json). Debian's eslint finds its modules
 # in /usr/share/nodejs, which a node not from Debian does not search by itself.
 add_test(NAME facecast_web_eslint

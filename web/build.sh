@@ -62,6 +62,8 @@ fi
 log "assembling $OUT"
 cp "$WEB"/src/*.html "$WEB"/src/*.css "$OUT/"
 cp "$WEB"/src/js/*.js "$OUT/js/"
+# The face's fragment shader, the native renderer's own (js/face_shading.js loads it).
+cp "$ROOT/player/src/face_shading.frag" "$OUT/js/"
 # The pages are ES modules; this lets node import them too (the tests).
 printf '{ "type": "module" }\n' > "$OUT/js/package.json"
 T="$WEB/node_modules/three"

@@ -3,14 +3,18 @@
 // vertex positions and normals to a JSON file; the web client's HeadRig (web/src/js/head_rig.js)
 // must give the same vertices for the same head and frames.
 //
-//   facecast_rig_golden HEAD.glb OUT.json
+//   facecast_rig_golden HEAD.glb OUT.json [--render DIR WIDTHxHEIGHT]
 //
+// --render also draws each frame with the native renderer (headless GL, its default options)
+// into DIR/frame-K.png, K from 0 in the JSON's order: web/test/render_compare.test.mjs draws the
+// same frames in Chromium and compares the pictures.
 // The frames are defined here only: the JSON carries them to the JavaScript side.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,6 +24,8 @@
 #include "facecast/codec/fap_frame.hpp"
 #include "facecast/formats/head.hpp"
 #include "facecast/player/face_rig.hpp"
+#include "facecast/player/gl_context.hpp"
+#include "facecast/player/renderer.hpp"
 
 using namespace facecast;
 
@@ -106,8 +112,22 @@ double head_size(const std::vector<formats::Vec3>& vs) {
     return std::hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]);
 }
 
-int run(const std::string& head_path, const std::string& out_path) {
+struct RenderTo {
+    std::string dir;  // empty: no pictures
+    int width = 0, height = 0;
+};
+
+int run(const std::string& head_path, const std::string& out_path, const RenderTo& render) {
     player::FaceRig rig(formats::read_head(head_path));
+    std::unique_ptr<player::HeadlessContext> gl;
+    std::unique_ptr<player::Renderer> renderer;
+    if (!render.dir.empty()) {
+        gl = std::make_unique<player::HeadlessContext>();
+        player::RenderOptions options;
+        options.width = render.width;
+        options.height = render.height;
+        renderer = std::make_unique<player::Renderer>(*gl, rig, options);
+    }
     if (rig.positions().empty()) throw std::runtime_error(head_path + ": a head without vertices");
     nlohmann::json out = {{"head", head_path},
                           {"vertices", rig.positions().size()},
@@ -116,7 +136,14 @@ int run(const std::string& head_path, const std::string& out_path) {
     // Each frame from the one before, as a player goes: the rig's vertex cache is part of what
     // is checked.
     for (const NamedFrame& nf : frames()) {
-        rig.apply(nf.frame);
+        const player::DirtyRange moved = rig.apply(nf.frame);
+        if (renderer) {
+            renderer->update(rig, moved);
+            renderer->render();
+            player::write_png(
+                render.dir + "/frame-" + std::to_string(out["frames"].size()) + ".png",
+                renderer->read_image());
+        }
         nlohmann::json f = frame_json(nf.frame);
         f["name"] = nf.name;
         f["positions"] = flat(rig.positions());
@@ -132,12 +159,22 @@ int run(const std::string& head_path, const std::string& out_path) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc != 3) {
-        std::fprintf(stderr, "usage: facecast_rig_golden HEAD.glb OUT.json\n");
+    RenderTo render;
+    bool usage = argc != 3 && argc != 6;
+    if (argc == 6) {
+        render.dir = argv[4];
+        usage = std::string(argv[3]) != "--render" ||
+                std::sscanf(argv[5], "%dx%d", &render.width, &render.height) != 2 ||
+                render.width <= 0 || render.height <= 0 || render.width > 4096 ||
+                render.height > 4096;
+    }
+    if (usage) {
+        std::fprintf(stderr,
+                     "usage: facecast_rig_golden HEAD.glb OUT.json [--render DIR WIDTHxHEIGHT]\n");
         return 2;
     }
     try {
-        return run(argv[1], argv[2]);
+        return run(argv[1], argv[2], render);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "facecast_rig_golden: error: %s\n", e.what());
         return 1;

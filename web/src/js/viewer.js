@@ -4,6 +4,7 @@
 //
 // Page state for tests and curious users: window.facecast (see `state` below).
 import * as THREE from 'three';
+import { FOV_Y_DEGREES, applyShading, frameHead, loadShading, makeBackground } from './face_shading.js';
 import { loadHead } from './head_rig.js';
 import { FbaDecoder, loadFbaModule } from './fba_decoder.js';
 import { FaceTimeline, Playout } from './playout.js';
@@ -88,15 +89,9 @@ renderer.setPixelRatio(Math.min(2, window.devicePixelRatio || 1));
 renderer.outputColorSpace = THREE.SRGBColorSpace;
 ui.stage.appendChild(renderer.domElement);
 const scene = new THREE.Scene();
-scene.background = new THREE.Color(0x20242b);
-const camera = new THREE.PerspectiveCamera(28, 1, 0.01, 10);
-scene.add(new THREE.HemisphereLight(0xffffff, 0x404050, 1.6));
-const key = new THREE.DirectionalLight(0xffffff, 2.2);
-key.position.set(0.6, 0.8, 1.5);
-scene.add(key);
-const fill = new THREE.DirectionalLight(0xffe8d0, 0.7);
-fill.position.set(-1, 0.2, 0.8);
-scene.add(fill);
+// The native player's shading, background and framing (face_shading.js): no three.js lights.
+scene.add(makeBackground());
+const camera = new THREE.PerspectiveCamera(FOV_Y_DEGREES, 1, 0.01, 10);
 
 function resize() {
   const w = ui.stage.clientWidth || 640, h = ui.stage.clientHeight || 480;
@@ -109,29 +104,10 @@ resize();
 
 let rig = null;
 
-// The camera on the face: from the chin (feature point 2.1, when the head has it) to the top of
-// the head, with a margin; the whole head when there is no chin.
-function frameHead() {
-  const box = rig.geometry.boundingBox;
-  const center = box.getCenter(new THREE.Vector3());
-  const size = box.getSize(new THREE.Vector3());
-  let lo = box.min.y, hi = box.max.y;
-  const chin = rig.featurePoints['2.1'];
-  if (chin !== undefined && chin < rig.vertexCount) {
-    const y = rig.rest[3 * chin + 1];
-    if (y > lo && y < hi) lo = y - 0.12 * (hi - y);
-  }
-  const height = (hi - lo) * 1.08, width = size.x * 1.08;
-  const half = Math.max(height / 2, width / 2 / camera.aspect);
-  const dist = half / Math.tan((camera.fov * Math.PI) / 360);
-  const cy = (lo + hi) / 2;
-  camera.position.set(center.x, cy, box.max.z + dist);
-  camera.lookAt(center.x, cy, center.z);
-  camera.near = dist / 20;
-  camera.far = dist * 20;
-  camera.updateProjectionMatrix();
+function frameCamera() {
+  frameHead(camera, rig, camera.aspect);
 }
-window.addEventListener('resize', () => rig && frameHead());
+window.addEventListener('resize', () => rig && frameCamera());
 
 // ---------------------------------------------------------------------------------------------
 // Media
@@ -347,11 +323,12 @@ ui.audio.addEventListener('click', async () => {
 
 async function main() {
   setStatus('loading the decoder and the head…');
-  const headPromise = loadHead(headUrl, { dracoPath: 'vendor/draco/' }).then(
-    (r) => {
+  const headPromise = Promise.all([loadHead(headUrl, { dracoPath: 'vendor/draco/' }), loadShading()]).then(
+    ([r, shading]) => {
+      applyShading(r, shading);
       rig = r;
       scene.add(rig.mesh);
-      frameHead();
+      frameCamera();
       state.headLoaded = true;
       state.head = { name: r.name, vertices: r.vertexCount, parts: r.parts, fields: r.fields.length, rotations: r.rotations.length };
     },
