@@ -6,6 +6,7 @@
 #include <GL/glcorearb.h>
 #include <GLFW/glfw3.h>
 
+#include <cctype>
 #include <cstdio>
 #include <mutex>
 #include <string>
@@ -56,6 +57,14 @@ std::string GlContext::describe() const {
     const auto* r = reinterpret_cast<const char*>(get_string(GL_RENDERER));
     const auto* v = reinterpret_cast<const char*>(get_string(GL_VERSION));
     return std::string(r ? r : "?") + ", " + (v ? v : "?");
+}
+
+bool GlContext::is_software_renderer(std::string_view gl_renderer) {
+    std::string r(gl_renderer);
+    for (char& c : r) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    for (const char* name : {"llvmpipe", "softpipe", "swrast", "swiftshader"})
+        if (r.find(name) != std::string::npos) return true;
+    return false;
 }
 
 // --- EGL surfaceless

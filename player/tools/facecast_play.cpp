@@ -42,7 +42,8 @@ constexpr const char* kUsage =
     "  without --render/--frames: plays in a window (Esc quits) with the audio on ALSA\n"
     "  --size WxH      image size (default 512x512)\n"
     "  --fps N         output frame rate (default: the face stream's); in the window, at most N\n"
-    "  --samples N     multisampling (default 4 for --render/--frames, 1 in the window)\n"
+    "  --samples N     multisampling (default 4; in the window 1 on a software renderer such as\n"
+    "                  llvmpipe, where 4 would not keep up)\n"
     "  --head FILE     a head asset (.glb); default: the data folder's head.glb\n"
     "  a live room (ws:// or wss://) is reconnected whenever the connection drops:\n"
     "  --token T       the room's view token, if it has one\n"
@@ -62,7 +63,7 @@ struct Args {
     int width = 512;
     int height = 512;
     double fps = 0;   // 0: the stream's rate
-    int samples = 0;  // 0: 4 when exporting, 1 in the window (llvmpipe keeps up in real time)
+    int samples = 0;  // 0: 4, but 1 in a window drawn on the CPU (GlContext::software())
     std::string audio_codec = "aac";
     bool quiet = false;
     // Live rooms.
@@ -239,7 +240,7 @@ class Window {
         : a_(a),
           win_(a.width, a.height, "facecast-play: " + title),
           rig_(head),
-          renderer_(win_, rig_, render_options(a)) {}
+          renderer_(win_, rig_, render_options(a, win_)) {}
 
     player::WindowContext& context() { return win_; }
     const player::FaceRig& rig() const { return rig_; }
@@ -260,11 +261,11 @@ class Window {
     }
 
   private:
-    static player::RenderOptions render_options(const Args& a) {
+    static player::RenderOptions render_options(const Args& a, const player::GlContext& gl) {
         player::RenderOptions ro;
         ro.width = a.width;
         ro.height = a.height;
-        ro.samples = a.samples > 0 ? a.samples : 1;
+        ro.samples = a.samples > 0 ? a.samples : gl.software() ? 1 : 4;
         return ro;
     }
     const Args& a_;

@@ -201,3 +201,18 @@ TEST_CASE("PNG files round-trip", "[player][render]") {
     CHECK(back.rgb == img.rgb);
     CHECK_THROWS_AS(player::read_png(path.string() + ".missing"), std::runtime_error);
 }
+
+// Windows get multisampling by default unless the GL draws on the CPU (facecast-play).
+TEST_CASE("software renderers are told from GPUs", "[player][render]") {
+    using player::GlContext;
+    CHECK(GlContext::is_software_renderer("llvmpipe (LLVM 15.0.6, 256 bits), 4.5 (Core Profile)"));
+    CHECK(GlContext::is_software_renderer("SwiftShader Device (Subzero)"));
+    CHECK(GlContext::is_software_renderer("softpipe, 3.3 (Core Profile) Mesa 22.3.6"));
+    CHECK_FALSE(GlContext::is_software_renderer("NVIDIA GeForce RTX 3060/PCIe/SSE2, 4.6.0"));
+    CHECK_FALSE(GlContext::is_software_renderer("AMD Radeon RX 6600 (radeonsi, navi23, LLVM 15)"));
+    CHECK_FALSE(GlContext::is_software_renderer("Mesa Intel(R) UHD Graphics 620 (KBL GT2)"));
+    auto* ctx = context();
+    if (!ctx) return;
+    INFO(ctx->describe());
+    CHECK(ctx->software() == (ctx->describe().find("llvmpipe") != std::string::npos));
+}

@@ -5,6 +5,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 
 #include "facecast/codec/error.hpp"
@@ -28,6 +29,11 @@ class GlContext {
     // GL_RENDERER and GL_VERSION of the context, e.g. "llvmpipe (LLVM 15.0.6, 256 bits), 4.5
     // (Core Profile) Mesa 22.3.6".
     std::string describe() const;
+    // Whether the context draws on the CPU (llvmpipe, softpipe, swrast, SwiftShader), where
+    // multisampling is expensive: llvmpipe draws the ICT head at 77 fps on one core without it
+    // and at 28 with 2x or 4x (bench/RESULTS.md).
+    bool software() const { return is_software_renderer(describe()); }
+    static bool is_software_renderer(std::string_view gl_renderer);
 };
 
 // An off-screen context: EGL_PLATFORM_SURFACELESS_MESA, desktop OpenGL 3.3 core, no surface at
