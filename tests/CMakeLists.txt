@@ -180,6 +180,17 @@ add_test(NAME facecast_web_render_compare COMMAND node --test ${CMAKE_SOURCE_DIR
 set_tests_properties(facecast_web_render_compare PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 180
   ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${CMAKE_BINARY_DIR}/share/facecast/head.glb;FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output")
 
+# The same for the ICT-FaceKit head (../shared), built first: its hidden overlays and eyes.
+set(FACECAST_ICT_DIR ${FACECAST_SHARED_DIR}/assets/ict-facekit)
+if(EXISTS ${FACECAST_ICT_DIR}/generic_neutral_mesh.obj.gz)
+  set(ict_glb ${CMAKE_BINARY_DIR}/test-output/ict/ict.glb)
+  add_test(NAME facecast_web_render_compare_ict
+    COMMAND bash -c "mkdir -p \"$(dirname \"$2\")\" && \"$0\" ict \"$1\" -o \"$2\" && exec node --test \"$3\""
+            $<TARGET_FILE:facecast-head> ${FACECAST_ICT_DIR} ${ict_glb} ${CMAKE_SOURCE_DIR}/web/test/render_compare.test.mjs)
+  set_tests_properties(facecast_web_render_compare_ict PROPERTIES LABELS web FIXTURES_REQUIRED web_client TIMEOUT 180
+    ENVIRONMENT "FACECAST_RIG_GOLDEN_TOOL=$<TARGET_FILE:facecast_rig_golden>;FACECAST_HEAD=${ict_glb};FACECAST_WEB_DIR=${CMAKE_BINARY_DIR}/web;FACECAST_TEST_OUTPUT=${CMAKE_BINARY_DIR}/test-output/ict")
+endif()
+
 # ESLint on the web client and its tests (web/.eslintrc.json). Debian's eslint finds its modules
 # in /usr/share/nodejs, which a node not from Debian does not search by itself.
 add_test(NAME facecast_web_eslint

@@ -34,6 +34,7 @@ const ORIGIN = 'http://facecast.test';
 // rasterisers' samples fall differently, up to 105/255 on a few). The three.js lights and glTF
 // materials the viewer had before: mean 17.4/255, 34% far. The key light 7 degrees off on one
 // side: mean 3.0; 4% dimmer: mean 1.15. Another face (the control): mean 5.0, 5.9% far.
+// The ICT head (ctest facecast_web_render_compare_ict): mean 0.037-0.044/255, 0.03-0.04% far.
 const MEAN_TOLERANCE = 0.5;   // mean absolute difference over all pixels and channels, of 255
 const FAR_LEVEL = 24;         // a pixel is "far" if a channel differs by more than this
 const FAR_TOLERANCE = 0.004;  // the share of far pixels allowed
