@@ -13,19 +13,13 @@
 // the worker's code in a vm context of this thread instead, and serves the decoder files from
 // web/node_modules (what web/build.sh copies into build/web/vendor/draco).
 import assert from 'node:assert/strict';
-import { spawnSync } from 'node:child_process';
 import fs from 'node:fs';
 import path from 'node:path';
 import { test } from 'node:test';
 import { fileURLToPath, pathToFileURL } from 'node:url';
 import vm from 'node:vm';
+import { HEAD, ROOT, TEST_OUTPUT, runRigGolden } from './lib/rig_golden.mjs';
 
-const HERE = path.dirname(fileURLToPath(import.meta.url));
-const ROOT = path.resolve(HERE, '../..');
-const BUILD = path.join(ROOT, 'build');
-const TOOL = process.env.FACECAST_RIG_GOLDEN_TOOL || path.join(BUILD, 'bin/facecast_rig_golden');
-const HEAD = process.env.FACECAST_HEAD || path.join(BUILD, 'share/facecast/head.glb');
-const OUT_DIR = process.env.FACECAST_TEST_OUTPUT || path.join(BUILD, 'test-output');
 const DRACO_DIR = path.join(ROOT, 'web/node_modules/three/examples/jsm/libs/draco');
 
 // Both rigs keep positions in 32-bit floats; the C++ one sums in float, the JavaScript one in
@@ -77,12 +71,7 @@ function installDracoWorker() {
 }
 
 function goldenFrames() {
-  fs.mkdirSync(OUT_DIR, { recursive: true });
-  const out = path.join(OUT_DIR, 'rig_golden.json');
-  const r = spawnSync(TOOL, [HEAD, out], { encoding: 'utf8' });
-  if (r.error) throw new Error(`${TOOL}: ${r.error.message}`);
-  if (r.status !== 0) throw new Error(`${TOOL} ${HEAD} ${out}: exit ${r.status}: ${r.stderr.trim()}`);
-  return JSON.parse(fs.readFileSync(out, 'utf8'));
+  return runRigGolden(TEST_OUTPUT, 'rig_golden.json');
 }
 
 // The largest difference between two flat arrays of coordinates, and the vertex it is at.

@@ -11,20 +11,14 @@
 // FACECAST_TEST_OUTPUT (where the pictures go: render_compare/), CHROMIUM (default
 // /usr/bin/chromium).
 import assert from 'node:assert/strict';
-import { spawnSync } from 'node:child_process';
 import fs from 'node:fs';
 import path from 'node:path';
 import { after, before, test } from 'node:test';
-import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
+import { BUILD, HEAD, TEST_OUTPUT, runRigGolden } from './lib/rig_golden.mjs';
 
-const HERE = path.dirname(fileURLToPath(import.meta.url));
-const ROOT = path.resolve(HERE, '../..');
-const BUILD = path.join(ROOT, 'build');
-const TOOL = process.env.FACECAST_RIG_GOLDEN_TOOL || path.join(BUILD, 'bin/facecast_rig_golden');
-const HEAD = process.env.FACECAST_HEAD || path.join(BUILD, 'share/facecast/head.glb');
 const WEB_ROOT = process.env.FACECAST_WEB_DIR || path.join(BUILD, 'web');
-const OUT_DIR = path.join(process.env.FACECAST_TEST_OUTPUT || path.join(BUILD, 'test-output'), 'render_compare');
+const OUT_DIR = path.join(TEST_OUTPUT, 'render_compare');
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 const WIDTH = 512, HEIGHT = 512;
 const ORIGIN = 'http://facecast.test';
@@ -96,12 +90,7 @@ try {
 const TYPES = { '.js': 'text/javascript', '.json': 'application/json', '.wasm': 'application/wasm', '.png': 'image/png', '.glb': 'model/gltf-binary', '.frag': 'text/plain' };
 
 function renderNative() {
-  fs.mkdirSync(OUT_DIR, { recursive: true });
-  const json = path.join(OUT_DIR, 'frames.json');
-  const r = spawnSync(TOOL, [HEAD, json, '--render', OUT_DIR, `${WIDTH}x${HEIGHT}`], { encoding: 'utf8' });
-  if (r.error) throw new Error(`${TOOL}: ${r.error.message}`);
-  if (r.status !== 0) throw new Error(`${TOOL}: exit ${r.status}: ${r.stderr.trim()}`);
-  return JSON.parse(fs.readFileSync(json, 'utf8')).frames;
+  return runRigGolden(OUT_DIR, 'frames.json', ['--render', OUT_DIR, `${WIDTH}x${HEIGHT}`]).frames;
 }
 
 // The mean absolute difference of all channels and the share of pixels with a channel more
