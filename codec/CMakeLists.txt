@@ -3,6 +3,7 @@ add_library(facecast_codec
   src/fap.cpp
   src/fapu.cpp
   src/fap_frame.cpp
+  src/fap_interpolation.cpp
   src/fap_track.cpp
   src/rate_plan.cpp
   src/arith.cpp

@@ -26,6 +26,7 @@ facecast_test(facecast_codec_tests
   SOURCES
     codec/fap_table_test.cpp
     codec/fap_track_test.cpp
+    codec/fap_interpolation_test.cpp
     codec/rate_plan_test.cpp
     codec/arith_test.cpp
     codec/fba_roundtrip_test.cpp

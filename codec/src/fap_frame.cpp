@@ -1,5 +1,7 @@
 #include "facecast/codec/fap_frame.hpp"
 
+#include "facecast/codec/fap_interpolation.hpp"
+
 #include <stdexcept>
 #include <string>
 
@@ -104,9 +106,15 @@ int fill_absent(FapFrame& frame, int (*counterpart)(int)) {
 
 int fill_symmetric(FapFrame& frame) { return fill_absent(frame, symmetric_counterpart); }
 
-int fill_derived(FapFrame& frame) {
-    const int mirrored = fill_symmetric(frame);
-    return mirrored + fill_absent(frame, lip_contour_counterpart);
+int fill_derived(FapFrame& frame) { return fill_derived(frame, FapInterpolation{}); }
+
+int fill_derived(FapFrame& frame, const FapInterpolation& table) {
+    int filled = fill_symmetric(frame);
+    if (!table.empty()) {
+        filled += table.apply(frame);
+        filled += fill_symmetric(frame);
+    }
+    return filled + fill_absent(frame, lip_contour_counterpart);
 }
 
 std::string describe(const FapFrame& frame) {

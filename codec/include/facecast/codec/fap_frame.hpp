@@ -112,8 +112,16 @@ int fill_symmetric(FapFrame& frame);
 // What a player derives for FAPs a stream leaves out, MPEG-4's default interpolation: the
 // mirror image of each side (fill_symmetric()), then each lip contour from the other (an
 // absent outer-lip FAP takes its inner twin's value, and the other way round). Returns how
-// many FAPs it filled.
+// many FAPs it filled. The same as fill_derived(frame, FapInterpolation{}).
 int fill_derived(FapFrame& frame);
+
+class FapInterpolation;  // fap_interpolation.hpp
+
+// The same with a stream's interpolation table: the mirror images, then the table's entries
+// (FapInterpolation::apply), then the mirror images again (of what the table derived), then each
+// lip contour from the other. A FAP present in the frame is never changed. Returns how many
+// FAPs it filled.
+int fill_derived(FapFrame& frame, const FapInterpolation& table);
 
 // A frame with its number in a track. Numbers grow; a gap is frames that were skipped.
 struct TrackFrame {
