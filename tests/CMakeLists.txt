@@ -43,6 +43,7 @@ facecast_test(facecast_formats_tests
     formats/fap_file_test.cpp
     formats/fba_vectors_test.cpp
     formats/ogg_test.cpp
+    formats/ogg_interpolation_test.cpp
     formats/head_test.cpp
     formats/wire_test.cpp
     formats/fuzz_regression_test.cpp
@@ -51,10 +52,13 @@ facecast_test(facecast_formats_tests
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(TEST_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(TEST_OGG REQUIRED IMPORTED_TARGET ogg)
 # The fuzz regressions replay head and wire inputs too.
 target_compile_definitions(facecast_formats_tests PRIVATE FACECAST_FUZZ_HEAD_LOADER FACECAST_FUZZ_WIRE)
-# The container test makes real Opus packets; the audio test writes sound files.
-target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS PkgConfig::TEST_SNDFILE)
+# The container test makes real Opus packets; the audio test writes sound files; the
+# interpolation table's test writes malformed headers on real Ogg pages (libogg).
+target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS PkgConfig::TEST_SNDFILE
+  PkgConfig::TEST_OGG)
 
 facecast_test(facecast_encoder_tests
   SOURCES

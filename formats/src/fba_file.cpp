@@ -44,6 +44,12 @@ FacePlaneReader::~FacePlaneReader() = default;
 FacePlaneReader::FacePlaneReader(FacePlaneReader&&) noexcept = default;
 FacePlaneReader& FacePlaneReader::operator=(FacePlaneReader&&) noexcept = default;
 
+codec::FapInterpolation FacePlaneReader::interpolation() const {
+    if (!ogg_) return {};
+    const auto info = ogg_->fba();
+    return info ? info->interpolation : codec::FapInterpolation{};
+}
+
 bool FacePlaneReader::feed() {
     if (ogg_) {
         while (auto p = ogg_->next())

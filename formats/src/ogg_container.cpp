@@ -100,7 +100,47 @@ Bytes fba_head(const FbaStreamInfo& info, std::int64_t granule_offset) {
     h.push_back(static_cast<std::uint8_t>(info.frame_rate.sixteenths));
     h.push_back(info.frame_rate.frequency_offset ? 1 : 0);
     put_le32(h, static_cast<std::uint32_t>(granule_offset));
+    const auto entries = info.interpolation.entries();
+    if (!entries.empty()) {
+        h.push_back(static_cast<std::uint8_t>(entries.size()));
+        for (const codec::FapDerivation& e : entries) {
+            h.push_back(static_cast<std::uint8_t>(e.derived));
+            h.push_back(static_cast<std::uint8_t>(e.source));
+            put_le16(h, static_cast<unsigned>(static_cast<std::uint16_t>(e.scale_q10)));
+        }
+    }
     return h;
+}
+
+codec::FapInterpolation parse_fba_interpolation(std::span<const std::uint8_t> head,
+                                                std::uint64_t head_offset) {
+    if (head.size() <= kFbaHeadSize) return {};
+    const std::size_t count = head[kFbaHeadSize];
+    const std::uint64_t count_at = head_offset + kFbaHeadSize;
+    if (count > static_cast<std::size_t>(codec::kMaxInterpolationEntries))
+        throw FbaHeadError(count_at, "the FBA header's interpolation table claims " +
+                                         std::to_string(count) + " entries (at most " +
+                                         std::to_string(codec::kMaxInterpolationEntries) + ")");
+    const std::size_t need = kFbaHeadSize + 1 + kFbaDerivationSize * count;
+    if (head.size() < need)
+        throw FbaHeadError(count_at, "the FBA header's interpolation table of " +
+                                         std::to_string(count) + " entries needs " +
+                                         std::to_string(need) + " header bytes, it has " +
+                                         std::to_string(head.size()));
+    std::vector<codec::FapDerivation> entries(count);
+    for (std::size_t i = 0; i < count; ++i) {
+        const std::uint8_t* e = &head[kFbaHeadSize + 1 + kFbaDerivationSize * i];
+        entries[i] = {e[0], e[1], static_cast<std::int16_t>(get_le16(e + 2))};
+    }
+    for (std::size_t i = 0; i < count; ++i) {
+        try {
+            codec::FapInterpolation::validate(std::span(entries).first(i + 1));
+        } catch (const std::invalid_argument& e) {
+            throw FbaHeadError(count_at + 1 + kFbaDerivationSize * i,
+                               std::string("the FBA header's ") + e.what());
+        }
+    }
+    return codec::FapInterpolation(std::move(entries));
 }
 
 std::string str(std::int64_t v) { return std::to_string(v); }

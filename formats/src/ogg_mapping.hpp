@@ -22,7 +22,8 @@ inline constexpr std::array<std::uint8_t, 8> kOpusTagsMagic = {'O', 'p', 'u', 's
                                                                'T', 'a', 'g', 's'};
 inline constexpr std::array<std::uint8_t, 8> kFbaHeadMagic = {'F', 'B', 'A', 'H', 'e', 'a', 'd', 0};
 inline constexpr std::uint8_t kFbaVersion = 1;
-inline constexpr std::size_t kFbaHeadSize = 16;
+inline constexpr std::size_t kFbaHeadSize = 16;       // without the interpolation table
+inline constexpr std::size_t kFbaDerivationSize = 4;  // one table entry: derived, source, scale
 inline constexpr std::size_t kOpusHeadSize = 19;
 inline constexpr char kVendor[] = "facecast";
 inline constexpr int kOpusSerial = 0x4F707573;  // "Opus"; any two distinct numbers would do
@@ -56,6 +57,16 @@ Bytes make_fba_packet(const Bytes& bits, std::uint64_t bit_count, std::int64_t s
 Bytes opus_head(const OpusStreamInfo& info);
 Bytes opus_tags();
 Bytes fba_head(const FbaStreamInfo& info, std::int64_t granule_offset);
+
+// A malformed FBA header: the offset is the bad byte's in the file.
+struct FbaHeadError {
+    std::uint64_t offset;
+    std::string message;
+};
+// The interpolation table after the FBAHead's first 16 bytes (empty when the header has no
+// more). head_offset: where the header packet starts in the file. Throws FbaHeadError.
+codec::FapInterpolation parse_fba_interpolation(std::span<const std::uint8_t> head,
+                                                std::uint64_t head_offset);
 
 std::string str(std::int64_t v);
 

@@ -148,7 +148,8 @@ struct OggReader::Impl {
         opus = info;
     }
 
-    void parse_fba_head(std::span<const std::uint8_t> p) {
+    // head_offset: where the packet starts in the file (it is alone on its page).
+    void parse_fba_head(std::span<const std::uint8_t> p, std::uint64_t head_offset) {
         if (p.size() < kFbaHeadSize) fail(page_start, "FBA header is too short");
         const int version = p[8];
         if (version == 0 || version > 15)
@@ -160,6 +161,11 @@ struct OggReader::Impl {
         if (info.frame_rate.rate == 0 || info.frame_rate.sixteenths > 15 || (p[11] & 0xFE) != 0)
             fail(page_start, "bad FBA frame rate fields in the header");
         fba_offset = get_le32(&p[12]);
+        try {
+            info.interpolation = parse_fba_interpolation(p, head_offset);
+        } catch (const FbaHeadError& e) {
+            fail(e.offset, e.message);
+        }
         hz = info.frame_rate.hz();
         fba = info;
     }
@@ -183,7 +189,7 @@ struct OggReader::Impl {
             s.kind = RStream::Kind::Opus;
             opus_stream = &s;
         } else {
-            parse_fba_head(p);
+            parse_fba_head(p, page_start + static_cast<std::uint64_t>(og.header_len));
             s.kind = RStream::Kind::Fba;
             fba_stream = &s;
         }

@@ -219,6 +219,36 @@ bool allowed(std::string_view type, Sender from) {
     return false;
 }
 
+// hello's "interpolation": [[derived, source, scale_q10], ...].
+codec::FapInterpolation parse_interpolation(const json& v) {
+    const char* t = "hello";
+    if (!v.is_array()) policy("hello: \"interpolation\" must be an array");
+    if (v.size() > static_cast<std::size_t>(codec::kMaxInterpolationEntries))
+        policy("hello: \"interpolation\" has " + std::to_string(v.size()) + " entries, at most " +
+               std::to_string(codec::kMaxInterpolationEntries));
+    std::vector<codec::FapDerivation> entries;
+    for (std::size_t i = 0; i < v.size(); ++i) {
+        const json& e = v[i];
+        const std::string at = "interpolation[" + std::to_string(i) + "]";
+        if (!e.is_array() || e.size() != 3)
+            policy("hello: \"" + at + "\" must be [derived, source, scale_q10]");
+        codec::FapDerivation d;
+        d.derived = static_cast<int>(
+            get_int(e[0], t, (at + "[0]").c_str(), codec::kFirstLowLevelFap, codec::kNumFaps));
+        d.source = static_cast<int>(
+            get_int(e[1], t, (at + "[1]").c_str(), codec::kFirstLowLevelFap, codec::kNumFaps));
+        d.scale_q10 =
+            static_cast<int>(get_int(e[2], t, (at + "[2]").c_str(), -codec::kMaxInterpolationScale,
+                                     codec::kMaxInterpolationScale));
+        entries.push_back(d);
+    }
+    try {
+        return codec::FapInterpolation(std::move(entries));
+    } catch (const std::invalid_argument& e) {
+        policy(std::string("hello: \"interpolation\": ") + e.what());
+    }
+}
+
 Hello parse_hello(const json& o) {
     const char* t = "hello";
     Hello h;
@@ -266,6 +296,7 @@ Hello parse_hello(const json& o) {
         h.session = static_cast<std::uint64_t>(get_int(*f, t, "session", 0, kMaxTimestamp));
     if (const json* f = field(o, "server")) h.server = get_string(*f, t, "server", 256);
     if (const json* f = field(o, "instance")) h.instance = get_string(*f, t, "instance", 64);
+    if (const json* f = field(o, "interpolation")) h.interpolation = parse_interpolation(*f);
     return h;
 }
 
@@ -622,6 +653,12 @@ std::string encode_control(const Control& message) {
                 j["session"] = m.session;
                 j["server"] = m.server;
                 if (!m.instance.empty()) j["instance"] = m.instance;
+                if (!m.interpolation.empty()) {
+                    json table = json::array();
+                    for (const codec::FapDerivation& e : m.interpolation.entries())
+                        table.push_back({e.derived, e.source, e.scale_q10});
+                    j["interpolation"] = std::move(table);
+                }
             } else if constexpr (std::is_same_v<T, PublisherMessage>) {
                 j["type"] = "publisher";
                 j["state"] = std::string(to_string(m.state));

@@ -199,7 +199,8 @@ int cmd_decode(cli::ArgReader& reader) {
     }
     if (args.size() != 2) throw UsageError("decode needs IN.fba and OUT.fap");
     // Frame by frame, so a stream of any length decodes in bounded memory. What a player
-    // shows: left-out FAPs derived (mirrored sides, the other lip contour) and skipped frames
+    // shows: left-out FAPs derived (mirrored sides, an Ogg stream's interpolation table, the
+    // other lip contour) and skipped frames
     // interpolated; --as-coded writes the planes exactly as the stream carries them.
     formats::FapWriteOptions wo;
     wo.comment = "decoded by facecast-fba from " + args[0];
@@ -208,12 +209,13 @@ int cmd_decode(cli::ArgReader& reader) {
     std::optional<codec::TrackFrame> previous;
     with_stream_errors(args[0], [&] {
         formats::FacePlaneReader reader(args[0]);
+        const codec::FapInterpolation table = reader.interpolation();
         while (auto plane = reader.next()) {
             if (!out)
                 out.emplace(args[1], name, plane->frame_rate ? plane->frame_rate->hz() : 25.0, wo);
             codec::TrackFrame frame{plane->number, plane->faps};
             if (fill) {
-                codec::fill_derived(frame.faps);
+                codec::fill_derived(frame.faps, table);
                 if (previous)
                     for (const codec::TrackFrame& between : codec::frames_between(*previous, frame))
                         out->write(between);
@@ -278,9 +280,11 @@ int cmd_info(cli::ArgReader& reader) {
     int fap_quant = 0;
     std::int64_t frames = 0;
     std::uint64_t file_size = 0;
+    codec::FapInterpolation table;
     with_stream_errors(path, [&] {
         formats::FacePlaneReader reader(path);
         file_size = reader.file_size();
+        table = reader.interpolation();
         while (auto p = reader.next()) {
             if (planes++ == 0) fap_quant = p->fap_quant;
             used |= p->faps.mask;
@@ -303,6 +307,9 @@ int cmd_info(cli::ArgReader& reader) {
     std::printf("duration    %.3f s\n", secs);
     std::printf("fap_quant   %d\n", fap_quant);
     std::printf("FAPs used   %s (%zu)\n", fap_list(used).c_str(), used.count());
+    if (!table.empty())
+        std::printf("derived     %s (%zu, the stream's interpolation table: %s)\n",
+                    fap_list(table.derived()).c_str(), table.size(), describe(table).c_str());
     if (planes > 0)
         std::printf(
             "bits/frame  mean %.1f, min %llu, max %llu\n", static_cast<double>(total_bits) / planes,

@@ -399,3 +399,44 @@ TEST_CASE("PCM payloads: s16le exact for 16-bit sources and clamped, f32le bit f
     CHECK(wire::check_publish_audio(f32, format) == 4);
     CHECK_THROWS_AS(wire::encode_pcm(f, wire::PublishAudio::Opus), std::invalid_argument);
 }
+
+TEST_CASE("hello carries the stream's interpolation table", "[wire][interpolation]") {
+    wire::Hello h;
+    h.room = "demo";
+    h.interpolation = codec::FapInterpolation({{8, 4, 870}, {51, 4, 870}, {55, 8, -1024}});
+    const std::string text = wire::encode_control(h);
+    INFO(text);
+    CHECK(text.find(R"("interpolation":[[8,4,870],[51,4,870],[55,8,-1024]])") != std::string::npos);
+    CHECK(wire::parse_control(text, wire::Sender::Server) == wire::Control{h});
+    // Absent: the empty table, and an empty table is not sent.
+    wire::Hello without = h;
+    without.interpolation = {};
+    const std::string plain = wire::encode_control(without);
+    CHECK(plain.find("interpolation") == std::string::npos);
+    CHECK(std::get<wire::Hello>(wire::parse_control(plain, wire::Sender::Server))
+              .interpolation.empty());
+
+    const std::string base =
+        R"({"type":"hello","protocol":1,"room":"demo","fps":25,)"
+        R"("audio":{"codec":"opus","sample_rate":48000,"channels":1,"pre_skip":312},)";
+    auto reason = [&](const std::string& table) -> std::string {
+        try {
+            wire::parse_control(base + R"("interpolation":)" + table + "}", wire::Sender::Server);
+        } catch (const wire::WireError& e) {
+            CHECK(e.close_code() == wire::kClosePolicy);
+            return e.what();
+        }
+        return "";
+    };
+    CHECK(reason("[]").empty());
+    CHECK(reason("[[51,4,870]]").empty());
+    CHECK(reason("{}").find("must be an array") != std::string::npos);
+    CHECK(reason("[[51,4]]").find("interpolation[0]") != std::string::npos);
+    CHECK(reason("[[51,4,870],5]").find("interpolation[1]") != std::string::npos);
+    CHECK(reason("[[51,2,870]]").find("interpolation[0][1]") != std::string::npos);
+    CHECK(reason("[[51,4,870.5]]").find("interpolation[0][2]") != std::string::npos);
+    CHECK(reason("[[51,4,5000]]").find("interpolation[0][2]") != std::string::npos);
+    CHECK(reason("[[51,4,870],[51,5,870]]").find("entry 1") != std::string::npos);
+    CHECK(reason("[[8,4,870],[4,8,870]]").find("cycle") != std::string::npos);
+    CHECK(reason("[[51,51,870]]").find("itself") != std::string::npos);
+}

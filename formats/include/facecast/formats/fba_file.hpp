@@ -8,6 +8,7 @@
 #include <optional>
 #include <vector>
 
+#include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/formats/input_file.hpp"
@@ -35,6 +36,9 @@ class FacePlaneReader {
     // The next plane, or nothing at the end of the stream.
     std::optional<codec::FbaFrame> next();
     std::uint64_t file_size() const { return file_size_; }
+    // The FAPs the stream leaves out for players to derive: an Ogg file's FBA header table
+    // (FbaStreamInfo::interpolation); empty for a raw .fba.
+    codec::FapInterpolation interpolation() const;
 
   private:
     bool feed();  // more input into the decoder; false at the end of the file

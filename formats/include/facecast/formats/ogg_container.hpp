@@ -19,6 +19,7 @@
 #include "facecast/codec/bit_chunk.hpp"
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/error.hpp"
+#include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/codec/fba.hpp"
 
 namespace facecast::formats {
@@ -48,6 +49,9 @@ struct OpusStreamInfo {
 
 struct FbaStreamInfo {
     codec::FrameRate frame_rate{};  // the rate packet times are counted in
+    // FAPs the stream leaves out and players derive (in the FBAHead after its first 16 bytes;
+    // empty: none, and the header is the 16 bytes of before).
+    codec::FapInterpolation interpolation{};
     friend bool operator==(const FbaStreamInfo&, const FbaStreamInfo&) = default;
 };
 

@@ -21,6 +21,7 @@
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
+#include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/codec/fba.hpp"
 
 namespace facecast::formats::wire {
@@ -166,6 +167,10 @@ struct Hello {
     // Chosen afresh each time a server starts (optional): a viewer that reconnects to another
     // instance knows its session numbers start again, whatever they are.
     std::string instance;
+    // FAPs the face messages leave out and viewers derive (optional "interpolation":
+    // [[derived, source, scale_q10], ...]; absent: empty). Viewers fill with
+    // codec::fill_derived(frame, interpolation).
+    codec::FapInterpolation interpolation{};
     friend bool operator==(const Hello&, const Hello&) = default;
 };
 
