@@ -93,6 +93,7 @@ facecast_test(facecast_player_tests
     player/render_test.cpp
     player/head_look_test.cpp
     player/av_sync_test.cpp
+    player/interpolation_face_test.cpp
     player/window_context_test.cpp
   LIBS facecast::player facecast::heads)
 # The window tests, under an X server without a screen. Two `xvfb-run -a` started at once can

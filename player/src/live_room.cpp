@@ -6,6 +6,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/codec/fap_frame.hpp"
+#include "facecast/codec/fap_interpolation.hpp"
 
 namespace facecast::player {
 
@@ -161,11 +162,14 @@ void LiveRoom::adopt(LiveSource::Batch batch, Update& out) {
         known->second.room_end = std::max(known->second.room_end, span.end);
         timeline_end_ = std::max(timeline_end_, known->second.offset + span.end);
     }
+    // The FAPs the room's stream leaves out, from the hello of the connection these came on.
+    const codec::FapInterpolation none;
+    const codec::FapInterpolation& table = source_ ? source_->hello().interpolation : none;
     for (LiveFrame& f : batch.frames) {
         FaceFrame ff;
         ff.time = sessions_[f.session].offset + f.time;
         ff.faps = std::move(f.faps);
-        codec::fill_derived(ff.faps);
+        codec::fill_derived(ff.faps, table);
         out.frames.push_back(std::move(ff));
         ++stats_.frames;
     }

@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "facecast/codec/clock.hpp"
+#include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/formats/fap_file.hpp"
@@ -63,6 +64,11 @@ std::int64_t Media::duration() const {
 }
 
 std::vector<FaceFrame> face_frames(const codec::FapTrack& track) {
+    return face_frames(track, codec::FapInterpolation{});
+}
+
+std::vector<FaceFrame> face_frames(const codec::FapTrack& track,
+                                   const codec::FapInterpolation& interpolation) {
     std::vector<FaceFrame> out;
     if (track.frames.empty()) return out;
     const codec::FapTrack filled = codec::fill_skipped_frames(track);
@@ -72,7 +78,7 @@ std::vector<FaceFrame> face_frames(const codec::FapTrack& track) {
         FaceFrame ff;
         ff.time = codec::frame_time(f.number - first, track.fps);
         ff.faps = f.faps;
-        codec::fill_derived(ff.faps);
+        codec::fill_derived(ff.faps, interpolation);
         out.push_back(std::move(ff));
     }
     return out;
@@ -310,7 +316,9 @@ Media open_ogg(const std::filesystem::path& path) {
                     }
             if (!(fps > 0)) throw MediaError(name + ": the FBA stream has a frame rate of 0");
             m.fps = fps;
-            m.frames = face_frames(formats::track_from_planes(planes, fps));
+            const auto info = reader.fba();
+            m.frames = face_frames(formats::track_from_planes(planes, fps),
+                                   info ? info->interpolation : codec::FapInterpolation{});
         } else if (reader.fba()) {
             throw MediaError(name + ": the FBA stream has no data packets");
         }

@@ -15,7 +15,8 @@
 //   LiveRoom room({.source = {.url = "ws://127.0.0.1:8080/room/demo"}});  // throws LiveError
 //   for (;;) {
 //       LiveRoom::Update u = room.poll(0.05);
-//       // u.frames (fill_derived applied), u.audio (PCM pieces), u.discontinuity, u.log
+//       // u.frames (fill_derived with the hello's interpolation table applied), u.audio (PCM
+//       // pieces), u.discontinuity, u.log
 //   }
 //
 // LiveRecording turns the updates into a Media (gaps filled: the face held, the audio silent)

@@ -8,9 +8,9 @@
 // fba_object start code, RIFF), not by its name.
 //
 // Face frames come out as the stream's frame numbers say: skipped frames interpolated
-// (codec::fill_skipped_frames), left-out FAPs derived (codec::fill_derived: mirrored sides, the
-// other lip contour), frame n at codec::frame_time(n - first, fps) where `first` is the first
-// frame's number (0 for FBA).
+// (codec::fill_skipped_frames), left-out FAPs derived (codec::fill_derived: mirrored sides, an
+// Ogg stream's interpolation table, the other lip contour), frame n at
+// codec::frame_time(n - first, fps) where `first` is the first frame's number (0 for FBA).
 #pragma once
 
 #include <cstdint>
@@ -23,6 +23,7 @@
 
 #include "facecast/codec/error.hpp"
 #include "facecast/codec/fap_frame.hpp"
+#include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/player/face_rig.hpp"
 
 namespace facecast::player {
@@ -67,6 +68,10 @@ Media open_media(const std::filesystem::path& input, const MediaOptions& options
 
 // The face frames of a track (fill_skipped_frames, fill_derived, times from the first frame).
 std::vector<FaceFrame> face_frames(const codec::FapTrack& track);
+// The same, deriving left-out FAPs with the stream's interpolation table too (an Ogg file's
+// FbaStreamInfo::interpolation).
+std::vector<FaceFrame> face_frames(const codec::FapTrack& track,
+                                   const codec::FapInterpolation& interpolation);
 
 // .wav (16-bit PCM) or Ogg Opus (.opus/.ogg). Throws MediaError.
 AudioClip read_audio_file(const std::filesystem::path& path);
