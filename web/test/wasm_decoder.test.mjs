@@ -31,8 +31,9 @@ const wasm = await loadFbaModule();
 const read = (f) => new Uint8Array(fs.readFileSync(f));
 
 // Decodes a whole fba_object stream, pushed in pieces of `piece` bytes (all at once by default).
-function decodeFile(bytes, { piece = 0, fillSymmetric = false } = {}) {
+function decodeFile(bytes, { piece = 0, fillSymmetric = false, interpolation = null } = {}) {
   const d = new FbaDecoder(wasm, { expectStartCode: true, fillSymmetric });
+  if (interpolation) d.setInterpolation(interpolation);
   const frames = [];
   try {
     const step = piece || bytes.length;
@@ -199,6 +200,53 @@ test('fill_symmetric copies the left side into the absent right side', () => {
     }
     assert.equal(extra, b.symmetricFilled);
   }
+});
+
+// codec::scale_fap_value: round(v * q / 1024), halves away from zero.
+const scaled = (v, q) => Math.sign(v * q) * Math.floor((Math.abs(v * q) + 512) / 1024);
+
+test('fc_set_interpolation: the stream\'s table derives what it leaves out, in order', () => {
+  // lips_speech_q1 sends 3-18 and 51-60: eyelids 19 and 20 are derived (20 from the derived 19,
+  // before the mirror fill would copy it), 51 is sent and wins over its entry.
+  const bytes = read(path.join(VECTORS, 'lips_speech_q1', 'stream.fba'));
+  const ref = parseFap(fs.readFileSync(path.join(VECTORS, 'lips_speech_q1', 'reference.fap'), 'utf8'));
+  const plain = decodeFile(bytes, { fillSymmetric: true }).frames;
+  const table = [[19, 4, 512], [20, 19, -1024], [51, 5, 870]];
+  const { frames } = decodeFile(bytes, { fillSymmetric: true, interpolation: table });
+  assert.equal(frames.length, ref.frames.length);
+  frames.forEach((f, k) => {
+    assert.equal(plain[k].mask[19], 0, `frame ${k}: no 19 without the table`);
+    assert.equal(f.mask[19], 1, `frame ${k}: 19 derived`);
+    assert.equal(f.values[19], scaled(f.values[4], 512), `frame ${k}: 19 = 0.5 x 4`);
+    assert.equal(f.values[20], 0 - f.values[19], `frame ${k}: 20 = -19`);
+    assert.equal(f.symmetricFilled, plain[k].symmetricFilled + 2);
+    for (let n = 1; n <= 68; ++n)
+      if (n !== 19 && n !== 20) assert.equal(f.values[n], plain[k].values[n], `frame ${k} FAP ${n} as without`);
+  });
+  // An empty table is no table; as coded (no fill) the table does nothing.
+  assert.deepEqual(decodeFile(bytes, { fillSymmetric: true, interpolation: [] }).frames, plain);
+  const asCoded = decodeFile(bytes, { interpolation: table }).frames;
+  assertFramesEqual(asCoded, ref, 'lips_speech_q1 with a table, not filled');
+});
+
+test('fc_set_interpolation refuses a bad table with the entry, and the decoder stays failed', () => {
+  const bad = [
+    [[[51, 4, 870], [51, 5, 870]], /entry 1 .*derived twice/],
+    [[[8, 4, 870], [4, 8, 1024]], /entry 1 .*cycle/],
+    [[[51, 2, 870]], /entry 0 .*3\.\.68/],
+    [[[51, 4, 5000]], /scale_q10 5000/],
+  ];
+  for (const [table, why] of bad) {
+    const d = new FbaDecoder(wasm, { expectStartCode: true });
+    assert.throws(() => d.setInterpolation(table), (e) => e instanceof FbaError && why.test(e.message));
+    assert.match(d.error, why);
+    assert.throws(() => d.push(new Uint8Array([0])), FbaError, 'stays failed');
+    d.destroy();
+  }
+  const d = new FbaDecoder(wasm, { expectStartCode: true });
+  assert.throws(() => d.setInterpolation([[51, 4]]), /entry 0/);
+  assert.throws(() => d.setInterpolation({}), /must be an array/);
+  d.destroy();
 });
 
 test('corrupt streams fail with the bit offset, and the decoder stays failed', async (t) => {

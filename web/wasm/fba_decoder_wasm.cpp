@@ -25,10 +25,12 @@
 #include <new>
 #include <optional>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "facecast/codec/fap_frame.hpp"
+#include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/codec/fba.hpp"
 #include "facecast/codec/fba_decoder.hpp"
 
@@ -46,6 +48,7 @@ constexpr int kFrameInts = 24 + facecast::codec::kNumFaps + 1 + 2;
 // The handle the C API hands out.
 struct fc_decoder {
     facecast::codec::FbaDecoder dec;
+    facecast::codec::FapInterpolation interpolation;  // the stream's table (fc_set_interpolation)
     std::vector<std::uint8_t> input;
     std::int32_t frame[kFrameInts] = {};
     std::string error;
@@ -165,15 +168,39 @@ FC_EXPORT int fc_finish(fc_decoder* d) {
     });
 }
 
+// The stream's interpolation table (the live hello's "interpolation"): n entries of three
+// int32 each at triples, derived FAP, source FAP, scale_q10 (codec::FapInterpolation), which
+// fc_next's fill applies from then on; n = 0 clears it. The table is checked first: 0, or -1 with
+// fc_error() naming the bad entry (the decoder then stays failed, as after any error).
+FC_EXPORT int fc_set_interpolation(fc_decoder* d, const std::int32_t* triples, int n) {
+    if (!d) return -1;
+    return d->guard([&] {
+        if (n < 0 || n > facecast::codec::kMaxInterpolationEntries)
+            throw std::invalid_argument(
+                "interpolation table of " + std::to_string(n) + " entries (at most " +
+                std::to_string(facecast::codec::kMaxInterpolationEntries) + ")");
+        if (n > 0 && !triples) throw std::invalid_argument("interpolation table: no entries given");
+        std::vector<facecast::codec::FapDerivation> entries(static_cast<std::size_t>(n));
+        for (std::size_t i = 0; i < entries.size(); ++i) {
+            std::int32_t t[3];
+            std::memcpy(t, triples + 3 * i, sizeof t);
+            entries[i] = {t[0], t[1], t[2]};
+        }
+        d->interpolation = facecast::codec::FapInterpolation(std::move(entries));
+        return 0;
+    });
+}
+
 // Decodes the next frame into fc_frame(): 1 if there is one, 0 if more input is needed (or the
 // stream ended), -1 on error. fill: 1 derives the FAPs a stream leaves out from those present
-// (codec::fill_derived: mirror images, the other lip contour), as players do.
+// (codec::fill_derived: mirror images, the table of fc_set_interpolation, the other lip
+// contour), as players do.
 FC_EXPORT int fc_next(fc_decoder* d, int fill) {
     if (!d) return -1;
     return d->guard([&] {
         std::optional<facecast::codec::FbaFrame> f = d->dec.next();
         if (!f) return 0;
-        const int filled = fill ? facecast::codec::fill_derived(f->faps) : 0;
+        const int filled = fill ? facecast::codec::fill_derived(f->faps, d->interpolation) : 0;
         d->store(*f, filled);
         return 1;
     });
@@ -195,4 +222,6 @@ FC_EXPORT double fc_fps(fc_decoder* d) {
     return r ? r->hz() : 0.0;
 }
 
-FC_EXPORT double fc_bits_consumed(fc_decoder* d) { return d ? static_cast<double>(d->dec.bits_consumed()) : 0; }
+FC_EXPORT double fc_bits_consumed(fc_decoder* d) {
+    return d ? static_cast<double>(d->dec.bits_consumed()) : 0;
+}

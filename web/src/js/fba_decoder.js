@@ -54,6 +54,7 @@ export class FbaDecoder {
     const at = this.m._fc_input(this.ptr, Math.max(1, bytes.length));
     if (!at) throw new FbaError('out of memory');
     this.m.HEAPU8.set(bytes, at);  // HEAPU8 is re-read: memory may have grown
+    return at;
   }
 
   #check(rc) {
@@ -73,6 +74,23 @@ export class FbaDecoder {
     if (bits > bytes.length * 8) throw new FbaError(`${bits} bits in ${bytes.length} bytes`);
     this.#copyIn(bytes);
     this.#check(this.m._fc_push_plane(this.ptr, bits));
+  }
+
+  // The stream's interpolation table, as the live hello's "interpolation" gives it:
+  // [[derived, source, scale_q10], ...] (codec::FapInterpolation). next() derives the FAPs it
+  // names when it fills (fillSymmetric). [] or null clears it. Throws FbaError for a bad table
+  // (the decoder is then failed, as after any error: make a new one).
+  setInterpolation(table) {
+    const entries = table || [];
+    if (!Array.isArray(entries)) throw new FbaError('the interpolation table must be an array');
+    const flat = new Int32Array(entries.length * 3);
+    entries.forEach((e, i) => {
+      if (!Array.isArray(e) || e.length !== 3 || !e.every(Number.isInteger))
+        throw new FbaError(`interpolation table entry ${i}: expected [derived, source, scale_q10]`);
+      flat.set(e, i * 3);
+    });
+    const at = this.#copyIn(new Uint8Array(flat.buffer));
+    this.#check(this.m._fc_set_interpolation(this.ptr, at, entries.length));
   }
 
   finish() {

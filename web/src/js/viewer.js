@@ -146,9 +146,22 @@ let lastHistoryClock = -Infinity;
 const rest = new Float32Array(69);
 const shown = new Float32Array(69);
 
+// A new decoder that derives what the room's stream leaves out (the hello's "interpolation");
+// a table the decoder refuses is reported and the face shown without it.
 function resetDecoder() {
   if (decoder) decoder.destroy();
   decoder = wasm ? new FbaDecoder(wasm, { expectStartCode: false }) : null;
+  const table = state.hello && state.hello.interpolation;
+  if (decoder && table) {
+    try {
+      decoder.setInterpolation(table);
+    } catch (e) {
+      state.error = `the room's interpolation table: ${e.message || e}`;
+      console.warn('facecast:', state.error);
+      decoder.destroy();
+      decoder = new FbaDecoder(wasm, { expectStartCode: false });
+    }
+  }
   waitIntra = true;
 }
 
@@ -203,6 +216,7 @@ function onText(text) {
     case 'hello':
       state.hello = m;
       state.connected = true;
+      resetDecoder();  // with the room's interpolation table
       if (m.protocol !== PROTOCOL_VERSION) console.warn(`facecast: server speaks protocol ${m.protocol}`);
       setStatus(`connected to room ${room}` + (m.server ? ` (${m.server})` : ''));
       break;
