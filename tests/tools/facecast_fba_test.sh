@@ -122,6 +122,51 @@ for field in planes bitrate "FAPs used"; do
 done
 grep -q '^planes *250 ' "$TMP/info_fba.out" || fail "info: not 250 planes: $(grep '^planes' "$TMP/info_fba.out")"
 
+# --- an Ogg stream's interpolation table: info lists it, decode derives what it names ----------
+# container_ogg's FBA header with a table appended (formats/README.md, "FBA stream"): the
+# eyelids 19 <- 0.5 x FAP 4 and 20 <- -1 x FAP 19, which the stream does not send.
+OGG="$(dirname "$0")/../../conformance/testcases/container_ogg/stream.ogg"
+python3 - "$OGG" "$TMP/table.ogg" <<'PY' || fail "could not add a table to $OGG"
+import struct, sys
+def crc(data):
+    c = 0
+    for b in data:
+        c ^= b << 24
+        for _ in range(8):
+            c = ((c << 1) ^ 0x04C11DB7) & 0xFFFFFFFF if c & 0x80000000 else (c << 1) & 0xFFFFFFFF
+    return c
+f = bytearray(open(sys.argv[1], 'rb').read())
+at = 0
+while at < len(f):
+    n = f[at + 26]
+    lacing = f[at + 27:at + 27 + n]
+    body = at + 27 + n
+    size = body - at + sum(lacing)
+    if f[at + 5] & 2 and f[body:body + 8] == b'FBAHead\0':
+        packet = f[body:body + sum(lacing)] + bytes([2, 19, 4]) + struct.pack('<h', 512) + \
+            bytes([20, 19]) + struct.pack('<h', -1024)
+        page = f[at:at + 26] + bytes([1, len(packet)]) + packet
+        page[22:26] = b'\0\0\0\0'
+        page[22:26] = struct.pack('<I', crc(page))
+        f[at:at + size] = page
+        break
+    at += size
+else:
+    sys.exit('no FBA header page')
+open(sys.argv[2], 'wb').write(f)
+PY
+expect_ok info_table "$TOOL" info "$TMP/table.ogg"
+grep -q "^derived *19-20 (2, the stream's interpolation table: 19<-4x0.5 20<-19x-1)" \
+  "$TMP/info_table.out" || fail "info: the table is not listed: $(grep '^derived' "$TMP/info_table.out")"
+expect_ok info_no_table "$TOOL" info "$OGG"
+grep -q '^derived' "$TMP/info_no_table.out" && fail "info: a table listed for a stream without one"
+expect_ok decode_table "$TOOL" decode "$TMP/table.ogg" "$TMP/table.fap"
+expect_ok decode_no_table "$TOOL" decode "$OGG" "$TMP/no_table.fap"
+# The mask lines (68 columns, FAP n in column n): 19 and 20 present with the table only.
+masks() { grep -v '^#' "$1" | tail -n +2 | awk 'NR % 2 == 1 { print $19 $20 }' | sort -u; }
+[ "$(masks "$TMP/table.fap")" = "11" ] || fail "decode with the table: FAPs 19-20 not derived in every frame"
+[ "$(masks "$TMP/no_table.fap")" = "00" ] || fail "decode without a table: FAPs 19-20 present"
+
 expect_ok info_fap "$TOOL" info "$CASE/source.fap"
 grep -q '^FAPs used' "$TMP/info_fap.out" || fail "info on a .fap: no 'FAPs used' line"
 
