@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "dominance.hpp"
 #include "facecast/codec/fap_frame.hpp"
 #include "facecast/codec/fap_interpolation.hpp"
 
@@ -11,18 +12,7 @@ using namespace facecast::codec;
 
 namespace {
 
-// The dominance model's lips: each outer-lip FAP 0.85 of its inner twin, FAP 8 0.85 of FAP 4,
-// FAP 10 0.9 of FAP 5 (only the left side: the right comes from the mirror fill).
-FapInterpolation lip_table() {
-    return FapInterpolation({{8, 4, 870},
-                             {10, 5, 922},
-                             {51, 4, 870},
-                             {52, 5, 870},
-                             {53, 6, 870},
-                             {55, 8, 870},
-                             {57, 10, 870},
-                             {59, 12, 870}});
-}
+FapInterpolation lip_table() { return facecast::test::dominance_lip_table(); }
 
 std::string error_of(std::vector<FapDerivation> entries) {
     try {

@@ -13,10 +13,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "dominance.hpp"
 #include "face_ogg.hpp"
 #include "facecast/codec/fap_interpolation.hpp"
 #include "facecast/formats/fba_file.hpp"
@@ -28,26 +28,10 @@ using namespace facecast;
 
 namespace {
 
-// The dominance model's targets (encoder/data/dominance-mpeg4.json), one frame each.
-std::vector<codec::FapFrame> dominance_targets() {
-    std::ifstream in(std::string(FACECAST_SOURCE_DIR) + "/encoder/data/dominance-mpeg4.json");
-    REQUIRE(in);
-    const nlohmann::json j = nlohmann::json::parse(in);
-    const std::vector<int> faps = j.at("faps").get<std::vector<int>>();
-    std::vector<codec::FapFrame> out;
-    for (const auto& fn : j.at("functions")) {
-        const std::vector<double> t = fn.at("target").get<std::vector<double>>();
-        codec::FapFrame f;
-        for (std::size_t k = 0; k < faps.size(); ++k)
-            f.set(faps[k], static_cast<int>(std::lround(t[k])));
-        out.push_back(f);
-    }
-    return out;
-}
-
 // Speech-like motion: from each target to the next over 5 frames (smoothstep), twice over.
 std::vector<codec::FapFrame> dominance_track() {
-    const std::vector<codec::FapFrame> t = dominance_targets();
+    const std::vector<codec::FapFrame> t = test::dominance_targets("dominance-mpeg4.json");
+    REQUIRE(t.size() > 2);
     std::vector<codec::FapFrame> out;
     for (int round = 0; round < 2; ++round)
         for (std::size_t k = 0; k + 1 < t.size(); ++k)
@@ -61,18 +45,6 @@ std::vector<codec::FapFrame> dominance_track() {
                 out.push_back(f);
             }
     return out;
-}
-
-// The left side and the middle: the mirror fill gives 9, 11, 54, 56, 58 and 60.
-codec::FapInterpolation dominance_table() {
-    return codec::FapInterpolation({{8, 4, 870},
-                                    {10, 5, 922},
-                                    {51, 4, 870},
-                                    {52, 5, 870},
-                                    {53, 6, 870},
-                                    {55, 8, 870},
-                                    {57, 10, 870},
-                                    {59, 12, 870}});
 }
 
 struct TempDir {
@@ -130,7 +102,7 @@ Deviation compare(player::FaceRig& rig, const player::Media& a, const player::Me
 TEST_CASE("a stream with and without the interpolation table shows the same face",
           "[player][interpolation]") {
     const std::vector<codec::FapFrame> full = dominance_track();
-    const codec::FapInterpolation table = dominance_table();
+    const codec::FapInterpolation table = test::dominance_lip_table();
     // B: what the table derives (and the mirror images of that) left out.
     std::vector<codec::FapFrame> thin = full;
     for (codec::FapFrame& f : thin)
