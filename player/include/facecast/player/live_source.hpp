@@ -6,8 +6,9 @@
 //   for (;;) {
 //       src.wait(0.1);
 //       LiveSource::Batch b = src.take();
-//       // b.frames: face frames (FAPs as decoded; derive left-out FAPs with codec::fill_derived
-//       //           as for files), each at its time on the room's 48 kHz clock;
+//       // b.frames: face frames (FAPs as decoded; derive left-out FAPs with
+//       //           codec::fill_derived(faps, src.hello().interpolation) as for files), each
+//       //           at its time on the room's 48 kHz clock;
 //       // b.audio:  PCM (48 kHz mono) for [time - pcm.size(), time) of the same clock;
 //       // b.events: the publisher's sessions ("live" restarts the clock), skips, errors, the end.
 //   }
