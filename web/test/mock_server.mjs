@@ -29,7 +29,8 @@ export function startMockServer({ port = 0, webRoot, media, publishToken = 'secr
     type: 'hello', protocol: 1, room: name, fps: clip.fps,
     frame_rate: { rate: Math.round(clip.fps), sixteenths: 0, frequency_offset: false },
     audio: { codec: 'opus', sample_rate: 48000, channels: 1, pre_skip: clip.preSkip },
-    latency_ms: latencyMs, server: 'facecast mock', ...extra,
+    latency_ms: latencyMs, server: 'facecast mock',
+    ...(clip.interpolation.length ? { interpolation: clip.interpolation } : {}), ...extra,
   });
   const broadcast = (r, data) => {
     for (const v of r.viewers) if (v.readyState === 1) v.send(data);

@@ -67,6 +67,9 @@ function sliceBits(bytes, offset, count) {
   return out;
 }
 
+// codec::scale_fap_value: round(v * q / 1024), halves away from zero.
+const scaled = (v, q) => Math.sign(v * q) * Math.floor((Math.abs(v * q) + 512) / 1024);
+
 const caseDirs = (dir) =>
   fs.existsSync(dir)
     ? fs.readdirSync(dir).filter((d) => fs.existsSync(path.join(dir, d, 'case.json'))).sort().map((d) => path.join(dir, d))
@@ -159,6 +162,52 @@ test('live: the FBA packets of container_ogg, as the server would send them, dec
   assert.equal(clip.audio[1].end - clip.audio[0].end, 960);
 });
 
+// container_ogg with an interpolation table appended to its FBA header (formats/README.md),
+// on a page of its own rebuilt (the test reader does not check page checksums).
+function withTable(bytes, table) {
+  for (let at = 0; at + 27 <= bytes.length;) {
+    const n = bytes[at + 26];
+    const body = at + 27 + n;
+    const len = bytes.subarray(at + 27, body).reduce((a, b) => a + b, 0);
+    if (new TextDecoder().decode(bytes.subarray(body, body + 8)) === 'FBAHead\0') {
+      const ext = new Uint8Array(1 + 4 * table.length);
+      const view = new DataView(ext.buffer);
+      ext[0] = table.length;
+      table.forEach(([d, s, q], i) => {
+        ext[1 + 4 * i] = d;
+        ext[2 + 4 * i] = s;
+        view.setInt16(3 + 4 * i, q, true);
+      });
+      const head = bytes.subarray(at, at + 26);
+      const packet = new Uint8Array([...bytes.subarray(body, body + len), ...ext]);
+      return new Uint8Array([...head, 1, packet.length, ...packet, ...bytes.subarray(body + len)]);
+    }
+    at = body + len;
+  }
+  throw new Error('no FBA header');
+}
+
+test('live: a stream\'s table read from its FBA header and given to the decoder derives its FAPs', () => {
+  const bytes = read(path.join(CASES, 'container_ogg', 'stream.ogg'));
+  assert.deepEqual(readFacecastOgg(bytes).interpolation, [], 'no table in the header of before');
+  const table = [[19, 4, 512], [20, 19, -1024]];
+  const clip = readFacecastOgg(withTable(bytes, table));
+  assert.deepEqual(clip.interpolation, table);
+  const d = new FbaDecoder(wasm, { expectStartCode: false });
+  d.setInterpolation(clip.interpolation);
+  let n = 0;
+  for (const p of clip.face) {
+    d.pushPlane(p.plane, p.bits);
+    for (let f = d.next(); f; f = d.next(), ++n) {
+      assert.equal(f.mask[19] && f.mask[20], 1, `frame ${f.number}: 19 and 20 derived`);
+      assert.equal(f.values[19], scaled(f.values[4], 512));
+      assert.equal(f.values[20], 0 - f.values[19]);
+    }
+  }
+  d.destroy();
+  assert.equal(n, clip.face.length);
+});
+
 test('a late joiner: starting at a later intra plane of a live stream', () => {
   const dir = path.join(VECTORS, 'mask_changes_q1');
   const bytes = read(path.join(dir, 'stream.fba'));
@@ -201,9 +250,6 @@ test('fill_symmetric copies the left side into the absent right side', () => {
     assert.equal(extra, b.symmetricFilled);
   }
 });
-
-// codec::scale_fap_value: round(v * q / 1024), halves away from zero.
-const scaled = (v, q) => Math.sign(v * q) * Math.floor((Math.abs(v * q) + 512) / 1024);
 
 test('fc_set_interpolation: the stream\'s table derives what it leaves out, in order', () => {
   // lips_speech_q1 sends 3-18 and 51-60: eyelids 19 and 20 are derived (20 from the derived 19,

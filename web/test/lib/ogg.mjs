@@ -50,9 +50,22 @@ function leb128(bytes, at) {
   return [v, at];
 }
 
-// {fps, preSkip, audio: [{end, packet}], face: [{frame, time, intra, bits, plane}]}
+// The FBA header's interpolation table after its 16 bytes, as the hello's "interpolation":
+// [[derived, source, scale_q10], ...] ([] when the header has none). Not checked here: the
+// decoder's fc_set_interpolation checks it.
+export function fbaHeadInterpolation(h) {
+  if (h.length <= 16) return [];
+  const n = h[16];
+  if (h.length < 17 + 4 * n) throw new Error(`FBAHead: a table of ${n} entries in ${h.length} bytes`);
+  const view = new DataView(h.buffer, h.byteOffset);
+  const table = [];
+  for (let i = 0; i < n; ++i) table.push([h[17 + 4 * i], h[18 + 4 * i], view.getInt16(19 + 4 * i, true)]);
+  return table;
+}
+
+// {fps, preSkip, interpolation, audio: [{end, packet}], face: [{frame, time, intra, bits, plane}]}
 export function readFacecastOgg(bytes) {
-  const out = { fps: 25, preSkip: 0, audio: [], face: [] };
+  const out = { fps: 25, preSkip: 0, interpolation: [], audio: [], face: [] };
   for (const s of readOggPackets(bytes).values()) {
     const head = new TextDecoder().decode(s.packets[0].data.subarray(0, 8));
     if (head === 'OpusHead') {
@@ -66,6 +79,7 @@ export function readFacecastOgg(bytes) {
       const h = s.packets[0].data;
       const rate = h[9] + h[10] / 16;
       out.fps = h[11] & 1 ? (rate * 1000) / 1001 : rate;
+      out.interpolation = fbaHeadInterpolation(h);
       const data = s.packets.slice(1);
       let frame = 0;
       data.forEach((p, k) => {
