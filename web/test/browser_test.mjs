@@ -24,6 +24,7 @@ const OUT_DIR = path.join(BUILD, 'test-output');
 const SERVE = path.join(BUILD, 'bin', 'facecast-serve');
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 const USE_MOCK = process.argv.includes('--mock');
+const MOCK_TABLE = [[8, 4, 870], [10, 5, 922], [51, 4, 870], [52, 5, 870], [53, 6, 870], [55, 8, 870], [57, 10, 870], [59, 12, 870]];
 const KEEP = process.argv.includes('--keep');
 const DEADLINE_MS = 85_000;
 const TOKEN = 'browser-test-token';
@@ -119,7 +120,9 @@ async function startServer(port, tmp) {
     const { startMockServer } = await import('./mock_server.mjs');
     const media = path.join(tmp, 'mock.ogg');
     run(path.join(BUILD, 'bin', 'facecast-encode'), ['--say', SENTENCES.join(' '), '--lang', 'en', '-o', media]);
-    const s = await startMockServer({ port, webRoot: WEB_ROOT, media, publishToken: TOKEN });
+    // a hello with an interpolation table (the dominance model's outer lips and FAPs 8, 10),
+    // which the viewer's decoder must take
+    const s = await startMockServer({ port, webRoot: WEB_ROOT, media, publishToken: TOKEN, interpolation: MOCK_TABLE });
     cleanups.push(() => s.close());
     return s;
   }
@@ -406,6 +409,7 @@ async function main() {
   // (the mock restarts its clip whenever it hears speech, so clips overlap and blur the
   // correlation: this is judged with the real server only)
   if (!mock) checks.push(['the face follows the audio heard (A/V lag within 120 ms, r >= 0.3)', !!sync && Math.abs(sync.lagMs) <= 120 && sync.r >= 0.3]);
+  if (mock) checks.push(['the viewer\'s decoder took the hello\'s interpolation table', view.interpolation === MOCK_TABLE.length && !view.error]);
   if (mock) {
     // the mock keeps what the publisher sent: it must be the speech, at 16 kHz
     const r = mock.rooms.get(ROOM);

@@ -17,8 +17,10 @@ const MIME = {
   '.glb': 'model/gltf-binary', '.png': 'image/png', '.svg': 'image/svg+xml',
 };
 
-export function startMockServer({ port = 0, webRoot, media, publishToken = 'secret', latencyMs = 180, log = () => {} }) {
+// interpolation: the hello's table (default: the one in the media's FBA header, if any).
+export function startMockServer({ port = 0, webRoot, media, publishToken = 'secret', latencyMs = 180, interpolation = null, log = () => {} }) {
   const clip = readFacecastOgg(new Uint8Array(fs.readFileSync(media)));
+  if (interpolation) clip.interpolation = interpolation;
   const root = path.resolve(webRoot);
   const rooms = new Map();  // name -> {viewers: Set, publisher, timers: []}
   const room = (name) => {

@@ -35,6 +35,7 @@ const state = {
   mouthOpenHistory: [],    // open_jaw of the shown face, sampled 25 times a second while media play
   avTrace: { face: [], audio: [] },  // [clock, open_jaw] shown and [clock, RMS] heard, 25 a second
   decodeErrors: 0,
+  interpolation: 0,        // entries of the hello's interpolation table the decoder applies
   skipped: 0,
   headLoaded: false,
   renderFps: 0,            // frames drawn per second
@@ -152,9 +153,11 @@ function resetDecoder() {
   if (decoder) decoder.destroy();
   decoder = wasm ? new FbaDecoder(wasm, { expectStartCode: false }) : null;
   const table = state.hello && state.hello.interpolation;
+  state.interpolation = 0;
   if (decoder && table) {
     try {
       decoder.setInterpolation(table);
+      state.interpolation = table.length;
     } catch (e) {
       state.error = `the room's interpolation table: ${e.message || e}`;
       console.warn('facecast:', state.error);
