@@ -26,6 +26,7 @@ facecast_test(facecast_codec_tests
   SOURCES
     codec/fap_table_test.cpp
     codec/fap_track_test.cpp
+    codec/fap_interpolation_test.cpp
     codec/rate_plan_test.cpp
     codec/arith_test.cpp
     codec/fba_roundtrip_test.cpp
@@ -42,6 +43,7 @@ facecast_test(facecast_formats_tests
     formats/fap_file_test.cpp
     formats/fba_vectors_test.cpp
     formats/ogg_test.cpp
+    formats/ogg_interpolation_test.cpp
     formats/head_test.cpp
     formats/wire_test.cpp
     formats/fuzz_regression_test.cpp
@@ -50,10 +52,13 @@ facecast_test(facecast_formats_tests
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_OPUS REQUIRED IMPORTED_TARGET opus)
 pkg_check_modules(TEST_SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(TEST_OGG REQUIRED IMPORTED_TARGET ogg)
 # The fuzz regressions replay head and wire inputs too.
 target_compile_definitions(facecast_formats_tests PRIVATE FACECAST_FUZZ_HEAD_LOADER FACECAST_FUZZ_WIRE)
-# The container test makes real Opus packets; the audio test writes sound files.
-target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS PkgConfig::TEST_SNDFILE)
+# The container test makes real Opus packets; the audio test writes sound files; the
+# interpolation table's test writes malformed headers on real Ogg pages (libogg).
+target_link_libraries(facecast_formats_tests PRIVATE PkgConfig::TEST_OPUS PkgConfig::TEST_SNDFILE
+  PkgConfig::TEST_OGG)
 
 facecast_test(facecast_encoder_tests
   SOURCES
@@ -88,6 +93,7 @@ facecast_test(facecast_player_tests
     player/render_test.cpp
     player/head_look_test.cpp
     player/av_sync_test.cpp
+    player/interpolation_face_test.cpp
     player/window_context_test.cpp
   LIBS facecast::player facecast::heads)
 # The window tests, under an X server without a screen. Two `xvfb-run -a` started at once can

@@ -17,8 +17,10 @@ const MIME = {
   '.glb': 'model/gltf-binary', '.png': 'image/png', '.svg': 'image/svg+xml',
 };
 
-export function startMockServer({ port = 0, webRoot, media, publishToken = 'secret', latencyMs = 180, log = () => {} }) {
+// interpolation: the hello's table (default: the one in the media's FBA header, if any).
+export function startMockServer({ port = 0, webRoot, media, publishToken = 'secret', latencyMs = 180, interpolation = null, log = () => {} }) {
   const clip = readFacecastOgg(new Uint8Array(fs.readFileSync(media)));
+  if (interpolation) clip.interpolation = interpolation;
   const root = path.resolve(webRoot);
   const rooms = new Map();  // name -> {viewers: Set, publisher, timers: []}
   const room = (name) => {
@@ -29,7 +31,8 @@ export function startMockServer({ port = 0, webRoot, media, publishToken = 'secr
     type: 'hello', protocol: 1, room: name, fps: clip.fps,
     frame_rate: { rate: Math.round(clip.fps), sixteenths: 0, frequency_offset: false },
     audio: { codec: 'opus', sample_rate: 48000, channels: 1, pre_skip: clip.preSkip },
-    latency_ms: latencyMs, server: 'facecast mock', ...extra,
+    latency_ms: latencyMs, server: 'facecast mock',
+    ...(clip.interpolation.length ? { interpolation: clip.interpolation } : {}), ...extra,
   });
   const broadcast = (r, data) => {
     for (const v of r.viewers) if (v.readyState === 1) v.send(data);

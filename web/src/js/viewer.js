@@ -36,6 +36,7 @@ const state = {
   mouthOpenHistory: [],    // open_jaw of the shown face, sampled 25 times a second while media play
   avTrace: { face: [], audio: [] },  // [clock, open_jaw] shown and [clock, RMS] heard, 25 a second
   decodeErrors: 0,
+  interpolation: 0,        // entries of the hello's interpolation table the decoder applies
   skipped: 0,
   headLoaded: false,
   renderFps: 0,            // frames drawn per second
@@ -122,9 +123,24 @@ let lastHistoryClock = -Infinity;
 const rest = new Float32Array(69);
 const shown = new Float32Array(69);
 
+// A new decoder that derives what the room's stream leaves out (the hello's "interpolation");
+// a table the decoder refuses is reported and the face shown without it.
 function resetDecoder() {
   if (decoder) decoder.destroy();
   decoder = wasm ? new FbaDecoder(wasm, { expectStartCode: false }) : null;
+  const table = state.hello && state.hello.interpolation;
+  state.interpolation = 0;
+  if (decoder && table) {
+    try {
+      decoder.setInterpolation(table);
+      state.interpolation = table.length;
+    } catch (e) {
+      state.error = `the room's interpolation table: ${e.message || e}`;
+      console.warn('facecast:', state.error);
+      decoder.destroy();
+      decoder = new FbaDecoder(wasm, { expectStartCode: false });
+    }
+  }
   waitIntra = true;
 }
 
@@ -179,6 +195,7 @@ function onText(text) {
     case 'hello':
       state.hello = m;
       state.connected = true;
+      resetDecoder();  // with the room's interpolation table
       if (m.protocol !== PROTOCOL_VERSION) console.warn(`facecast: server speaks protocol ${m.protocol}`);
       setStatus(`connected to room ${room}` + (m.server ? ` (${m.server})` : ''));
       break;
