@@ -538,6 +538,7 @@ class LiveSessionFactory final : public live::SessionFactory {
         s.intra_seconds = opt_.intra_seconds;
         s.pre_skip = pre_skip_;
         s.latency_ms = live_latency_ms(opt_);
+        s.interpolation = live_face_options(opt_, "en").interpolation;  // the same in every set
         return s;
     }
     std::unique_ptr<live::RoomSession> start(const std::string& room,

@@ -132,6 +132,20 @@ codec::UsedRanges nonverbal_ranges(const ExpressionChoice& expression) {
     return r;
 }
 
+codec::FapValueTable expression_offsets(const ExpressionChoice& expression) {
+    codec::FapValueTable out{};
+    for (const ExpressionFapValue& v : expression_faps(expression.expression))
+        out[static_cast<std::size_t>(v.fap)] =
+            static_cast<int>(std::lround(v.value * expression.intensity));
+    return out;
+}
+
+double accent_brow_raise(int fap) {
+    for (std::size_t k = 0; k < kBrows.size(); ++k)
+        if (kBrows[k] == fap) return kBrowRaise[k];
+    return 0;
+}
+
 NonVerbalModel::NonVerbalModel(NonVerbalOptions options, double fps)
     : opt_(options), fps_(fps), rng_(options.seed) {
     if (!(fps > 0)) throw std::invalid_argument("NonVerbalModel: fps must be > 0");

@@ -94,6 +94,7 @@ struct FaceEncoder::Impl {
     codec::FapTrack period;
     codec::RatePlanOptions plan_options;
     std::size_t period_frames = 1;
+    codec::FapMask derived;  // left out for the players' interpolation table to derive
 
     Impl(PhoneSet ps, const FaceEncoderOptions& o, DominanceParams p)
         : phone_set(ps),
@@ -111,6 +112,7 @@ struct FaceEncoder::Impl {
         // three candidates (bench/RESULTS.md), at a quarter of the planning time.
         plan_options.passes = 1;
         plan_options.search = 2;
+        derived = derivable_faps(o.interpolation, params, o.nonverbal.expression);
         period.fps = o.model.fps;
         period_frames =
             static_cast<std::size_t>(std::max(1L, std::lround(o.intra_seconds * o.model.fps)));
@@ -164,6 +166,8 @@ struct FaceEncoder::Impl {
             // FAP 1 beside the jaw and lips says less than they do, and players show the
             // low-level FAPs where both are sent: it costs bits and shows nothing.
             if (opt.low_level && !opt.visemes_with_low_level) f.clear(1);
+            for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap)
+                if (derived.test(static_cast<std::size_t>(fap))) f.clear(fap);
             if (opt.planning == FacePlanning::EachFrame) {
                 emit(tf, f, {});
                 continue;
@@ -244,7 +248,10 @@ void FaceEncoder::push_prosody(std::span<const ProsodyFrame> frames) {
 }
 
 void FaceEncoder::set_expression(const ExpressionChoice& expression) {
-    impl_->nonverbal.set_expression(expression);
+    Impl& m = *impl_;
+    m.nonverbal.set_expression(expression);
+    // What the new expression moves on its own is sent (the next plane is then an intra one).
+    m.derived = derivable_faps(m.opt.interpolation, m.params, expression);
 }
 
 void FaceEncoder::finish() {
@@ -270,6 +277,9 @@ const std::vector<VisemeSegment>& FaceEncoder::visemes() const { return impl_->v
 const DominanceParams& FaceEncoder::params() const { return impl_->params; }
 const codec::FbaEncoderOptions& FaceEncoder::fba_options() const { return impl_->fba_opt; }
 double FaceEncoder::fps() const { return impl_->opt.model.fps; }
+const codec::FapInterpolation& FaceEncoder::interpolation() const {
+    return impl_->opt.interpolation;
+}
 
 void push_spoken(FaceEncoder& face, std::span<const float> pcm, int sample_rate,
                  const PhoneSequence& phones) {

@@ -156,7 +156,7 @@ class Outputs {
     Outputs(const Args& a, const FaceEncoder& face, int pre_skip)
         : args_(a), ogg_(std::filesystem::path(a.out)) {
         ogg_.add_opus_stream({1, pre_skip, kRate, 0});
-        ogg_.add_fba_stream({face.fba_options().frame_rate});
+        ogg_.add_fba_stream({face.fba_options().frame_rate, face.interpolation()});
         track_.fps = face.fps();
         track_.name = std::filesystem::path(a.out).stem().string();
         if (!a.fap.empty()) {
@@ -269,6 +269,8 @@ FaceEncoderOptions face_options(const Args& a) {
     // A file is read from its start (or sought to an intra plane): fewer intra planes, and each
     // intra period planned whole.
     f.planning = a.planned ? FacePlanning::IntraPeriod : FacePlanning::EachFrame;
+    // A raw .fba has no header to carry the interpolation table: send every FAP then.
+    if (!a.fba.empty()) f.interpolation = {};
     f.intra_seconds = a.intra_seconds;
     return f;
 }

@@ -160,6 +160,7 @@ wire::Hello Server::Impl::hello(const Room& r, Conn::Role role) const {
     h.latency_ms = stream.latency_ms;
     h.max_message = opt.max_message;
     h.intra_seconds = stream.intra_seconds;
+    h.interpolation = stream.interpolation;
     h.publisher = r.state;
     h.session = r.session;
     h.server = opt.version;

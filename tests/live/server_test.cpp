@@ -28,6 +28,7 @@
 #include "facecast/encoder/live_session.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/formats/fba_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
 #include "facecast/formats/wire.hpp"
 #include "facecast/live/client.hpp"
@@ -152,8 +153,7 @@ TEST_CASE("viewers of a live room get exactly what the offline encoder makes, in
 
 namespace {
 
-void compare_with_files(const Stream& s, const std::filesystem::path& ogg_path,
-                        const std::filesystem::path& fba_path) {
+void compare_with_file(const Stream& s, const std::filesystem::path& ogg_path) {
     formats::OggReader ogg(ogg_path);
     std::vector<formats::OggPacket> opus;
     while (auto p = ogg.next())
@@ -163,9 +163,9 @@ void compare_with_files(const Stream& s, const std::filesystem::path& ogg_path,
         CHECK(s.audio[k].first == opus[k].time);
         CHECK(s.audio[k].second == opus[k].data);
     }
-    std::ifstream in(fba_path, std::ios::binary);
-    const std::vector<std::uint8_t> fba((std::istreambuf_iterator<char>(in)), {});
-    const std::vector<codec::FbaFrame> frames = codec::decode_stream(fba);
+    formats::FacePlaneReader planes(ogg_path);
+    std::vector<codec::FbaFrame> frames;
+    while (auto f = planes.next()) frames.push_back(std::move(*f));
     REQUIRE(frames.size() == s.face.size());
     for (std::size_t k = 0; k < frames.size(); ++k) {
         CHECK(s.face[k].decoded == frames[k].faps);
@@ -265,7 +265,6 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
                      ("facecast_server_test_" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
     const std::string cmd = tool.string() + " " + kWav + " -o " + (dir / "out.ogg").string() +
-                            " --fba " + (dir / "out.fba").string() +
                             " --lookahead 0.3 --recognizer phones --quiet"   // as rooms decode
                             " --unplanned --intra-seconds 2 --fap-quant 1";  // and code
     REQUIRE(std::system(cmd.c_str()) == 0);
@@ -281,19 +280,18 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     publish_pcm(*pub, read_audio_file(kWav, 16000));
     Stream s;
     REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
-    compare_with_files(s, dir / "out.ogg", dir / "out.fba");
+    compare_with_file(s, dir / "out.ogg");
 
     // And text: a "say" is what facecast-encode --say writes.
     const std::string text = "Hello there, how are you?";
     const std::string say_cmd =
         tool.string() + " --say \"" + text + "\" --lang en -o " + (dir / "say.ogg").string() +
-        " --fba " + (dir / "say.fba").string() +
         " --lookahead 0.3 --quiet --unplanned --intra-seconds 2 --fap-quant 1";
     REQUIRE(std::system(say_cmd.c_str()) == 0);
     pub->send(wire::Say{text, "en"});
     Stream t;
     REQUIRE(t.until(*viewer, wire::PublisherState::Idle));
-    compare_with_files(t, dir / "say.ogg", dir / "say.fba");
+    compare_with_file(t, dir / "say.ogg");
 
     // An "expression" message: the room's next session wears it (FAP 2, and its low-level FAPs).
     // (Not compared with facecast-encode's file: espeak-ng speaks a text it has spoken before in

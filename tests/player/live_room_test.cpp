@@ -14,6 +14,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/face_interpolation.hpp"
 #include "facecast/encoder/live_session.hpp"
 #include "facecast/live/client.hpp"
 #include "facecast/player/live_room.hpp"
@@ -119,12 +120,13 @@ TEST_CASE("a live room followed by the player is what the offline encoder makes,
     const test::Offline ref = test::offline(pcm, server.options());
 
     // Face: every frame, at its time, as the offline encoder reconstructed it (with the
-    // fill the player applies).
+    // fill the player applies, by the interpolation table the room's hello carries).
     REQUIRE(f.frames.size() == ref.planes.size());
+    const codec::FapInterpolation table = encoder::face_interpolation();
     for (std::size_t k = 0; k < ref.planes.size(); ++k) {
         INFO("frame " << k);
         codec::FapFrame expected = ref.planes[k].coded.reconstructed;
-        codec::fill_derived(expected);
+        CHECK(codec::fill_derived(expected, table) > 0);
         CHECK(f.frames[k].time == ref.planes[k].time);
         CHECK(f.frames[k].faps == expected);
     }

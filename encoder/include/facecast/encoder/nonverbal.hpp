@@ -54,6 +54,13 @@ struct NonVerbalOptions {
 // for the encoder's bounds and coding steps.
 codec::UsedRanges nonverbal_ranges(const ExpressionChoice& expression);
 
+// What the expression adds to each FAP it moves (FAPU, at its intensity, rounded; 0 elsewhere).
+codec::FapValueTable expression_offsets(const ExpressionChoice& expression);
+
+// How far brow FAP 31-36 rises on a full accent (FAPU; 0 for another FAP): the brows rise
+// together, in these proportions.
+double accent_brow_raise(int fap);
+
 class NonVerbalModel {
   public:
     NonVerbalModel(NonVerbalOptions options, double fps);

@@ -11,6 +11,7 @@
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/encoder/dominance.hpp"
+#include "facecast/encoder/face_interpolation.hpp"
 #include "facecast/encoder/nonverbal.hpp"
 #include "facecast/encoder/opus_audio_encoder.hpp"
 #include "facecast/encoder/recognizer.hpp"
@@ -42,6 +43,10 @@ struct FaceEncoderOptions {
     // FAP 1 too beside the jaw and lip FAPs, for a player that shows visemes alone; facecast's
     // players show the low-level FAPs where both are sent, so by default FAP 1 is left out.
     bool visemes_with_low_level = false;
+    // The table the stream declares (face_interpolation.hpp): the FAPs it derives are left out
+    // wherever the face keeps their relation (derivable_faps()). Empty: every FAP is sent, as a
+    // stream without a header for the table (a raw .fba) needs.
+    codec::FapInterpolation interpolation = face_interpolation();
     // Blinks, gaze, brows, head motion and an expression beside the mouth (nonverbal.hpp);
     // not with low_level false. Driven by push_prosody() (SpeechEncoder pushes it) and time.
     NonVerbalOptions nonverbal;
@@ -96,6 +101,8 @@ class FaceEncoder {
     const std::vector<VisemeSegment>& visemes() const;  // every complete viseme so far
     const DominanceParams& params() const;
     const codec::FbaEncoderOptions& fba_options() const;
+    // The interpolation table the stream's header must carry (FaceEncoderOptions).
+    const codec::FapInterpolation& interpolation() const;
     double fps() const;
 
   private:

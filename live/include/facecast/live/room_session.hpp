@@ -87,6 +87,8 @@ struct StreamSettings {
     double intra_seconds = 2;
     int pre_skip = 0;    // the Opus pre-skip every session's audio has
     int latency_ms = 0;  // the delay the sessions nominally add
+    // The FAPs every session's face leaves out for players to derive (the hello carries it).
+    codec::FapInterpolation interpolation;
 };
 
 // Makes the sessions. Threads: the server calls it from its one service thread.
