@@ -76,6 +76,14 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
     return f;
 }
 
+FaceEncoderOptions file_face_options() {
+    FaceEncoderOptions f;
+    f.planning = FacePlanning::IntraPeriod;
+    f.intra_seconds = 30;
+    f.fap_quant = 2;
+    return f;
+}
+
 struct FaceEncoder::Impl {
     PhoneSet phone_set;
     FaceEncoderOptions opt;

@@ -58,10 +58,8 @@ struct Args {
     std::string mouth = "auto";  // fuse the acoustic mouth estimator with the phones
     std::optional<VisemeSet> set;
     double fps = 25, lookahead = 0.3;
-    // fap_quant 2 halves every predictive alphabet (each symbol of which the adaptive models
-    // start at a count of one); the planner still keeps each FAP's error budget with it.
-    int fap_quant = 2;
-    double intra_seconds = 30;
+    int fap_quant = file_face_options().fap_quant;
+    double intra_seconds = file_face_options().intra_seconds;
     bool planned = true;  // --unplanned: each frame coded as it settles, as live rooms do
     bool quiet = false, visemes_only = false;
     NonVerbalOptions nonverbal;  // blinks, gaze, brows, head; --still turns them off
@@ -258,7 +256,7 @@ class Progress {
 };
 
 FaceEncoderOptions face_options(const Args& a) {
-    FaceEncoderOptions f;
+    FaceEncoderOptions f = file_face_options();
     f.viseme_set = a.set.value_or(a.lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4);
     if (!a.params.empty()) f.dominance = load_dominance_params(a.params);
     f.model.fps = a.fps;
@@ -266,9 +264,7 @@ FaceEncoderOptions face_options(const Args& a) {
     f.fap_quant = a.fap_quant;
     f.low_level = !a.visemes_only;
     f.nonverbal = a.nonverbal;
-    // A file is read from its start (or sought to an intra plane): fewer intra planes, and each
-    // intra period planned whole.
-    f.planning = a.planned ? FacePlanning::IntraPeriod : FacePlanning::EachFrame;
+    if (!a.planned) f.planning = FacePlanning::EachFrame;
     // A raw .fba has no header to carry the interpolation table: send every FAP then.
     if (!a.fba.empty()) f.interpolation = {};
     f.intra_seconds = a.intra_seconds;

@@ -58,6 +58,12 @@ struct FaceEncoderOptions {
     bool settle_on_heard = false;
 };
 
+// The face of a file, as facecast-encode makes it by default: each intra period planned, an
+// intra plane every 30 s (a file is read from its start or sought to one; nobody joins late),
+// fap_quant 2 (half the predictive alphabets of fap_quant 1; the planner still keeps each FAP's
+// budget with it, bench/RESULTS.md).
+FaceEncoderOptions file_face_options();
+
 // One coded plane: the frame the model made, what it was coded as, and its bits.
 struct FacePlane {
     codec::TrackFrame frame;  // as the dominance model made it (before coding)
