@@ -360,11 +360,11 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
         choose_values(s, numbers, kept, o.search);
         learn_costs(s);
         // A budget no lattice keeps even with every frame coded (one finer than the plain
-        // step's rounding) would leave every frame kept for all FAPs: hold that FAP to a fifth
+        // step's rounding) would leave every frame kept for all FAPs: hold that FAP to 5%
         // more than what it can do then, and report it.
         if (!choose_values(s, numbers, kept, o.search)) {
             over_budget[k] = true;
-            s.budget = 1.2 * s.error;
+            s.budget = 1.05 * s.error;
             choose_values(s, numbers, kept, o.search);
         }
         best_bits += s.bits;

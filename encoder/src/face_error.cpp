@@ -64,8 +64,7 @@ FaceError face_error(const codec::FapTrack& model, const codec::FapTrack& shown,
         const auto i = static_cast<std::size_t>(f);
         if (count[i] == 0) continue;
         e.measured.set(i);
-        e.percent[i] = 100.0 * sum[i] / static_cast<double>(count[i]) /
-                       std::max(1, ranges.span(f));
+        e.percent[i] = 100.0 * sum[i] / static_cast<double>(count[i]) / std::max(1, ranges.span(f));
     }
     return e;
 }

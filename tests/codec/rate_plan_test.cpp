@@ -220,7 +220,7 @@ TEST_CASE("plan_rate codes every frame where the kind of frame changes, and reje
     }
 
     CHECK(plan.within_budget);
-    // A budget the finest step cannot keep: said so; such a FAP is held to a fifth more than
+    // A budget the finest step cannot keep: said so; such a FAP is held to 5% more than
     // its error with every frame kept, so it does not stop the others from skipping frames.
     RatePlanOptions coarse;
     coarse.fap_quant = 31;
