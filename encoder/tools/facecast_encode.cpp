@@ -37,7 +37,7 @@ constexpr const char* kUsage =
     "  facecast-encode IN.wav -o OUT.ogg [--text \"...\" | --text-file F] [--lang en|zh]\n"
     "                  [--fps N] [--fap OUT.fap] [--fba OUT.fba] [--visemes OUT.tsv]\n"
     "                  [--viseme-set mpeg4|zh] [--plot OUT.png|OUT.svg] [--fap-quant N]\n"
-    "                  [--intra-seconds S] [--unplanned] [--lookahead SECONDS]\n"
+    "                  [--kbps N] [--intra-seconds S] [--unplanned] [--lookahead SECONDS]\n"
     "                  [--params DOMINANCE.json] [--visemes-only]\n"
     "                  [--recognizer auto|words|phones] [--word-lm FILE] [--model DIR]\n"
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
@@ -60,7 +60,8 @@ struct Args {
     double fps = 25, lookahead = 0.3;
     int fap_quant = file_face_options().fap_quant;
     double intra_seconds = file_face_options().intra_seconds;
-    bool planned = true;  // --unplanned: each frame coded as it settles, as live rooms do
+    bool planned = true;         // --unplanned: each frame coded as it settles, as live rooms do
+    std::optional<double> kbps;  // --kbps: the whole file's bitrate, audio and face
     bool quiet = false, visemes_only = false;
     NonVerbalOptions nonverbal;  // blinks, gaze, brows, head; --still turns them off
 };
@@ -113,6 +114,8 @@ Args parse(int argc, char** argv) {
             a.intra_seconds = args.number(0.04, 3600);
         else if (args.is("--unplanned"))
             a.planned = false;
+        else if (args.is("--kbps"))
+            a.kbps = args.number(8, 128);
         else if (args.is("--visemes-only"))
             a.visemes_only = true;
         else if (args.is("--mouth-estimator"))
@@ -148,11 +151,21 @@ Args parse(int argc, char** argv) {
     return a;
 }
 
+// Pages of up to 2 s: a page's 27-byte header is paid half as often as at the writer's default
+// of 1 s (0.2 kbit/s less over both streams), and a reader that streams the file holds at most
+// 2 s of the other stream, which a file player does not mind.
+formats::OggWriterOptions ogg_options(const Args& a) {
+    formats::OggWriterOptions o;
+    o.max_page_duration = 2 * codec::kClockRate;
+    o.name = a.out;
+    return o;
+}
+
 // The outputs every path writes to, fed as pieces arrive.
 class Outputs {
   public:
     Outputs(const Args& a, const FaceEncoder& face, int pre_skip)
-        : args_(a), ogg_(std::filesystem::path(a.out)) {
+        : args_(a), ogg_(std::filesystem::path(a.out), ogg_options(a)) {
         ogg_.add_opus_stream({1, pre_skip, kRate, 0});
         ogg_.add_fba_stream({face.fba_options().frame_rate, face.interpolation()});
         track_.fps = face.fps();
@@ -255,6 +268,25 @@ class Progress {
     bool on_;
 };
 
+// --kbps N: what the whole file's N kbit/s leave Opus, after the container (its pages' headers
+// and lacing, and the FBA packets' headers: 0.8 kbit/s) and the face (1.2 kbit/s at its
+// default budget; below 12 kbit/s in all the face takes a budget twice as coarse, about
+// 0.8 kbit/s, and Opus keeps the rest). Without --kbps, Opus's default 16 kbit/s.
+constexpr double kContainerKbps = 0.8;
+double face_error_percent(const Args& a) {
+    const double fine = FaceEncoderOptions{}.error_percent;
+    return a.kbps && *a.kbps < 12 ? 2 * fine : fine;
+}
+OpusAudioOptions opus_options(const Args& a) {
+    OpusAudioOptions o;
+    o.input_rate = kRate;
+    if (a.kbps) {
+        const double face = face_error_percent(a) > FaceEncoderOptions{}.error_percent ? 0.8 : 1.2;
+        o.bitrate = static_cast<int>(std::lround((*a.kbps - kContainerKbps - face) * 1000));
+    }
+    return o;
+}
+
 FaceEncoderOptions face_options(const Args& a) {
     FaceEncoderOptions f = file_face_options();
     f.viseme_set = a.set.value_or(a.lang == "zh" ? VisemeSet::Mandarin : VisemeSet::Mpeg4);
@@ -268,6 +300,7 @@ FaceEncoderOptions face_options(const Args& a) {
     // A raw .fba has no header to carry the interpolation table: send every FAP then.
     if (!a.fba.empty()) f.interpolation = {};
     f.intra_seconds = a.intra_seconds;
+    f.error_percent = face_error_percent(a);
     return f;
 }
 
@@ -286,7 +319,7 @@ int encode_text(const Args& a) {
     const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRate);
 
     FaceEncoder face(PhoneSet::Espeak, face_options(a));
-    OpusAudioEncoder opus;
+    OpusAudioEncoder opus(opus_options(a));
     Outputs out(a, face, opus.pre_skip());
     push_spoken(face, pcm, kRate, syn.phones);
     face.finish();
@@ -335,7 +368,7 @@ int encode_wav(const Args& a) {
     AudioFileReader reader(a.input, kRate);
     SpeechEncoderOptions so;
     so.face = face_options(a);
-    so.opus.input_rate = kRate;
+    so.opus = opus_options(a);
     SpeechEncoder enc(make_recognizer(a), so);
     Outputs out(a, enc.face(), enc.opus_pre_skip());
     LevelMeter levels;

@@ -84,4 +84,25 @@ case " $(used "$t/still.ogg") " in *" 48"*|*" 19"*|*" 31"*) bad "--still: $(used
   && ok "bad --expression: usage naming the expressions" || bad "bad --expression: $(cat "$t/err")"
 "$ENC" --say hi --lang fr -o "$t/x.ogg" 2> /dev/null; [ $? -eq 2 ] && ok "bad --lang: usage" || bad "bad --lang"
 "$ENC" --say hi 2> /dev/null; [ $? -eq 2 ] && ok "no -o: usage" || bad "no -o"
+# The bitrate (issue 16): planned by default, the derived FAPs left to the header's table;
+# --unplanned codes every frame; --kbps N picks Opus's bitrate so that the file comes near N.
+rate() { "$FBA" info "$1" | sed -n 's/^bitrate *\([0-9.]*\) kbit.s (whole file), \([0-9.]*\) kbit.*/\1 \2/p'; }
+planes() { "$FBA" info "$1" | sed -n 's/^planes *\([0-9]*\) .*/\1/p'; }
+frames() { "$FBA" info "$1" | sed -n 's/^frames *\([0-9]*\) .*/\1/p'; }
+"$ENC" "$WAV" -o "$t/planned.ogg" --quiet && "$ENC" "$WAV" -o "$t/each.ogg" --unplanned --quiet \
+  || bad "encode planned/unplanned"
+[ "$(planes "$t/planned.ogg")" -lt "$(frames "$t/planned.ogg")" ] && [ "$(planes "$t/each.ogg")" -eq "$(frames "$t/each.ogg")" ] \
+  && ok "planned by default ($(planes "$t/planned.ogg") planes for $(frames "$t/planned.ogg") frames), --unplanned codes every frame" \
+  || bad "planes: planned $(planes "$t/planned.ogg"), unplanned $(planes "$t/each.ogg") of $(frames "$t/each.ogg")"
+"$FBA" info "$t/planned.ogg" | grep -q "^derived .*51<-4" && ok "the outer lips derived by the header's table" \
+  || bad "no interpolation table: $("$FBA" info "$t/planned.ogg" | grep derived)"
+"$ENC" "$WAV" -o "$t/fba.ogg" --fba "$t/fba.fba" --quiet && ! "$FBA" info "$t/fba.ogg" | grep -q "^derived" \
+  && ok "--fba: every FAP sent (a raw stream has no header for the table)" || bad "--fba still derives FAPs"
+for k in 8 18; do
+  "$ENC" "$WAV" -o "$t/k$k.ogg" --kbps $k --quiet || bad "--kbps $k"
+  set -- $(rate "$t/k$k.ogg")
+  awk -v r="$1" -v k=$k 'BEGIN { exit !(r > k * 0.85 && r < k * 1.05) }' \
+    && ok "--kbps $k: $1 kbit/s in all, face $2" || bad "--kbps $k: $1 kbit/s"
+done
+"$ENC" "$WAV" -o "$t/x.ogg" --kbps 4 2> /dev/null; [ $? -eq 2 ] && ok "--kbps 4: usage (8 at least)" || bad "--kbps 4"
 exit $fail
