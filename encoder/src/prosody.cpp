@@ -10,18 +10,21 @@ namespace facecast::encoder {
 namespace {
 
 // The normalised autocorrelation at every lag of [min_lag, max_lag] (0 where either part of
-// the window is silent).
+// the window is silent). The energies of the two overlapping parts are running sums of the
+// squares, from the start (the first part's) and from the end (the second's), so that a lag
+// costs one product a sample instead of three.
 std::vector<double> normalised_autocorrelation(std::span<const double> w, int min_lag,
                                                int max_lag) {
-    const int n = static_cast<int>(w.size());
+    const std::size_t n = w.size();
+    std::vector<double> head(n + 1, 0.0), tail(n + 1, 0.0);  // sums of w[<k]^2 and of w[>=k]^2
+    for (std::size_t i = 0; i < n; ++i) head[i + 1] = head[i] + w[i] * w[i];
+    for (std::size_t i = n; i-- > 0;) tail[i] = tail[i + 1] + w[i] * w[i];
     std::vector<double> out;
-    for (int lag = std::max(min_lag, 1); lag <= max_lag && lag < n; ++lag) {
-        double r = 0, a = 0, b = 0;
-        for (int i = 0; i + lag < n; ++i) {
-            r += w[static_cast<std::size_t>(i)] * w[static_cast<std::size_t>(i + lag)];
-            a += w[static_cast<std::size_t>(i)] * w[static_cast<std::size_t>(i)];
-            b += w[static_cast<std::size_t>(i + lag)] * w[static_cast<std::size_t>(i + lag)];
-        }
+    for (auto lag = static_cast<std::size_t>(std::max(min_lag, 1));
+         lag <= static_cast<std::size_t>(std::max(max_lag, 0)) && lag < n; ++lag) {
+        double r = 0;
+        for (std::size_t i = 0; i + lag < n; ++i) r += w[i] * w[i + lag];
+        const double a = head[n - lag], b = tail[lag];
         out.push_back(a > 0 && b > 0 ? r / std::sqrt(a * b) : 0.0);
     }
     return out;
