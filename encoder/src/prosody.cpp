@@ -1,6 +1,7 @@
 #include "facecast/encoder/prosody.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -11,21 +12,35 @@ namespace {
 
 // The normalised autocorrelation at every lag of [min_lag, max_lag] (0 where either part of
 // the window is silent). The energies of the two overlapping parts are running sums of the
-// squares, from the start (the first part's) and from the end (the second's), so that a lag
-// costs one product a sample instead of three.
+// squares, from the start (the first part's) and from the end (the second's); the products of
+// four lags are summed at once, each lag's in the order of the samples as if alone (the same
+// value), so that the four sums do not wait on one another.
 std::vector<double> normalised_autocorrelation(std::span<const double> w, int min_lag,
                                                int max_lag) {
     const std::size_t n = w.size();
+    std::vector<double> out;
+    const auto first = static_cast<std::size_t>(std::max(min_lag, 1));
+    if (max_lag < 1 || n < 2) return out;
+    const std::size_t last = std::min(static_cast<std::size_t>(max_lag), n - 1);  // inclusive
+    if (first > last) return out;
     std::vector<double> head(n + 1, 0.0), tail(n + 1, 0.0);  // sums of w[<k]^2 and of w[>=k]^2
     for (std::size_t i = 0; i < n; ++i) head[i + 1] = head[i] + w[i] * w[i];
     for (std::size_t i = n; i-- > 0;) tail[i] = tail[i + 1] + w[i] * w[i];
-    std::vector<double> out;
-    for (auto lag = static_cast<std::size_t>(std::max(min_lag, 1));
-         lag <= static_cast<std::size_t>(std::max(max_lag, 0)) && lag < n; ++lag) {
-        double r = 0;
-        for (std::size_t i = 0; i + lag < n; ++i) r += w[i] * w[i + lag];
-        const double a = head[n - lag], b = tail[lag];
-        out.push_back(a > 0 && b > 0 ? r / std::sqrt(a * b) : 0.0);
+    out.reserve(last - first + 1);
+    constexpr std::size_t kLags = 4;
+    for (std::size_t lag = first; lag <= last; lag += kLags) {
+        const std::size_t m = std::min(kLags, last - lag + 1);
+        std::array<double, kLags> r{};
+        const std::size_t common = n - (lag + m - 1);  // the samples every one of the m lags sums
+        for (std::size_t i = 0; i < common; ++i)
+            for (std::size_t k = 0; k < kLags; ++k)
+                if (k < m) r[k] += w[i] * w[i + lag + k];
+        for (std::size_t k = 0; k < m; ++k)
+            for (std::size_t i = common; i + lag + k < n; ++i) r[k] += w[i] * w[i + lag + k];
+        for (std::size_t k = 0; k < m; ++k) {
+            const double a = head[n - lag - k], b = tail[lag + k];
+            out.push_back(a > 0 && b > 0 ? r[k] / std::sqrt(a * b) : 0.0);
+        }
     }
     return out;
 }
