@@ -329,26 +329,7 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
 PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& options)
     : options_(options),
       vad_(options.vad_threshold_db, options.vad_min_level_dbfs, kFloorWindowFrames) {
-    if (!(options_.max_utterance_seconds >= 0.5)) {
-        throw std::invalid_argument("PocketSphinx: max_utterance_seconds must be at least 0.5");
-    }
-    if (!(options_.utterance_silence_seconds > 0)) {
-        throw std::invalid_argument("PocketSphinx: utterance_silence_seconds must be positive");
-    }
-    if (!(options_.decision_interval_seconds > 0 && options_.decision_interval_seconds <= 10)) {
-        throw std::invalid_argument(
-            "PocketSphinx: decision_interval_seconds must be positive (and at most 10)");
-    }
-    if (!std::isfinite(options_.stability_lag_seconds) ||
-        !std::isfinite(options_.vad_threshold_db) || !std::isfinite(options_.vad_min_level_dbfs)) {
-        throw std::invalid_argument("PocketSphinx: non-finite streaming option");
-    }
-    if (options_.word_max_hmms_per_frame < 100) {
-        throw std::invalid_argument("PocketSphinx: word_max_hmms_per_frame must be at least 100");
-    }
-    if (options_.align_window_words < 0) {
-        throw std::invalid_argument("PocketSphinx: align_window_words must not be negative");
-    }
+    check_options(options_);
     switch (options_.phone_set) {
         case PhoneSet::Arpabet:
             silence_ = "SIL";
@@ -401,6 +382,8 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         set_option(c, "-dict", options_.dictionary.string());
         set_option(c, "-bestpath", "yes");  // PocketSphinx's defaults, as set aside above
         set_option(c, "-maxhmmpf", std::to_string(options_.word_max_hmms_per_frame));
+        set_option(c, "-wbeam", number(options_.word_wbeam));
+        set_option(c, "-maxwpf", std::to_string(options_.word_max_words_per_frame));
         set_option(c, "-fwdflat", options_.word_second_pass ? "yes" : "no");
     } else {
         set_option(c, "-allphone", options_.phone_lm.string());

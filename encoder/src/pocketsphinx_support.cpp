@@ -132,6 +132,35 @@ void check_file(const std::filesystem::path& p, const char* what) {
         fail(std::string(what) + " " + quoted(p) + " does not exist or is empty");
 }
 
+void check_options(const PocketSphinxOptions& o) {
+    if (!(o.max_utterance_seconds >= 0.5)) {
+        throw std::invalid_argument("PocketSphinx: max_utterance_seconds must be at least 0.5");
+    }
+    if (!(o.utterance_silence_seconds > 0)) {
+        throw std::invalid_argument("PocketSphinx: utterance_silence_seconds must be positive");
+    }
+    if (!(o.decision_interval_seconds > 0 && o.decision_interval_seconds <= 10)) {
+        throw std::invalid_argument(
+            "PocketSphinx: decision_interval_seconds must be positive (and at most 10)");
+    }
+    if (!std::isfinite(o.stability_lag_seconds) || !std::isfinite(o.vad_threshold_db) ||
+        !std::isfinite(o.vad_min_level_dbfs)) {
+        throw std::invalid_argument("PocketSphinx: non-finite streaming option");
+    }
+    if (o.word_max_hmms_per_frame < 100) {
+        throw std::invalid_argument("PocketSphinx: word_max_hmms_per_frame must be at least 100");
+    }
+    if (!(o.word_wbeam > 0 && o.word_wbeam <= 1)) {
+        throw std::invalid_argument("PocketSphinx: word_wbeam must be in (0, 1]");
+    }
+    if (o.word_max_words_per_frame < 1) {
+        throw std::invalid_argument("PocketSphinx: word_max_words_per_frame must be at least 1");
+    }
+    if (o.align_window_words < 0) {
+        throw std::invalid_argument("PocketSphinx: align_window_words must not be negative");
+    }
+}
+
 std::string lower_ascii(std::string s) {
     for (char& c : s) {
         if (c >= 'A' && c <= 'Z') c = static_cast<char>(c - 'A' + 'a');

@@ -1,7 +1,7 @@
 // The PocketSphinx recognizer's helpers that need no decoder: the checks that catch a broken
-// model before PocketSphinx reads it (its loaders leak or exit() on one), the phone map, the words
-// of a transcript and rough English letter-to-sound rules, and the energy voice-activity
-// detector that cuts a stream into utterances. Private to encoder/src.
+// model before PocketSphinx reads it (its loaders leak or exit() on one) and options out of range,
+// the phone map, the words of a transcript and rough English letter-to-sound rules, and the energy
+// voice-activity detector that cuts a stream into utterances. Private to encoder/src.
 #pragma once
 
 #include <cmath>
@@ -15,6 +15,8 @@
 #include <utility>
 #include <vector>
 
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+
 namespace facecast::encoder::sphinx_support {
 
 // "'path'", for messages.
@@ -25,6 +27,8 @@ std::string quoted(const std::filesystem::path& p);
 // Throw (fail) naming the path when the model directory, or a file, is missing or broken.
 void check_model_dir(const std::filesystem::path& dir);
 void check_file(const std::filesystem::path& p, const char* what);
+// Throws std::invalid_argument naming the first option out of its range.
+void check_options(const PocketSphinxOptions& o);
 
 std::string lower_ascii(std::string s);
 std::string upper_ascii(std::string s);

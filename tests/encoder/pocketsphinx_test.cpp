@@ -549,6 +549,12 @@ TEST_CASE("pocketsphinx: a missing or broken model is an exception naming the pa
         h.word_lm = kEnglishWordLm;
         h.word_max_hmms_per_frame = 0;
         REQUIRE_THROWS_AS(make_pocketsphinx_recognizer(h), std::invalid_argument);
+        h.word_max_hmms_per_frame = 2000;
+        h.word_wbeam = 0;
+        REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(h), Contains("word_wbeam"));
+        h.word_wbeam = 1e-20;
+        h.word_max_words_per_frame = 0;
+        REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(h), Contains("word_max_words_per_frame"));
         PocketSphinxOptions e;
         e.extra_args = {{"-no-such-option", "1"}};
         REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(e), Contains("-no-such-option"));

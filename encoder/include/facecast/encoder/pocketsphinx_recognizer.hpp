@@ -143,6 +143,15 @@ struct PocketSphinxOptions {
     // time (RTF 0.316 -> 0.165 on a loaded machine), 1500 too, 1000 lost 0.9 points; 2000
     // keeps a margin. extra_args reach the word search (and not the aligner).
     int word_max_hmms_per_frame = 2000;
+    // The word search's word-exit beam (-wbeam, PocketSphinx's default 7e-29) and at most this
+    // many word exits a frame (-maxwpf, default all), for speed. Chosen on the development
+    // speakers (cards 001-005, goforward, tidigits' dhd), whose phones did not change from 7e-29
+    // to 1e-12, and on 83 s of espeak-ng English (4 voices), where 1e-24 / 1e-20 / 1e-16 changed
+    // 1.6 / 2.1 / 3.8% of the phone frames and -maxwpf 20 none: the tightest beam under 2.5%,
+    // with 20 words, costs 0.87 of the instructions. Then once on the held-out librivox reader
+    // (bench/RESULTS.md, 2026-12-22 third session).
+    double word_wbeam = 1e-20;
+    int word_max_words_per_frame = 20;
     // PocketSphinx's second, flat-lexicon pass over the first pass's words (-fwdflat), on as
     // PocketSphinx has it. Off, on the development speakers (cards, goforward, tidigits' dhd):
     // agreement 94.8% -> 94.9% in 0.8 of the CPU time; then once on the held-out librivox
