@@ -45,6 +45,7 @@
 #include "facecast/encoder/gcin_voice.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
 #include "facecast/encoder/pinyin_alignment.hpp"
+#include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 #include "stats.hpp"
 
@@ -250,6 +251,40 @@ void print_speed(const Speakers& speakers, const std::shared_ptr<const MouthMode
     std::printf("\n");
 }
 
+// facecast-encode's whole English default beyond the recognizer: SpeechEncoder (word
+// recognition, the face with its non-verbal model and prosody tracker, Opus), the speaker's
+// utterances as one stream in facecast-encode's 200 ms pieces; CPU time, the load apart.
+template <typename Speakers>
+void print_encoder_speed(const Speakers& speakers, const PocketSphinxOptions& english_search) {
+    std::printf(
+        "| path | speaker | audio (s) | load (s) | CPU time / audio |\n|---|---|---:|---:|---:|\n");
+    for (const auto& s : speakers) {
+        if (!s.english) continue;
+        const auto t0 = std::chrono::steady_clock::now();
+        SpeechEncoder enc(make_pocketsphinx_recognizer(english_search));
+        const double load = seconds_since(t0);
+        const auto piece = static_cast<std::size_t>(enc.sample_rate() / 5);
+        double audio = 0;
+        const std::clock_t cpu0 = std::clock();
+        for (const Utt& u : s.utts) {
+            for (std::size_t at = 0; at < u.audio.size(); at += piece) {
+                enc.push(std::span<const float>(u.audio).subspan(
+                    at, std::min(piece, u.audio.size() - at)));
+                (void)enc.take();
+            }
+            audio += static_cast<double>(u.audio.size()) / enc.sample_rate();
+        }
+        enc.finish();
+        (void)enc.take();
+        const double cpu = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
+        std::printf(
+            "| facecast-encode's English default (SpeechEncoder: words, face, Opus) | %s | "
+            "%.1f | %.2f | %.3f |\n",
+            s.name.c_str(), audio, load, audio > 0 ? cpu / audio : 0.0);
+    }
+    std::printf("\n");
+}
+
 int run(const Options& o) {
     const auto model = o.model.empty()
                            ? default_mouth_model()
@@ -361,6 +396,7 @@ int run(const Options& o) {
         }
     std::printf("\n");
     print_speed(speakers, model, o.words);
+    print_encoder_speed(speakers, o.words);
     return 0;
 }
 
