@@ -249,6 +249,10 @@ std::unique_ptr<PhoneRecognizer> make_pinyin_syllable_recognizer(PocketSphinxOpt
     options.dictionary = files.dictionary.path();
     options.word_lm = files.lm.path();
     options.transcript.reset();
+    // PocketSphinx's own word-exit pruning: the English word search's (PocketSphinxOptions)
+    // was chosen on English speakers only, and there is no Mandarin speaker to choose on.
+    options.word_wbeam = 7e-29;
+    options.word_max_words_per_frame = 0;
     name_phones_as_pinyin(options);
     return make_pocketsphinx_recognizer(options);
 }

@@ -383,7 +383,10 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         set_option(c, "-bestpath", "yes");  // PocketSphinx's defaults, as set aside above
         set_option(c, "-maxhmmpf", std::to_string(options_.word_max_hmms_per_frame));
         set_option(c, "-wbeam", number(options_.word_wbeam));
-        set_option(c, "-maxwpf", std::to_string(options_.word_max_words_per_frame));
+        set_option(c, "-maxwpf",
+                   options_.word_max_words_per_frame > 0
+                       ? std::to_string(options_.word_max_words_per_frame)
+                       : "-1");
         set_option(c, "-fwdflat", options_.word_second_pass ? "yes" : "no");
     } else {
         set_option(c, "-allphone", options_.phone_lm.string());

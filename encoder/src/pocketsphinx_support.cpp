@@ -153,8 +153,8 @@ void check_options(const PocketSphinxOptions& o) {
     if (!(o.word_wbeam > 0 && o.word_wbeam <= 1)) {
         throw std::invalid_argument("PocketSphinx: word_wbeam must be in (0, 1]");
     }
-    if (o.word_max_words_per_frame < 1) {
-        throw std::invalid_argument("PocketSphinx: word_max_words_per_frame must be at least 1");
+    if (o.word_max_words_per_frame < 0) {
+        throw std::invalid_argument("PocketSphinx: word_max_words_per_frame must not be negative");
     }
     if (o.align_window_words < 0) {
         throw std::invalid_argument("PocketSphinx: align_window_words must not be negative");

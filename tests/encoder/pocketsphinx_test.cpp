@@ -553,7 +553,7 @@ TEST_CASE("pocketsphinx: a missing or broken model is an exception naming the pa
         h.word_wbeam = 0;
         REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(h), Contains("word_wbeam"));
         h.word_wbeam = 1e-20;
-        h.word_max_words_per_frame = 0;
+        h.word_max_words_per_frame = -1;
         REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(h), Contains("word_max_words_per_frame"));
         PocketSphinxOptions e;
         e.extra_args = {{"-no-such-option", "1"}};

@@ -149,7 +149,8 @@ struct PocketSphinxOptions {
     // to 1e-12, and on 83 s of espeak-ng English (4 voices), where 1e-24 / 1e-20 / 1e-16 changed
     // 1.6 / 2.1 / 3.8% of the phone frames and -maxwpf 20 none: the tightest beam under 2.5%,
     // with 20 words, costs 0.87 of the instructions. Then once on the held-out librivox reader
-    // (bench/RESULTS.md, 2026-12-22 third session).
+    // (bench/RESULTS.md, 2026-12-22 third session). 0 words: no cap. Mandarin syllable
+    // recognition keeps PocketSphinx's 7e-29 and no cap (make_pinyin_syllable_recognizer).
     double word_wbeam = 1e-20;
     int word_max_words_per_frame = 20;
     // PocketSphinx's second, flat-lexicon pass over the first pass's words (-fwdflat), on as
