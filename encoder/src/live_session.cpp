@@ -54,6 +54,7 @@ FaceEncoderOptions live_face_options(const LiveSessionOptions& o, const std::str
     f.model.max_wait_seconds = o.settle_on_heard ? o.max_wait_seconds : 0;
     f.settle_on_heard = o.settle_on_heard;
     f.intra_seconds = o.intra_seconds;
+    f.fap_quant = o.fap_quant;
     return f;
 }
 

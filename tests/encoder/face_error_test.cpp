@@ -5,6 +5,7 @@
 
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/face_error.hpp"
+#include "facecast/encoder/live_session.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
 
@@ -86,13 +87,12 @@ TEST_CASE("facecast-encode's face keeps every FAP within 1% of its range on real
 
 TEST_CASE("a live room's face keeps every FAP within 1% of its range on real speech",
           "[encoder][bitrate]") {
-    FaceEncoderOptions live;  // what rooms use: each frame as it settles, an intra plane each 2 s
-    live.model.lookahead_seconds = 0.3;
-    const Encoded e = encode(live);
+    // What rooms use: each frame as it settles, the rooms' intra planes and fap_quant.
+    const Encoded e = encode(live_face_options(LiveSessionOptions{}, "en"));
     const FaceError err = error_of(e, e.table);
     INFO("worst FAP " << err.worst_fap(head_faps()) << " at " << err.worst(head_faps())
                       << "%, face " << e.face_kbps() << " kbit/s");
     CHECK(e.planes.size() == model_face(e.planes, 25).frames.size());
     CHECK(err.worst(head_faps()) < 1.0);
-    CHECK(err.worst() < 2.0);
+    CHECK(err.worst() < 4.0);  // the head's rounding at fap_quant 2
 }

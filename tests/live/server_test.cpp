@@ -153,6 +153,14 @@ TEST_CASE("viewers of a live room get exactly what the offline encoder makes, in
 
 namespace {
 
+// facecast-encode's options to code the face as a room does: each frame as it settles, a room's
+// intra planes and fap_quant.
+std::string as_a_room() {
+    const LiveSessionOptions room;
+    return " --unplanned --intra-seconds " + std::to_string(room.intra_seconds) + " --fap-quant " +
+           std::to_string(room.fap_quant);
+}
+
 void compare_with_file(const Stream& s, const std::filesystem::path& ogg_path) {
     formats::OggReader ogg(ogg_path);
     std::vector<formats::OggPacket> opus;
@@ -265,8 +273,8 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
                      ("facecast_server_test_" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
     const std::string cmd = tool.string() + " " + kWav + " -o " + (dir / "out.ogg").string() +
-                            " --lookahead 0.3 --recognizer phones --quiet"   // as rooms decode
-                            " --unplanned --intra-seconds 2 --fap-quant 1";  // and code
+                            " --lookahead 0.3 --recognizer phones --quiet"  // as rooms decode
+                            + as_a_room();                                  // and code
     REQUIRE(std::system(cmd.c_str()) == 0);
 
     ServerOptions o = test_options();
@@ -284,9 +292,9 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
 
     // And text: a "say" is what facecast-encode --say writes.
     const std::string text = "Hello there, how are you?";
-    const std::string say_cmd =
-        tool.string() + " --say \"" + text + "\" --lang en -o " + (dir / "say.ogg").string() +
-        " --lookahead 0.3 --quiet --unplanned --intra-seconds 2 --fap-quant 1";
+    const std::string say_cmd = tool.string() + " --say \"" + text + "\" --lang en -o " +
+                                (dir / "say.ogg").string() + " --lookahead 0.3 --quiet" +
+                                as_a_room();
     REQUIRE(std::system(say_cmd.c_str()) == 0);
     pub->send(wire::Say{text, "en"});
     Stream t;

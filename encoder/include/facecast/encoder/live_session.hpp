@@ -41,7 +41,12 @@ struct LiveSessionOptions {
     // heard, taking the phones as heard (DominanceOptions::max_wait_seconds); 0: it waits
     // until it is settled.
     double max_wait_seconds = 0.10;
-    double intra_seconds = 2.0;
+    // A scheduled intra plane this often; viewers that join or fall behind ask for one and get
+    // it within a quarter of a second (the room's cooldown), so the schedule is only a safety
+    // net, and each intra plane restarts the adaptive models (0.5 kbit/s of face at 2 s).
+    double intra_seconds = 10.0;
+    // fap_quant 2: half the predictive alphabets of 1, every FAP still within its budget.
+    int fap_quant = 2;
     double fps = 25;
     // The acoustic mouth estimator fused with the phones, as facecast-encode --mouth-estimator:
     // "auto" for Mandarin phonetic decoding (an English phone recognizer alone does not carry

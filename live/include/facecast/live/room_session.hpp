@@ -84,7 +84,7 @@ class RoomSession {
 // What every session of a server streams, for the hello.
 struct StreamSettings {
     double fps = 25;
-    double intra_seconds = 2;
+    double intra_seconds = 10;
     int pre_skip = 0;    // the Opus pre-skip every session's audio has
     int latency_ms = 0;  // the delay the sessions nominally add
     // The FAPs every session's face leaves out for players to derive (the hello carries it).
