@@ -46,3 +46,9 @@ add_executable(facecast-bench-nonverbal nonverbal_bench.cpp)
 target_link_libraries(facecast-bench-nonverbal PRIVATE facecast::encoder facecast::cli)
 target_compile_definitions(facecast-bench-nonverbal PRIVATE
   FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")
+
+# The bitrate users get (issue 16): face, audio and whole .ogg against the worst FAP's error.
+add_executable(facecast-bench-bitrate bitrate_bench.cpp)
+target_link_libraries(facecast-bench-bitrate PRIVATE facecast::encoder facecast::cli)
+target_compile_definitions(facecast-bench-bitrate PRIVATE
+  FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")

@@ -6,6 +6,7 @@
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
 #   bench/run.sh cluster    three nodes through Redis: one room, 300 and 1000 viewers; 3, 6, 12 rooms on one node (issue 15)
+#   bench/run.sh bitrate    face, audio and whole .ogg kbit/s against the worst FAP's error, files and a live room (issue 16)
 #   bench/run.sh hour       facecast-encode's peak memory on 25 s and on an hour of speech (~16 min)
 #   bench/run.sh soak       the live server for 30 minutes of comings and goings (issue 19)
 #   bench/run.sh fuzz       each fuzz target for 10 minutes, its corpus kept (issue 19; ~55 min)
@@ -85,6 +86,12 @@ if [ "$what" = all ] || [ "$what" = live ]; then
   "$BIN/facecast-bench-live-load" --viewers 200 --seconds 60
   echo
 fi
+if [ "$what" = all ] || [ "$what" = bitrate ]; then
+  echo "# Bitrate as users get it: face, audio and whole .ogg against the worst FAP's mean error"
+  echo
+  "$BIN/facecast-bench-bitrate" --sentences 20
+  echo
+fi
 if [ "$what" = all ] || [ "$what" = hour ]; then
   # The five librivox sentences (24.7 s), and the same looped to an hour: the peak memory of
   # facecast-encode to Ogg must not grow with the length.
@@ -157,4 +164,4 @@ if [ "$what" = fuzz ]; then
   echo
   echo "Corpus kept (minimised): $(find "$CORPUS" -type f | wc -l) inputs, $(du -sh "$CORPUS" | cut -f1)."
 fi
-case "$what" in all|fba|speech|player|live|hour|soak|fuzz) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live, hour, soak, fuzz)" >&2; exit 2 ;; esac
+case "$what" in all|fba|speech|player|live|bitrate|hour|cluster|soak|fuzz) ;; *) echo "unknown benchmark '$what' (fba, speech, player, live, bitrate, hour, cluster, soak, fuzz)" >&2; exit 2 ;; esac

@@ -1,0 +1,365 @@
+// facecast-bench-bitrate: the bitrate users get (issue 16). Each material is encoded through the
+// library as facecast-encode encodes it (SpeechEncoder fed 200 ms at a time; text spoken by
+// espeak-ng through FaceEncoder and push_spoken, as --say), written to a real Ogg file with
+// formats::OggWriter as facecast-encode's Outputs writes it, and measured: the face's kbit/s (the
+// FBA planes' bits), the audio's (the Opus packets' bytes), the whole file's (its size), planes
+// per second, and the worst FAP's mean error, % of the range the face's model can give it
+// (face_ranges()), between the model's frames and what a player shows (the coded planes, skipped
+// frames interpolated, left-out FAPs derived with the stream's table).
+//
+// Materials: the librivox reader of pocketsphinx-testdata (its recordings joined), goforward.raw
+// and numbers.raw (16 kHz s16le, beside the librivox folder), and the held-out English sentences
+// (encoder/data/mouth-test-en.txt) spoken by espeak-ng as one text.
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "facecast/cli/args.hpp"
+#include "facecast/codec/fap_track.hpp"
+#include "facecast/encoder/audio.hpp"
+#include "facecast/encoder/espeak_synth.hpp"
+#include "facecast/encoder/evaluation.hpp"
+#include "facecast/encoder/live_session.hpp"
+#include "facecast/encoder/mouth_estimator.hpp"
+#include "facecast/encoder/pipeline.hpp"
+#include "facecast/encoder/pocketsphinx_recognizer.hpp"
+#include "facecast/formats/input_file.hpp"
+#include "facecast/formats/ogg_container.hpp"
+#include "facecast/formats/wire.hpp"
+
+namespace {
+
+using namespace facecast;
+using namespace facecast::encoder;
+
+constexpr const char* kUsage =
+    "usage: facecast-bench-bitrate [--data DIR] [--librivox DIR] [--sentences N] [--quick]\n"
+    "                              [--out DIR]\n"
+    "  --librivox DIR  pocketsphinx-testdata's librivox folder; goforward.raw and numbers.raw\n"
+    "                  are read from its parent\n"
+    "  --quick         goforward.raw and 3 sentences only (a smoke run)\n"
+    "  --out DIR       keep the .ogg files there (MATERIAL-CONFIGURATION.ogg, numbered)\n";
+
+constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband (as facecast-encode)
+
+struct Material {
+    std::string name;
+    std::vector<float> pcm;               // 16 kHz mono
+    std::optional<PhoneSequence> spoken;  // text-to-speech: the phones espeak-ng spoke
+};
+
+// facecast-encode's face for an English file with none of its options given (its face_options()
+// of the default Args, which the tool keeps to itself): 25 fps, 0.3 s look-ahead, fap_quant 2,
+// each intra period of 30 s planned, FAP 1 left out, the interpolation table. The tool's
+// defaults written again: the default rows' files must stay byte-identical to facecast-encode's
+// (`cmp` against `facecast-encode IN.wav -o OUT.ogg`, bench/RESULTS.md).
+FaceEncoderOptions file_face_options() {
+    FaceEncoderOptions f;
+    f.model.fps = 25;
+    f.model.lookahead_seconds = 0.3;
+    f.fap_quant = 2;
+    f.planning = FacePlanning::IntraPeriod;
+    f.intra_seconds = 30;
+    return f;
+}
+
+enum class Kind { File, Live };
+
+struct Config {
+    const char* name;
+    Kind kind;
+    FaceEncoderOptions face;
+};
+
+std::vector<Config> configs() {
+    FaceEncoderOptions before = file_face_options();
+    before.planning = FacePlanning::EachFrame;
+    before.intra_seconds = 2;
+    before.fap_quant = 1;
+    before.visemes_with_low_level = true;
+    before.interpolation = {};
+    FaceEncoderOptions no_table = file_face_options();
+    no_table.interpolation = {};
+    FaceEncoderOptions visemes = file_face_options();
+    visemes.low_level = false;
+    return {{"default (facecast-encode)", Kind::File, file_face_options()},
+            {"before (2026-12-21 default)", Kind::File, before},
+            {"planned, no table", Kind::File, no_table},
+            {"visemes only", Kind::File, visemes},
+            {"live room", Kind::Live, live_face_options(LiveSessionOptions{}, "en")}};
+}
+
+// facecast-encode's recognizer for English without a transcript (its make_recognizer(), which
+// the tool keeps to itself): PocketSphinx word recognition, its words' phones aligned, fused with
+// the mouth estimator in the pauses where wants_mouth_estimator() asks for it.
+std::unique_ptr<PhoneRecognizer> file_recognizer() {
+    PocketSphinxOptions ps;
+    ps.word_lm = kEnglishWordLm;
+    std::unique_ptr<PhoneRecognizer> r = make_pocketsphinx_recognizer(ps);
+    if (!wants_mouth_estimator("auto", "en", false)) return r;
+    return make_mouth_fused_recognizer(std::move(r), nullptr, MouthFusion::Gaps);
+}
+
+// What one encoding made, in the order it made it.
+struct Encoded {
+    std::vector<OpusPacket> audio;
+    std::vector<FacePlane> face;
+    std::vector<std::uint8_t> face_end;
+    int pre_skip = 0;
+    formats::FbaStreamInfo fba;
+    double fps = 25;
+    codec::UsedRanges ranges;  // face_ranges() of the encoder's parameters and options
+};
+
+Encoded take_face(FaceEncoder& face, const FaceEncoderOptions& options) {
+    Encoded e;
+    e.fba = {face.fba_options().frame_rate, face.interpolation()};
+    e.fps = face.fps();
+    e.ranges = face_ranges(face.params(), options);
+    return e;
+}
+
+Encoded encode(const Material& m, const Config& c) {
+    if (m.spoken) {  // facecast-encode --say (a room's "say" is the same with its options)
+        FaceEncoder face(PhoneSet::Espeak, c.face);
+        OpusAudioEncoder opus;
+        push_spoken(face, m.pcm, kRate, *m.spoken);
+        face.finish();
+        Encoded e = take_face(face, c.face);
+        e.pre_skip = opus.pre_skip();
+        e.audio = opus.push(m.pcm);
+        for (OpusPacket& p : opus.finish()) e.audio.push_back(std::move(p));
+        e.face = face.take();
+        e.face_end = face.take_end();
+        return e;
+    }
+    const LiveSessionOptions live;
+    SpeechEncoderOptions so;
+    so.face = c.face;
+    so.opus.input_rate = kRate;
+    if (c.kind == Kind::Live) so = live_speech_options(live, "en");
+    SpeechEncoder enc(
+        c.kind == Kind::Live ? make_live_recognizer(live, std::nullopt, "en") : file_recognizer(),
+        so);
+    SpeechEncoder::Output o = encode_recording(enc, m.pcm);
+    Encoded e = take_face(enc.face(), so.face);
+    e.pre_skip = enc.opus_pre_skip();
+    e.audio = std::move(o.audio);
+    e.face = std::move(o.face);
+    e.face_end = enc.take_face_end();
+    return e;
+}
+
+// The Ogg file facecast-encode's Outputs writes, packets of the two streams in time order.
+std::uintmax_t write_ogg(const std::filesystem::path& path, const Encoded& e) {
+    {
+        formats::OggWriter ogg(path);
+        ogg.add_opus_stream({1, e.pre_skip, kRate, 0});
+        ogg.add_fba_stream(e.fba);
+        std::size_t a = 0;
+        for (const FacePlane& p : e.face) {
+            for (; a < e.audio.size() && e.audio[a].end_time - e.pre_skip <= p.time; ++a)
+                ogg.write_opus_packet(e.audio[a].data, e.audio[a].end_time);
+            ogg.write_fba_bits(p.bits, p.time);
+        }
+        for (; a < e.audio.size(); ++a) ogg.write_opus_packet(e.audio[a].data, e.audio[a].end_time);
+        const std::int64_t last = e.face.empty() ? 0 : e.face.back().time;
+        ogg.write_fba_end(e.face_end, last + codec::frame_time(1, e.fps));
+        ogg.finish();
+    }
+    return std::filesystem::file_size(path);
+}
+
+// The face the model made, frame by frame (the planes' frames and the frames they skip).
+codec::FapTrack model_face(const std::vector<FacePlane>& planes, double fps) {
+    codec::FapTrack t;
+    t.fps = fps;
+    for (const FacePlane& p : planes) {
+        t.frames.push_back(p.frame);
+        t.frames.insert(t.frames.end(), p.skipped.begin(), p.skipped.end());
+    }
+    return t;
+}
+
+// What a player shows (player::face_frames()): the planes as decoded, skipped frames
+// interpolated, then the FAPs left out derived (mirror images, the stream's table, lip contours).
+codec::FapTrack shown_face(const std::vector<FacePlane>& planes,
+                           const codec::FapInterpolation& table, double fps) {
+    codec::FapTrack t;
+    t.fps = fps;
+    for (const FacePlane& p : planes) t.frames.push_back({p.frame.number, p.coded.reconstructed});
+    t = codec::fill_skipped_frames(t);
+    for (codec::TrackFrame& f : t.frames) codec::fill_derived(f.faps, table);
+    return t;
+}
+
+// Each low-level FAP's mean absolute error over the frames the model gives it, % of its range.
+struct FaceError {
+    std::array<double, codec::kNumFaps + 1> percent{};
+    codec::FapMask measured;
+    std::size_t missing = 0;  // model values the shown face lacks (counted as a neutral 0)
+    // The worst FAP (0 for none), leaving out FAPs first..last.
+    int worst(int first_out = 0, int last_out = -1) const {
+        int w = 0;
+        for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
+            const auto i = static_cast<std::size_t>(f);
+            if (!measured.test(i) || (f >= first_out && f <= last_out)) continue;
+            if (w == 0 || percent[i] > percent[static_cast<std::size_t>(w)]) w = f;
+        }
+        return w;
+    }
+    double at(int fap) const { return percent[static_cast<std::size_t>(fap)]; }
+};
+
+// A model frame after the last shown one is held at it (the player's last frame stays up).
+FaceError face_error(const codec::FapTrack& model, const codec::FapTrack& shown,
+                     const codec::UsedRanges& ranges) {
+    FaceError e;
+    std::array<double, codec::kNumFaps + 1> sum{};
+    std::array<std::size_t, codec::kNumFaps + 1> n{};
+    if (shown.frames.empty()) return e;
+    const std::int64_t first = shown.frames.front().number;
+    for (const codec::TrackFrame& m : model.frames) {
+        const auto k = static_cast<std::size_t>(std::clamp<std::int64_t>(
+            m.number - first, 0, static_cast<std::int64_t>(shown.frames.size()) - 1));
+        const codec::FapFrame& s = shown.frames[k].faps;
+        for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
+            const auto i = static_cast<std::size_t>(f);
+            if (!m.faps.has(f) || ranges.span(f) <= 0) continue;
+            if (!s.has(f)) ++e.missing;
+            sum[i] += std::abs((s.has(f) ? s.value(f) : 0) - m.faps.value(f));
+            ++n[i];
+        }
+    }
+    for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
+        const auto i = static_cast<std::size_t>(f);
+        if (n[i] == 0) continue;
+        e.measured.set(i);
+        e.percent[i] = 100.0 * sum[i] / static_cast<double>(n[i]) / ranges.span(f);
+    }
+    return e;
+}
+
+void print_row(const Material& m, const Config& c, const std::filesystem::path& ogg) {
+    const Encoded e = encode(m, c);
+    const std::uintmax_t file_bytes = write_ogg(ogg, e);
+    const double seconds = static_cast<double>(m.pcm.size()) / kRate;
+    std::uint64_t face_bits = 0, audio_bytes = 0;
+    for (const FacePlane& p : e.face) face_bits += p.bits.bit_count;
+    for (const OpusPacket& p : e.audio) audio_bytes += p.data.size();
+    std::string error = "- (FAP 1 alone) | - | -";
+    if (c.face.low_level) {
+        const FaceError fe = face_error(model_face(e.face, e.fps),
+                                        shown_face(e.face, e.fba.interpolation, e.fps), e.ranges);
+        const int worst = fe.worst(), worst_face = fe.worst(48, 50);
+        char b[96];
+        std::snprintf(b, sizeof b, "%.2f | %d | %.2f (%d)", fe.at(worst), worst, fe.at(worst_face),
+                      worst_face);
+        error = b;
+        if (fe.missing)
+            std::fprintf(stderr, "%s, %s: %zu model values not shown\n", m.name.c_str(), c.name,
+                         fe.missing);
+    }
+    std::printf("| %s | %.1f | %s | %.3f | %.2f | %.2f | %.1f | %s |\n", m.name.c_str(), seconds,
+                c.name, face_bits / seconds / 1000, audio_bytes * 8.0 / seconds / 1000,
+                file_bytes * 8.0 / seconds / 1000, e.face.size() / seconds, error.c_str());
+    std::fflush(stdout);
+}
+
+// Headerless 16 kHz 16-bit little-endian mono (pocketsphinx-testdata's .raw).
+std::vector<float> read_raw(const std::filesystem::path& path) {
+    return formats::wire::decode_pcm(formats::read_binary_file(path),
+                                     formats::wire::PublishAudio::PcmS16le);
+}
+
+std::vector<Material> materials(const std::string& data, const std::filesystem::path& librivox,
+                                int sentences, bool quick) {
+    std::vector<Material> out;
+    if (!quick) {
+        std::vector<std::filesystem::path> wavs;
+        for (const auto& e : std::filesystem::directory_iterator(librivox))
+            if (e.path().extension() == ".wav") wavs.push_back(e.path());
+        std::sort(wavs.begin(), wavs.end());
+        Material m{
+            "librivox reader (" + std::to_string(wavs.size()) + " recordings joined)", {}, {}};
+        for (const auto& w : wavs) {
+            const std::vector<float> x = read_audio_file(w, kRate);
+            m.pcm.insert(m.pcm.end(), x.begin(), x.end());
+        }
+        if (!m.pcm.empty()) out.push_back(std::move(m));
+    }
+    for (const char* raw : {"goforward.raw", "numbers.raw"}) {
+        if (quick && std::string(raw) != "goforward.raw") continue;
+        const std::filesystem::path p = librivox.parent_path() / raw;
+        if (std::filesystem::exists(p)) out.push_back({raw, read_raw(p), {}});
+    }
+    const std::vector<std::string> list = read_sentence_list(data + "/mouth-test-en.txt");
+    const std::size_t n = std::min<std::size_t>(list.size(), quick ? 3 : sentences);
+    std::string text;
+    for (std::size_t k = 0; k < n; ++k) text += list[k] + " ";
+    const SpeechSynthesis s = synthesize_speech(text, "en-us");
+    out.push_back({"espeak-ng en-us, " + std::to_string(n) + " sentences",
+                   resample(s.samples, s.sample_rate, kRate), s.phones});
+    return out;
+}
+
+// out: where the files stay (material-configuration.ogg, numbered from 1); empty: a temporary
+// folder, removed at the end.
+int run(const std::string& data, const std::string& librivox, int sentences, bool quick,
+        const std::string& out) {
+    const std::filesystem::path dir =
+        !out.empty() ? std::filesystem::path(out)
+                     : std::filesystem::temp_directory_path() /
+                           ("facecast-bench-bitrate-" + std::to_string(getpid()));
+    std::filesystem::create_directories(dir);
+    std::printf(
+        "| material | seconds | configuration | face kbit/s | audio kbit/s | whole .ogg kbit/s | "
+        "planes/s | worst FAP mean error %% | worst FAP | without head 48-50: %% (FAP) |\n"
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    int k = 0;
+    for (const Material& m : materials(data, std::filesystem::path(librivox), sentences, quick)) {
+        ++k;
+        int j = 0;
+        for (const Config& c : configs())
+            print_row(m, c, dir / (std::to_string(k) + "-" + std::to_string(++j) + ".ogg"));
+    }
+    if (out.empty()) std::filesystem::remove_all(dir);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    return facecast::cli::run_tool("facecast-bench-bitrate", kUsage, [&] {
+        std::string data = FACECAST_ENCODER_DATA;
+        std::string librivox = "/usr/share/pocketsphinx/test/data/librivox";
+        int sentences = 20;
+        bool quick = false;
+        std::string out;
+        facecast::cli::ArgReader args(argc, argv);
+        while (args.next()) {
+            if (args.is("--data"))
+                data = args.value();
+            else if (args.is("--librivox"))
+                librivox = args.value();
+            else if (args.is("--sentences"))
+                sentences = static_cast<int>(args.integer(1, 1000));
+            else if (args.is("--out"))
+                out = args.value();
+            else if (args.is("--quick"))
+                quick = true;
+            else if (args.is_option())
+                args.unknown();
+            else
+                throw facecast::cli::UsageError("unknown argument '" + args.arg() + "'");
+        }
+        return run(data, librivox, sentences, quick, out);
+    });
+}
