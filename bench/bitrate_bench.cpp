@@ -26,6 +26,7 @@
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
 #include "facecast/encoder/evaluation.hpp"
+#include "facecast/encoder/face_error.hpp"
 #include "facecast/encoder/live_session.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
 #include "facecast/encoder/pipeline.hpp"
@@ -54,21 +55,6 @@ struct Material {
     std::vector<float> pcm;               // 16 kHz mono
     std::optional<PhoneSequence> spoken;  // text-to-speech: the phones espeak-ng spoke
 };
-
-// facecast-encode's face for an English file with none of its options given (its face_options()
-// of the default Args, which the tool keeps to itself): 25 fps, 0.3 s look-ahead, fap_quant 2,
-// each intra period of 30 s planned, FAP 1 left out, the interpolation table. The tool's
-// defaults written again: the default rows' files must stay byte-identical to facecast-encode's
-// (`cmp` against `facecast-encode IN.wav -o OUT.ogg`, bench/RESULTS.md).
-FaceEncoderOptions file_face_options() {
-    FaceEncoderOptions f;
-    f.model.fps = 25;
-    f.model.lookahead_seconds = 0.3;
-    f.fap_quant = 2;
-    f.planning = FacePlanning::IntraPeriod;
-    f.intra_seconds = 30;
-    return f;
-}
 
 enum class Kind { File, Live };
 
@@ -160,7 +146,7 @@ Encoded encode(const Material& m, const Config& c) {
 // The Ogg file facecast-encode's Outputs writes, packets of the two streams in time order.
 std::uintmax_t write_ogg(const std::filesystem::path& path, const Encoded& e) {
     {
-        formats::OggWriter ogg(path);
+        formats::OggWriter ogg(path, file_ogg_options());
         ogg.add_opus_stream({1, e.pre_skip, kRate, 0});
         ogg.add_fba_stream(e.fba);
         std::size_t a = 0;
@@ -177,76 +163,6 @@ std::uintmax_t write_ogg(const std::filesystem::path& path, const Encoded& e) {
     return std::filesystem::file_size(path);
 }
 
-// The face the model made, frame by frame (the planes' frames and the frames they skip).
-codec::FapTrack model_face(const std::vector<FacePlane>& planes, double fps) {
-    codec::FapTrack t;
-    t.fps = fps;
-    for (const FacePlane& p : planes) {
-        t.frames.push_back(p.frame);
-        t.frames.insert(t.frames.end(), p.skipped.begin(), p.skipped.end());
-    }
-    return t;
-}
-
-// What a player shows (player::face_frames()): the planes as decoded, skipped frames
-// interpolated, then the FAPs left out derived (mirror images, the stream's table, lip contours).
-codec::FapTrack shown_face(const std::vector<FacePlane>& planes,
-                           const codec::FapInterpolation& table, double fps) {
-    codec::FapTrack t;
-    t.fps = fps;
-    for (const FacePlane& p : planes) t.frames.push_back({p.frame.number, p.coded.reconstructed});
-    t = codec::fill_skipped_frames(t);
-    for (codec::TrackFrame& f : t.frames) codec::fill_derived(f.faps, table);
-    return t;
-}
-
-// Each low-level FAP's mean absolute error over the frames the model gives it, % of its range.
-struct FaceError {
-    std::array<double, codec::kNumFaps + 1> percent{};
-    codec::FapMask measured;
-    std::size_t missing = 0;  // model values the shown face lacks (counted as a neutral 0)
-    // The worst FAP (0 for none), leaving out FAPs first..last.
-    int worst(int first_out = 0, int last_out = -1) const {
-        int w = 0;
-        for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
-            const auto i = static_cast<std::size_t>(f);
-            if (!measured.test(i) || (f >= first_out && f <= last_out)) continue;
-            if (w == 0 || percent[i] > percent[static_cast<std::size_t>(w)]) w = f;
-        }
-        return w;
-    }
-    double at(int fap) const { return percent[static_cast<std::size_t>(fap)]; }
-};
-
-// A model frame after the last shown one is held at it (the player's last frame stays up).
-FaceError face_error(const codec::FapTrack& model, const codec::FapTrack& shown,
-                     const codec::UsedRanges& ranges) {
-    FaceError e;
-    std::array<double, codec::kNumFaps + 1> sum{};
-    std::array<std::size_t, codec::kNumFaps + 1> n{};
-    if (shown.frames.empty()) return e;
-    const std::int64_t first = shown.frames.front().number;
-    for (const codec::TrackFrame& m : model.frames) {
-        const auto k = static_cast<std::size_t>(std::clamp<std::int64_t>(
-            m.number - first, 0, static_cast<std::int64_t>(shown.frames.size()) - 1));
-        const codec::FapFrame& s = shown.frames[k].faps;
-        for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
-            const auto i = static_cast<std::size_t>(f);
-            if (!m.faps.has(f) || ranges.span(f) <= 0) continue;
-            if (!s.has(f)) ++e.missing;
-            sum[i] += std::abs((s.has(f) ? s.value(f) : 0) - m.faps.value(f));
-            ++n[i];
-        }
-    }
-    for (int f = codec::kFirstLowLevelFap; f <= codec::kNumFaps; ++f) {
-        const auto i = static_cast<std::size_t>(f);
-        if (n[i] == 0) continue;
-        e.measured.set(i);
-        e.percent[i] = 100.0 * sum[i] / static_cast<double>(n[i]) / ranges.span(f);
-    }
-    return e;
-}
-
 void print_row(const Material& m, const Config& c, const std::filesystem::path& ogg) {
     const Encoded e = encode(m, c);
     const std::uintmax_t file_bytes = write_ogg(ogg, e);
@@ -258,14 +174,12 @@ void print_row(const Material& m, const Config& c, const std::filesystem::path& 
     if (c.face.low_level) {
         const FaceError fe = face_error(model_face(e.face, e.fps),
                                         shown_face(e.face, e.fba.interpolation, e.fps), e.ranges);
-        const int worst = fe.worst(), worst_face = fe.worst(48, 50);
+        codec::FapMask head;
+        for (int f : {48, 49, 50}) head.set(static_cast<std::size_t>(f));
         char b[96];
-        std::snprintf(b, sizeof b, "%.2f | %d | %.2f (%d)", fe.at(worst), worst, fe.at(worst_face),
-                      worst_face);
+        std::snprintf(b, sizeof b, "%.2f | %d | %.2f (%d)", fe.worst(), fe.worst_fap(),
+                      fe.worst(head), fe.worst_fap(head));
         error = b;
-        if (fe.missing)
-            std::fprintf(stderr, "%s, %s: %zu model values not shown\n", m.name.c_str(), c.name,
-                         fe.missing);
     }
     std::printf("| %s | %.1f | %s | %.3f | %.2f | %.2f | %.1f | %s |\n", m.name.c_str(), seconds,
                 c.name, face_bits / seconds / 1000, audio_bytes * 8.0 / seconds / 1000,

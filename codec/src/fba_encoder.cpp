@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
 #include "arith.hpp"
@@ -107,6 +108,7 @@ struct FbaEncoder::Impl {
     CodingState st;
     bool finished = false;
     bool force_intra = false;
+    std::optional<int> pending_fap_quant;  // set_fap_quant(): for the next intra frame on
     bool sent_frame_rate = false;
     std::int64_t next_number = 0;
     std::int64_t frames_since_intra = 0;
@@ -155,6 +157,11 @@ EncodedFrame FbaEncoder::encode(const FapFrame& frame, int skip_after) {
 }
 void FbaEncoder::request_intra() { impl_->force_intra = true; }
 void FbaEncoder::set_limits(const FapLimitTable& limits) { impl_->opt.limits = limits; }
+void FbaEncoder::set_fap_quant(int fap_quant) {
+    if (fap_quant < 0 || fap_quant > kMaxFapQuant)
+        throw std::invalid_argument("fap_quant must be 0..31, got " + std::to_string(fap_quant));
+    impl_->pending_fap_quant = fap_quant;
+}
 std::uint64_t FbaEncoder::bits_written() const { return impl_->w.bit_count(); }
 const FbaEncoderOptions& FbaEncoder::options() const { return impl_->opt; }
 
@@ -221,6 +228,10 @@ EncodedFrame FbaEncoder::Impl::encode(const FapFrame& input, int skip_after) {
     bool intra = !st.have_intra || force_intra || in.mask != st.mask ||
                  (opt.intra_interval > 0 && frames_since_intra >= opt.intra_interval);
     if (!intra && !predictive_fits(in, out.number, out.events)) intra = true;
+    if (intra && pending_fap_quant) {
+        opt.fap_quant = *pending_fap_quant;
+        pending_fap_quant.reset();
+    }
 
     if (opt.plane_start_codes && planes > 0) {
         write_next_start_code(w);

@@ -81,7 +81,15 @@ FaceEncoderOptions file_face_options() {
     f.planning = FacePlanning::IntraPeriod;
     f.intra_seconds = 30;
     f.fap_quant = 2;
+    // A file's face can wait for the visemes ahead: the paper's anticipation in full.
+    f.model.lookahead_seconds = 0.3;
     return f;
+}
+
+formats::OggWriterOptions file_ogg_options() {
+    formats::OggWriterOptions o;
+    o.max_page_duration = 2 * codec::kClockRate;
+    return o;
 }
 
 struct FaceEncoder::Impl {
@@ -198,13 +206,35 @@ struct FaceEncoder::Impl {
         ready.push_back(std::move(plane));
     }
 
-    // Plans the intra period held so far and codes it, from an intra plane.
+    // Whether a plan at fap_quant `fq` leaves a FAP over the goal (1% of its range) that
+    // fap_quant 1's finer step could keep within it: its rounding alone stays under it there.
+    bool finer_would_help(const codec::RatePlan& plan, int fq) const {
+        if (fq <= 1) return false;
+        const codec::UsedRanges& r = *plan_options.budget_ranges;
+        for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
+            const auto i = static_cast<std::size_t>(fap);
+            if (!plan.planned.test(i) || !r.present.test(i)) continue;
+            const double goal = kFaceErrorGoalPercent / 100.0 * std::max(1, r.span(fap));
+            if (plan.mean_error[i] > goal && codec::fap_info(fap).quant_step / 4.0 < goal / 2)
+                return true;
+        }
+        return false;
+    }
+
+    // Plans the intra period held so far and codes it, from an intra plane: at the options'
+    // fap_quant, or at 1 if that leaves a FAP over the goal that 1 would not.
     void code_period() {
         if (period.frames.empty()) return;
-        const codec::RatePlan plan = codec::plan_rate(period, plan_options);
+        codec::RatePlanOptions po = plan_options;
+        codec::RatePlan plan = codec::plan_rate(period, po);
+        if (finer_would_help(plan, po.fap_quant)) {
+            po.fap_quant = 1;
+            plan = codec::plan_rate(period, po);
+        }
         std::vector<codec::FapFrame> planned;
         for (const codec::TrackFrame& t : plan.track.frames) planned.push_back(t.faps);
-        fba.set_limits(codec::fit_limits(planned, opt.fap_quant, {}, codec::LimitMargin::None));
+        fba.set_fap_quant(po.fap_quant);
+        fba.set_limits(codec::fit_limits(planned, po.fap_quant, {}, codec::LimitMargin::None));
         fba.request_intra();
         std::size_t at = 0;  // into the period's frames
         for (std::size_t k = 0; k < plan.track.frames.size(); ++k) {

@@ -57,7 +57,7 @@ struct Args {
     std::string lang = "en";
     std::string mouth = "auto";  // fuse the acoustic mouth estimator with the phones
     std::optional<VisemeSet> set;
-    double fps = 25, lookahead = 0.3;
+    double fps = 25, lookahead = file_face_options().model.lookahead_seconds;
     int fap_quant = file_face_options().fap_quant;
     double intra_seconds = file_face_options().intra_seconds;
     bool planned = true;         // --unplanned: each frame coded as it settles, as live rooms do
@@ -151,12 +151,8 @@ Args parse(int argc, char** argv) {
     return a;
 }
 
-// Pages of up to 2 s: a page's 27-byte header is paid half as often as at the writer's default
-// of 1 s (0.2 kbit/s less over both streams), and a reader that streams the file holds at most
-// 2 s of the other stream, which a file player does not mind.
 formats::OggWriterOptions ogg_options(const Args& a) {
-    formats::OggWriterOptions o;
-    o.max_page_duration = 2 * codec::kClockRate;
+    formats::OggWriterOptions o = file_ogg_options();
     o.name = a.out;
     return o;
 }

@@ -78,7 +78,7 @@ TEST_CASE("facecast-encode's face keeps every FAP within 1% of its range on real
     CHECK(err.measured.count() >= 30);  // mouth, lids, eyes, brows and head, both sides
     CHECK(err.worst(head_faps()) < 1.0);
     CHECK(err.worst() < 4.0);  // the head's rounding at fap_quant 2
-    CHECK(e.face_kbps() < 1.6);
+    CHECK(e.face_kbps() < 2.0);  // the goals are the bench's (bench/RESULTS.md)
 
     // Without its table the same planes show another face: the table carries the derived FAPs.
     const FaceError bare = error_of(e, {});

@@ -96,6 +96,10 @@ class FbaEncoder {
     // that knows the next intra period's values (a planner) sends the smallest bounds for them,
     // and so the smallest alphabets. Values beyond them are handled as the overflow policy says.
     void set_limits(const FapLimitTable& limits);
+    // The fap_quant of the next intra frames (each intra frame sends its own): an encoder may
+    // take a finer one for a stretch whose FAPs need it. Throws std::invalid_argument outside
+    // 0..31.
+    void set_fap_quant(int fap_quant);
 
     // Complete bytes written since the last take (a partial last byte stays behind).
     std::vector<std::uint8_t> take_bytes();

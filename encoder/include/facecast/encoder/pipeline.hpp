@@ -15,6 +15,7 @@
 #include "facecast/encoder/nonverbal.hpp"
 #include "facecast/encoder/opus_audio_encoder.hpp"
 #include "facecast/encoder/recognizer.hpp"
+#include "facecast/formats/ogg_container.hpp"
 
 namespace facecast::encoder {
 
@@ -33,6 +34,8 @@ struct FaceEncoderOptions {
     VisemeSet viseme_set = VisemeSet::Mpeg4;
     std::optional<DominanceParams> dominance;  // default: the shipped parameters of the set
     DominanceOptions model;                    // frame rate, look-ahead, FAP 1
+    // A planned face takes 1 for an intra period where this one would leave a FAP over
+    // kFaceErrorGoalPercent that 1 would not.
     int fap_quant = 1;
     double error_percent = 0.75;  // per-FAP coding steps for this mean error (% of the range the
                                   // model's targets span); 0 = plain QP x fap_quant
@@ -58,11 +61,22 @@ struct FaceEncoderOptions {
     bool settle_on_heard = false;
 };
 
-// The face of a file, as facecast-encode makes it by default: each intra period planned, an
-// intra plane every 30 s (a file is read from its start or sought to one; nobody joins late),
+// The face of a file, as facecast-encode makes it by default: a look-ahead of 0.3 s, each intra
+// period planned, an intra plane every 30 s (a file is read from its start or sought to one;
+// nobody joins late),
 // fap_quant 2 (half the predictive alphabets of fap_quant 1; the planner still keeps each FAP's
 // budget with it, bench/RESULTS.md).
 FaceEncoderOptions file_face_options();
+
+// The Ogg pages of a file, as facecast-encode writes them: up to 2 s each, so that a page's
+// 27-byte header is paid half as often as at the writer's default of 1 s (0.2 kbit/s less over
+// a speech file's two streams); a reader that streams the file holds at most 2 s of the other
+// stream, which a file player does not mind.
+formats::OggWriterOptions file_ogg_options();
+
+// What every FAP's mean error must stay under, % of the range the model can give it
+// (face_ranges()): the bitrate goals' measure (face_error.hpp).
+inline constexpr double kFaceErrorGoalPercent = 1.0;
 
 // One coded plane: the frame the model made, what it was coded as, and its bits.
 struct FacePlane {
