@@ -75,7 +75,10 @@ std::vector<Config> configs() {
     no_table.interpolation = {};
     FaceEncoderOptions visemes = file_face_options();
     visemes.low_level = false;
+    FaceEncoderOptions still = file_face_options();  // what the non-verbal FAPs add (issue 18)
+    still.nonverbal.enabled = false;
     return {{"default (facecast-encode)", Kind::File, file_face_options()},
+            {"default, --still", Kind::File, still},
             {"before (2026-12-21 default)", Kind::File, before},
             {"planned, no table", Kind::File, no_table},
             {"visemes only", Kind::File, visemes},
@@ -115,7 +118,7 @@ Encoded take_face(FaceEncoder& face, const FaceEncoderOptions& options) {
 Encoded encode(const Material& m, const Config& c) {
     if (m.spoken) {  // facecast-encode --say (a room's "say" is the same with its options)
         FaceEncoder face(PhoneSet::Espeak, c.face);
-        OpusAudioEncoder opus;
+        OpusAudioEncoder opus(file_opus_options());
         push_spoken(face, m.pcm, kRate, *m.spoken);
         face.finish();
         Encoded e = take_face(face, c.face);
@@ -129,6 +132,7 @@ Encoded encode(const Material& m, const Config& c) {
     const LiveSessionOptions live;
     SpeechEncoderOptions so;
     so.face = c.face;
+    so.opus = file_opus_options();
     so.opus.input_rate = kRate;
     if (c.kind == Kind::Live) so = live_speech_options(live, "en");
     SpeechEncoder enc(

@@ -92,6 +92,12 @@ formats::OggWriterOptions file_ogg_options() {
     return o;
 }
 
+OpusAudioOptions file_opus_options() {
+    OpusAudioOptions o;
+    o.frame_ms = 40;
+    return o;
+}
+
 struct FaceEncoder::Impl {
     PhoneSet phone_set;
     FaceEncoderOptions opt;

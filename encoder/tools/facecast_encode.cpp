@@ -37,7 +37,8 @@ constexpr const char* kUsage =
     "  facecast-encode IN.wav -o OUT.ogg [--text \"...\" | --text-file F] [--lang en|zh]\n"
     "                  [--fps N] [--fap OUT.fap] [--fba OUT.fba] [--visemes OUT.tsv]\n"
     "                  [--viseme-set mpeg4|zh] [--plot OUT.png|OUT.svg] [--fap-quant N]\n"
-    "                  [--kbps N] [--intra-seconds S] [--unplanned] [--lookahead SECONDS]\n"
+    "                  [--kbps N] [--opus-frame-ms 10|20|40|60] [--intra-seconds S]\n"
+    "                  [--unplanned] [--lookahead SECONDS]\n"
     "                  [--params DOMINANCE.json] [--visemes-only]\n"
     "                  [--recognizer auto|words|phones] [--word-lm FILE] [--model DIR]\n"
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
@@ -62,6 +63,7 @@ struct Args {
     double intra_seconds = file_face_options().intra_seconds;
     bool planned = true;         // --unplanned: each frame coded as it settles, as live rooms do
     std::optional<double> kbps;  // --kbps: the whole file's bitrate, audio and face
+    std::optional<int> opus_frame_ms;
     bool quiet = false, visemes_only = false;
     NonVerbalOptions nonverbal;  // blinks, gaze, brows, head; --still turns them off
 };
@@ -116,6 +118,8 @@ Args parse(int argc, char** argv) {
             a.planned = false;
         else if (args.is("--kbps"))
             a.kbps = args.number(8, 128);
+        else if (args.is("--opus-frame-ms"))
+            a.opus_frame_ms = std::stoi(args.choice({"10", "20", "40", "60"}));
         else if (args.is("--visemes-only"))
             a.visemes_only = true;
         else if (args.is("--mouth-estimator"))
@@ -274,8 +278,9 @@ double face_error_percent(const Args& a) {
     return a.kbps && *a.kbps < 12 ? 2 * fine : fine;
 }
 OpusAudioOptions opus_options(const Args& a) {
-    OpusAudioOptions o;
+    OpusAudioOptions o = file_opus_options();
     o.input_rate = kRate;
+    if (a.opus_frame_ms) o.frame_ms = *a.opus_frame_ms;
     if (a.kbps) {
         const double face = face_error_percent(a) > FaceEncoderOptions{}.error_percent ? 0.8 : 1.2;
         o.bitrate = static_cast<int>(std::lround((*a.kbps - kContainerKbps - face) * 1000));

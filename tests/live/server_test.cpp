@@ -153,12 +153,13 @@ TEST_CASE("viewers of a live room get exactly what the offline encoder makes, in
 
 namespace {
 
-// facecast-encode's options to code the face as a room does: each frame as it settles, a room's
-// intra planes and fap_quant.
+// facecast-encode's options to code as a room does: each frame as it settles, a room's intra
+// planes and fap_quant, and its 20 ms Opus packets.
 std::string as_a_room() {
     const LiveSessionOptions room;
     return " --unplanned --intra-seconds " + std::to_string(room.intra_seconds) + " --fap-quant " +
-           std::to_string(room.fap_quant);
+           std::to_string(room.fap_quant) + " --opus-frame-ms " +
+           std::to_string(OpusAudioOptions{}.frame_ms);
 }
 
 void compare_with_file(const Stream& s, const std::filesystem::path& ogg_path) {

@@ -74,6 +74,11 @@ FaceEncoderOptions file_face_options();
 // stream, which a file player does not mind.
 formats::OggWriterOptions file_ogg_options();
 
+// The audio of a file, as facecast-encode codes it: Opus's default bitrate in 40 ms packets,
+// so that the Ogg stream laces one length byte per 40 ms rather than per 20 ms (0.2 kbit/s);
+// the 20 ms more delay of a packet matters to a live room, not to a file.
+OpusAudioOptions file_opus_options();
+
 // What every FAP's mean error must stay under, % of the range the model can give it
 // (face_ranges()): the bitrate goals' measure (face_error.hpp).
 inline constexpr double kFaceErrorGoalPercent = 1.0;
