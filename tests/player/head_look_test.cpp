@@ -15,10 +15,10 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "dominance.hpp"
 #include "facecast/heads/head_builder.hpp"
 #include "facecast/player/face_rig.hpp"
 #include "facecast/player/gl_context.hpp"
@@ -35,18 +35,8 @@ bool inside_part(const std::string& name) {
 
 // The FAP frames of every dominance function's target in a shipped parameter file.
 std::vector<codec::FapFrame> targets(const std::string& file) {
-    std::ifstream in(std::string(FACECAST_SOURCE_DIR) + "/encoder/data/" + file);
-    REQUIRE(in);
-    const nlohmann::json j = nlohmann::json::parse(in);
-    const std::vector<int> faps = j.at("faps").get<std::vector<int>>();
-    std::vector<codec::FapFrame> out;
-    for (const auto& fn : j.at("functions")) {
-        const std::vector<double> t = fn.at("target").get<std::vector<double>>();
-        codec::FapFrame f;
-        for (std::size_t k = 0; k < faps.size(); ++k)
-            f.set(faps[k], static_cast<int>(std::lround(t[k])));
-        out.push_back(f);
-    }
+    std::vector<codec::FapFrame> out = test::dominance_targets(file);
+    REQUIRE(!out.empty());
     return out;
 }
 
