@@ -118,15 +118,15 @@ codec::FapInterpolation parse_fba_interpolation(std::span<const std::uint8_t> he
     const std::size_t count = head[kFbaHeadSize];
     const std::uint64_t count_at = head_offset + kFbaHeadSize;
     if (count > static_cast<std::size_t>(codec::kMaxInterpolationEntries))
-        throw FbaHeadError(count_at, "the FBA header's interpolation table claims " +
+        throw FbaHeadError{count_at, "the FBA header's interpolation table claims " +
                                          std::to_string(count) + " entries (at most " +
-                                         std::to_string(codec::kMaxInterpolationEntries) + ")");
+                                         std::to_string(codec::kMaxInterpolationEntries) + ")"};
     const std::size_t need = kFbaHeadSize + 1 + kFbaDerivationSize * count;
     if (head.size() < need)
-        throw FbaHeadError(count_at, "the FBA header's interpolation table of " +
+        throw FbaHeadError{count_at, "the FBA header's interpolation table of " +
                                          std::to_string(count) + " entries needs " +
                                          std::to_string(need) + " header bytes, it has " +
-                                         std::to_string(head.size()));
+                                         std::to_string(head.size())};
     std::vector<codec::FapDerivation> entries(count);
     for (std::size_t i = 0; i < count; ++i) {
         const std::uint8_t* e = &head[kFbaHeadSize + 1 + kFbaDerivationSize * i];
@@ -136,8 +136,8 @@ codec::FapInterpolation parse_fba_interpolation(std::span<const std::uint8_t> he
         try {
             codec::FapInterpolation::validate(std::span(entries).first(i + 1));
         } catch (const std::invalid_argument& e) {
-            throw FbaHeadError(count_at + 1 + kFbaDerivationSize * i,
-                               std::string("the FBA header's ") + e.what());
+            throw FbaHeadError{count_at + 1 + kFbaDerivationSize * i,
+                               std::string("the FBA header's ") + e.what()};
         }
     }
     return codec::FapInterpolation(std::move(entries));
