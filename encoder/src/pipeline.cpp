@@ -67,10 +67,10 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
             std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
         // Values stay within the targets' span; a frame-to-frame step of the mouth rarely takes
         // more than a third of it, and a larger one widens the bounds at an intra frame
-        // (OverflowPolicy::Intra). A blink or a saccade crosses its whole span in a frame, and
-        // so may a planned FAP across the frames it skips.
+        // (OverflowPolicy::Intra). A blink or a saccade crosses its whole span in a frame. (A
+        // planned face fits each period's limits to its plan instead: FbaEncoder::set_limits.)
         const int span = targets.max[i] - targets.min[i];
-        const int delta = planned || !mouth.contains(fap) ? span : span / 3;
+        const int delta = mouth.contains(fap) ? span / 3 : span;
         f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -delta - step, delta + step};
     }
     return f;

@@ -273,16 +273,17 @@ class Progress {
 // default budget; below 12 kbit/s in all the face takes a budget twice as coarse, about
 // 0.8 kbit/s, and Opus keeps the rest). Without --kbps, Opus's default 16 kbit/s.
 constexpr double kContainerKbps = 0.8;
+bool coarse_face(const Args& a) { return a.kbps && *a.kbps < 12; }
 double face_error_percent(const Args& a) {
     const double fine = FaceEncoderOptions{}.error_percent;
-    return a.kbps && *a.kbps < 12 ? 2 * fine : fine;
+    return coarse_face(a) ? 2 * fine : fine;
 }
 OpusAudioOptions opus_options(const Args& a) {
     OpusAudioOptions o = file_opus_options();
     o.input_rate = kRate;
     if (a.opus_frame_ms) o.frame_ms = *a.opus_frame_ms;
     if (a.kbps) {
-        const double face = face_error_percent(a) > FaceEncoderOptions{}.error_percent ? 0.8 : 1.2;
+        const double face = coarse_face(a) ? 0.8 : 1.2;
         o.bitrate = static_cast<int>(std::lround((*a.kbps - kContainerKbps - face) * 1000));
     }
     return o;
