@@ -42,11 +42,12 @@ using namespace facecast::encoder;
 
 constexpr const char* kUsage =
     "usage: facecast-bench-bitrate [--data DIR] [--librivox DIR] [--sentences N] [--quick]\n"
-    "                              [--out DIR]\n"
+    "                              [--out DIR] [--only TEXT]\n"
     "  --librivox DIR  pocketsphinx-testdata's librivox folder; goforward.raw and numbers.raw\n"
     "                  are read from its parent\n"
     "  --quick         goforward.raw and 3 sentences only (a smoke run)\n"
-    "  --out DIR       keep the .ogg files there (MATERIAL-CONFIGURATION.ogg, numbered)\n";
+    "  --out DIR       keep the .ogg files there (MATERIAL-CONFIGURATION.ogg, numbered)\n"
+    "  --only TEXT     only the configurations whose name holds TEXT (\"live\", say)\n";
 
 constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband (as facecast-encode)
 
@@ -134,7 +135,10 @@ Encoded encode(const Material& m, const Config& c) {
     so.face = c.face;
     so.opus = file_opus_options();
     so.opus.input_rate = kRate;
-    if (c.kind == Kind::Live) so = live_speech_options(live, "en");
+    if (c.kind == Kind::Live) {
+        so = live_speech_options(live, "en");
+        so.face = c.face;
+    }
     SpeechEncoder enc(
         c.kind == Kind::Live ? make_live_recognizer(live, std::nullopt, "en") : file_recognizer(),
         so);
@@ -231,7 +235,7 @@ std::vector<Material> materials(const std::string& data, const std::filesystem::
 // out: where the files stay (material-configuration.ogg, numbered from 1); empty: a temporary
 // folder, removed at the end.
 int run(const std::string& data, const std::string& librivox, int sentences, bool quick,
-        const std::string& out) {
+        const std::string& out, const std::string& only) {
     const std::filesystem::path dir =
         !out.empty() ? std::filesystem::path(out)
                      : std::filesystem::temp_directory_path() /
@@ -245,8 +249,11 @@ int run(const std::string& data, const std::string& librivox, int sentences, boo
     for (const Material& m : materials(data, std::filesystem::path(librivox), sentences, quick)) {
         ++k;
         int j = 0;
-        for (const Config& c : configs())
-            print_row(m, c, dir / (std::to_string(k) + "-" + std::to_string(++j) + ".ogg"));
+        for (const Config& c : configs()) {
+            ++j;
+            if (std::string(c.name).find(only) == std::string::npos) continue;
+            print_row(m, c, dir / (std::to_string(k) + "-" + std::to_string(j) + ".ogg"));
+        }
     }
     if (out.empty()) std::filesystem::remove_all(dir);
     return 0;
@@ -260,7 +267,7 @@ int main(int argc, char** argv) {
         std::string librivox = "/usr/share/pocketsphinx/test/data/librivox";
         int sentences = 20;
         bool quick = false;
-        std::string out;
+        std::string out, only;
         facecast::cli::ArgReader args(argc, argv);
         while (args.next()) {
             if (args.is("--data"))
@@ -273,11 +280,13 @@ int main(int argc, char** argv) {
                 out = args.value();
             else if (args.is("--quick"))
                 quick = true;
+            else if (args.is("--only"))
+                only = args.value();
             else if (args.is_option())
                 args.unknown();
             else
                 throw facecast::cli::UsageError("unknown argument '" + args.arg() + "'");
         }
-        return run(data, librivox, sentences, quick, out);
+        return run(data, librivox, sentences, quick, out, only);
     });
 }

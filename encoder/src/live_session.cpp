@@ -351,6 +351,7 @@ class RoomWorker final : public live::RoomSession {
         const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRecognizerRate);
         FaceEncoderOptions fo = live_face_options(opt_, s.lang);
         fo.nonverbal.expression = expression_;
+        fo.intra_seconds = std::min(fo.intra_seconds, kSayIntraSeconds);
         FaceEncoder face(PhoneSet::Espeak, fo);
         OpusAudioEncoder opus;
         push_spoken(face, pcm, kRecognizerRate, syn.phones);

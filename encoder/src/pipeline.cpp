@@ -53,7 +53,11 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
         planned ? 0 : std::max(1, static_cast<int>(std::lround(o.intra_seconds * o.model.fps)));
     f.frame_rate_on_every_intra = true;
     f.bounds = codec::BoundsMode::Fitted;
-    f.overflow = codec::OverflowPolicy::Intra;
+    // A change beyond the predictive bounds is clipped, and the closed loop catches up in the
+    // next frame: the mouth lags a frame once in a while. Coded as an intra plane with wider
+    // bounds instead, it restarted every adaptive model, about 3 kbit each time, which was most
+    // of a live room's face (bench/RESULTS.md). (A planned face's fitted limits never overflow.)
+    f.overflow = codec::OverflowPolicy::Clip;
     const codec::UsedRanges targets = face_ranges(params, o);
     std::set<int> mouth(params.faps.begin(), params.faps.end());
     // The planner puts values on its own lattices (multiples of the plain step), which the
@@ -66,11 +70,12 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
         const int step =
             std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
         // Values stay within the targets' span; a frame-to-frame step of the mouth rarely takes
-        // more than a third of it, and a larger one widens the bounds at an intra frame
-        // (OverflowPolicy::Intra). A blink or a saccade crosses its whole span in a frame. (A
-        // planned face fits each period's limits to its plan instead: FbaEncoder::set_limits.)
+        // more than half of it, and a larger one is clipped (it lags a frame); a third clipped
+        // often enough to put the mouth over its error budget (bench/RESULTS.md). A blink or a
+        // saccade crosses its whole span in a frame. (A planned face fits each period's limits
+        // to its plan instead: FbaEncoder::set_limits.)
         const int span = targets.max[i] - targets.min[i];
-        const int delta = mouth.contains(fap) ? span / 3 : span;
+        const int delta = mouth.contains(fap) ? span / 2 : span;
         f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -delta - step, delta + step};
     }
     return f;

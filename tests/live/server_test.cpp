@@ -7,6 +7,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <chrono>
@@ -155,9 +156,11 @@ namespace {
 
 // facecast-encode's options to code as a room does: each frame as it settles, a room's intra
 // planes and fap_quant, and its 20 ms Opus packets.
-std::string as_a_room() {
+// `say`: as a room codes a say (kSayIntraSeconds).
+std::string as_a_room(bool say = false) {
     const LiveSessionOptions room;
-    return " --unplanned --intra-seconds " + std::to_string(room.intra_seconds) + " --fap-quant " +
+    const double intra = say ? std::min(room.intra_seconds, kSayIntraSeconds) : room.intra_seconds;
+    return " --unplanned --intra-seconds " + std::to_string(intra) + " --fap-quant " +
            std::to_string(room.fap_quant) + " --opus-frame-ms " +
            std::to_string(OpusAudioOptions{}.frame_ms);
 }
@@ -295,7 +298,7 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     const std::string text = "Hello there, how are you?";
     const std::string say_cmd = tool.string() + " --say \"" + text + "\" --lang en -o " +
                                 (dir / "say.ogg").string() + " --lookahead 0.3 --quiet" +
-                                as_a_room();
+                                as_a_room(true);
     REQUIRE(std::system(say_cmd.c_str()) == 0);
     pub->send(wire::Say{text, "en"});
     Stream t;

@@ -43,8 +43,9 @@ struct LiveSessionOptions {
     double max_wait_seconds = 0.10;
     // A scheduled intra plane this often; viewers that join or fall behind ask for one and get
     // it within a quarter of a second (the room's cooldown), so the schedule is only a safety
-    // net, and each intra plane restarts the adaptive models (0.5 kbit/s of face at 2 s).
-    double intra_seconds = 10.0;
+    // net. Each intra plane restarts the adaptive models, about 3.4 kbit of face on speech:
+    // every 10 s rather than 30 s was 0.23-0.28 kbit/s more (bench/RESULTS.md).
+    double intra_seconds = 30.0;
     // fap_quant 2: half the predictive alphabets of 1, every FAP still within its budget.
     int fap_quant = 2;
     double fps = 25;
@@ -79,6 +80,10 @@ int live_latency_ms(const LiveSessionOptions& options);
 // options out of range. log: one line per encoder error; empty: silent.
 std::shared_ptr<live::SessionFactory> make_live_session_factory(
     LiveSessionOptions options, std::function<void(const std::string&)> log = {});
+
+// A room's "say" is coded whole before it is paced out, so a viewer's request for an intra
+// plane cannot be met before it ends: its face carries one at least this often instead.
+inline constexpr double kSayIntraSeconds = 1.0;
 
 // A live server whose rooms run the encoder's session, with both sets of options in one struct.
 struct ServerOptions : live::ServerOptions, LiveSessionOptions {};
