@@ -78,12 +78,15 @@ std::vector<Config> configs() {
     visemes.low_level = false;
     FaceEncoderOptions still = file_face_options();  // what the non-verbal FAPs add (issue 18)
     still.nonverbal.enabled = false;
+    FaceEncoderOptions live_still = live_face_options(LiveSessionOptions{}, "en");
+    live_still.nonverbal.enabled = false;  // what the non-verbal FAPs add in a room
     return {{"default (facecast-encode)", Kind::File, file_face_options()},
             {"default, --still", Kind::File, still},
             {"before (2026-12-21 default)", Kind::File, before},
             {"planned, no table", Kind::File, no_table},
             {"visemes only", Kind::File, visemes},
-            {"live room", Kind::Live, live_face_options(LiveSessionOptions{}, "en")}};
+            {"live room", Kind::Live, live_face_options(LiveSessionOptions{}, "en")},
+            {"live room, --still", Kind::Live, live_still}};
 }
 
 // facecast-encode's recognizer for English without a transcript (its make_recognizer(), which
