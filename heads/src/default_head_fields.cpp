@@ -78,10 +78,11 @@ struct Fields {
 
 bool is_lip(Kind k) { return k == Kind::UpperLip || k == Kind::LowerLip; }
 
-// How far face point (x, y) lies outside a lip's zone (its outer contour), in metres.
-double lip_zone_distance(double x, double y, bool upper) {
+// How far face point (x, y) lies outside a lip's zone (its outer contour), in metres; beyond
+// the corners the horizontal distance counts 1 / x_reach as much.
+double lip_zone_distance(double x, double y, bool upper, double x_reach = 1) {
     const double u = x / kMouthHalfWidth, uc = std::clamp(u, -1.0, 1.0);
-    const double dx = std::max(0.0, std::abs(u) - 1) * kMouthHalfWidth;
+    const double dx = std::max(0.0, std::abs(u) - 1) * kMouthHalfWidth / x_reach;
     const double h = y - mouth_line(uc);
     const double dy = upper ? (h > upper_lip_height(uc) ? h - upper_lip_height(uc)
                                : h < 0                  ? -h
@@ -92,8 +93,39 @@ double lip_zone_distance(double x, double y, bool upper) {
     return std::sqrt(dx * dx + dy * dy);
 }
 
+// Where the mouth cavity opens: the depth of its frontmost ring and of its widest part, and
+// the ring's half width.
+struct Cavity {
+    double front_z = -1, widest_z = 0, ring = 0;
+    // How much of the opening's motion a cavity point takes: 1 at the ring, 0 from the widest
+    // part back.
+    double front(D3 q) const {
+        const double f = smoothstep(widest_z, front_z, q.z);
+        return f * f;
+    }
+};
+Cavity cavity(const Builder& B) {
+    Cavity c;
+    double widest = 0;
+    for (std::size_t v = 0; v < B.info.size(); ++v) {
+        if (B.info[v].kind != Kind::Mouth) continue;
+        const D3 q = B.pos(static_cast<std::uint32_t>(v));
+        c.front_z = std::max(c.front_z, q.z);
+        if (std::abs(q.x) > widest) {
+            widest = std::abs(q.x);
+            c.widest_z = q.z;
+        }
+    }
+    for (std::size_t v = 0; v < B.info.size(); ++v) {
+        const D3 q = B.pos(static_cast<std::uint32_t>(v));
+        if (B.info[v].kind == Kind::Mouth && q.z > c.front_z - 1e-5)
+            c.ring = std::max(c.ring, std::abs(q.x));
+    }
+    return c;
+}
+
 // The jaw's share of a vertex's motion (FAP 3 rotation, 14, 15).
-double jaw_weight(const Builder& B, std::size_t v) {
+double jaw_weight(const Builder& B, const Cavity& cav, std::size_t v) {
     const VertexInfo& vi = B.info[v];
     const D3 q = B.pos(static_cast<std::uint32_t>(v));
     switch (vi.kind) {
@@ -107,8 +139,14 @@ double jaw_weight(const Builder& B, std::size_t v) {
         case Kind::Brow:
         case Kind::Ear:
             return 0;
-        case Kind::Mouth:
-            return smoothstep(kMouthY + 0.004, kMouthY - 0.006, q.y);
+        case Kind::Mouth: {
+            // Below the mouth the cavity goes with the jaw; toward the corners its opening goes
+            // as the lips beside it do (half at the corners). Wholly with the jaw there, it
+            // came down below the lips' corners at the widest jaw and showed beside them.
+            const double u = std::min(1.0, std::abs(q.x) / cav.ring);
+            const double c4 = 0.5 * std::pow(u, 4) * cav.front(q);
+            return c4 + (1 - 2 * c4) * smoothstep(kMouthY + 0.004, kMouthY - 0.006, q.y);
+        }
         case Kind::LowerLip:
             return 1 - 0.5 * std::pow(std::abs(vi.a), 4);
         case Kind::UpperLip:
@@ -141,6 +179,7 @@ double jaw_weight(const Builder& B, std::size_t v) {
 
 void jaw_and_lip_fields(Fields& F) {
     const Builder& B = F.B;
+    const Cavity cav = cavity(B);
     auto X = [&](std::size_t v) { return F.p(v); };
 
     // --- Jaw: FAP 3 as a rotation about the hinge; 14 thrust and 15 shift with its weights.
@@ -149,9 +188,9 @@ void jaw_and_lip_fields(Fields& F) {
         // One MNS of open_jaw lowers 2.1 by one MNS: the angle that does that at its lever arm.
         const double arm = chin.z - kJawPivot.z;
         F.rotation(3, kJawPivot, {1, 0, 0}, F.fapu.mns / arm,
-                   [&](std::size_t v) { return jaw_weight(B, v); });
-        F.field(14, [&](std::size_t v) { return jaw_weight(B, v); }, {0, 0, 1});
-        F.field(15, [&](std::size_t v) { return jaw_weight(B, v); }, {-1, 0, 0});
+                   [&](std::size_t v) { return jaw_weight(B, cav, v); });
+        F.field(14, [&](std::size_t v) { return jaw_weight(B, cav, v); }, {0, 0, 1});
+        F.field(15, [&](std::size_t v) { return jaw_weight(B, cav, v); }, {-1, 0, 0});
     }
 
     // --- Lips: each FAP moves its feature point; the lip between feature points follows a
@@ -180,39 +219,87 @@ void jaw_and_lip_fields(Fields& F) {
         {53, 1, true, false, left, 0.024},   {54, -1, true, false, right, 0.024},
         {59, 1, true, false, up, 0.02},      {60, -1, true, false, up, 0.02},
     }};
+    // A corner drawn in (the corner FAPs' negative side) takes the whole half of the mouth
+    // with it, in proportion to the distance from the middle: the lips and the skin round them
+    // shrink evenly toward the middle. The stretch's narrower window, pulled inward that far,
+    // moved the corner past the lip beside it: at -280 MW (the encoder's strongest pucker) the
+    // lip folded over itself, at -400 the cavity and teeth showed beside the lips.
+    auto drawn_in = [](double u, double knot) { return clamp01(u * knot); };
+    // Beside a stretched corner the skin follows over 1.4 times the falloff (34 mm): within
+    // 24 mm, an outer corner stretched 380 MW (19 mm) out squeezed the cheek beside it until it
+    // folded, and the folded skin, culled, showed the cavity behind it.
+    const double corner_reach = 1.4;
+    // How far drawn in (MW) the corners' slide along the face is exact.
+    constexpr double kDrawnIn = 400;
+    // How far stretched (MW, the outer corners at 85% of the standard's widest 500) the
+    // cavity's opening is flattened to the corners' height.
+    constexpr double kStretched = 425;
     for (const LipFap& L : lips) {
         const bool corner = std::abs(L.knot) == 1;
-        F.field(
-            L.fap,
-            [&](std::size_t v) -> double {
-                const VertexInfo& vi = F.info(v);
-                if (is_lip(vi.kind)) {
-                    const bool upper = vi.kind == Kind::UpperLip;
-                    if (!corner && upper != L.upper) return 0;
-                    const double layer = smoothstep(0.40, kInnerV, vi.b);
-                    return window((vi.a - L.knot) / 0.5) * (L.inner ? layer : 1 - layer);
-                }
-                if (vi.kind == Kind::Mouth) {
-                    // The cavity's opening follows the corners (it must stay behind them).
-                    if (!corner || L.inner) return 0;
-                    const D3 q = X(v);
-                    return window((std::clamp(q.x / kMouthHalfWidth, -1.0, 1.0) - L.knot) / 0.5) *
-                           smoothstep(-0.01, 0.03, q.z);
-                }
-                if (vi.kind != Kind::Skin || L.inner) return 0;
+        const bool stretch = corner && L.dir.y == 0;  // 6, 7, 53, 54 (not the raise)
+        // The weight of vertex v for the FAP's positive side, or (corners) its negative side.
+        auto weight = [&](std::size_t v, bool negative) -> double {
+            const VertexInfo& vi = F.info(v);
+            auto along = [&](double u) {
+                return negative ? drawn_in(u, L.knot) : window((u - L.knot) / 0.5);
+            };
+            if (is_lip(vi.kind)) {
+                const bool upper = vi.kind == Kind::UpperLip;
+                if (!corner && upper != L.upper) return 0;
+                const double layer = smoothstep(0.40, kInnerV, vi.b);
+                return along(vi.a) * (L.inner ? layer : 1 - layer);
+            }
+            if (vi.kind == Kind::Mouth) {
+                // The cavity's opening follows the corners (it must stay behind them), by its
+                // distance from the middle; toward its widest part it follows less and less.
+                // Moved out whole with the corners, the widest part, 33.5 mm from the middle,
+                // came out through the cheeks beside corners stretched 400-500 MW.
+                if (!corner || L.inner) return 0;
                 const D3 q = X(v);
-                if (q.z < 0.02) return 0;
-                const double u = std::clamp(q.x / kMouthHalfWidth, -1.0, 1.0);
-                const double h = q.y - mouth_line(u);
-                double side = 1;
-                if (!corner)
-                    side = L.upper ? smoothstep(-0.002, 0.003, h) : smoothstep(0.002, -0.003, h);
-                const double dist = corner ? std::min(lip_zone_distance(q.x, q.y, true),
-                                                      lip_zone_distance(q.x, q.y, false))
-                                           : lip_zone_distance(q.x, q.y, L.upper);
-                return side * window((u - L.knot) / 0.5) * wendland(dist / L.radius);
-            },
-            L.dir);
+                return drawn_in(q.x / cav.ring, L.knot) * cav.front(q);
+            }
+            if (vi.kind != Kind::Skin || L.inner) return 0;
+            const D3 q = X(v);
+            if (q.z < 0.02) return 0;
+            const double u = std::clamp(q.x / kMouthHalfWidth, -1.0, 1.0);
+            const double h = q.y - mouth_line(u);
+            double side = 1;
+            if (!corner)
+                side = L.upper ? smoothstep(-0.002, 0.003, h) : smoothstep(0.002, -0.003, h);
+            const double dist =
+                corner ? std::min(lip_zone_distance(q.x, q.y, true, stretch ? corner_reach : 1),
+                                  lip_zone_distance(q.x, q.y, false, stretch ? corner_reach : 1))
+                       : lip_zone_distance(q.x, q.y, L.upper);
+            return side * along(u) * wendland(dist / L.radius);
+        };
+        const double fapu = F.unit_of(L.fap);
+        for (std::size_t v = 0; v < F.size(); ++v) {
+            F.pos[v] = L.dir * (weight(v, false) * fapu);
+            if (!stretch) continue;
+            if (F.info(v).kind == Kind::Mouth) {
+                // The opening's ends, a little above and below the corners at rest, close in on
+                // the corners' height as they stretch: followed outward as they were, they
+                // stood below the lips' corners, beyond the cheek that moved out less.
+                const D3 q = X(v);
+                const double squeeze = 0.8 / kStretched;
+                F.pos[v].y += (mouth_line(1) - q.y) * squeeze * weight(v, false);
+            }
+            const double w = weight(v, true);
+            if (w == 0) continue;
+            const Kind k = F.info(v).kind;
+            if (k != Kind::Skin && !is_lip(k)) {
+                F.neg[v] = L.dir * (-w * fapu);
+                continue;
+            }
+            // Drawn in, the skin and lips slide along the face toward the middle, where it
+            // stands further forward: moved straight in (along -dir) the skin from beside the
+            // corners passed behind the teeth, which then showed through it. The slide is
+            // exact at kDrawnIn units, a chord of the face before and its extension beyond.
+            const D3 q = X(v);
+            const double dx = -L.knot * w * kDrawnIn * fapu;
+            F.neg[v] = (skin_at(q.x + dx, q.y) - skin_at(q.x, q.y)) * (1 / kDrawnIn);
+        }
+        F.emit(L.fap);
     }
     // Protrusion (16 bottom, 17 top): the whole lip, most in the middle, and the skin next to it.
     for (const auto& [fap, upper] : {std::pair{16, false}, std::pair{17, true}}) {

@@ -193,7 +193,9 @@ void build_mouth(Builder& B, double detail) {
     // The cavity: an ellipsoid seen from inside, open at the front behind the lips. Its widest
     // part, wider than the mouth, sits well back: its front follows the lip corners outward
     // (default_head_fields.cpp), and nearer the front its sides came out through the cheeks
-    // beside stretched corners (tests/player/head_look_test.cpp).
+    // beside stretched corners (tests/player/head_look_test.cpp). The opening is as wide as
+    // the mouth (25 mm each side, 4 mm behind the corners): it follows the corners and fills
+    // them, where a narrower one (17.5 mm) left holes at the corners stretched 400 MW and more.
     const double zf = teeth_front_z();
     const D3 c{0, kMouthY - 0.004, zf - 0.040};
     const double ax = 0.0335, ay = 0.021, az = 0.0435;
@@ -201,7 +203,7 @@ void build_mouth(Builder& B, double detail) {
     {
         // Polar axis along +z, so the opening is a ring of the grid.
         const std::size_t rings = segs / 2;
-        const double open = 0.55;  // radians of the front left open
+        const double open = 0.85;  // radians of the front left open
         std::vector<std::vector<std::uint32_t>> ids;
         for (std::size_t i = 0; i <= rings; ++i) {
             const double t =
