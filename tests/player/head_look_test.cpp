@@ -1,10 +1,16 @@
 // Heads that look right (issue 17), rendered headless as a user would see them:
 //   - the default head does not tear at the mouth: swept over the mouth shapes the encoder makes
 //     (the targets of every viseme of both shipped dominance parameter sets, and the widest jaw
-//     with the widest stretch and pucker they reach), rendered with the mouth's inside (cavity,
-//     teeth, tongue) in a flag colour and the lips in another, no inside pixel lies beside the
-//     lips in its row. Before the cavity was moved back, stretched corners showed it through the
-//     cheeks beside them (10 of the 38 frames);
+//     with the widest stretch and pucker they reach) and the standard's extremes (open_jaw to
+//     1080 with the corners stretched to 500, raised, lowered, the lips pushed; the corners
+//     drawn in by 400), rendered with the mouth's inside (cavity, teeth, tongue) in a flag
+//     colour and the lips in another, no inside pixel lies beside the lips in its row, and no
+//     skin facing the camera folds over. Before the cavity was moved back, stretched corners
+//     showed it through the cheeks beside them (10 of the 38 frames); before the cavity and the
+//     drawn-in corners followed the corners along the face, every extreme failed (235-2313
+//     inside pixels beside the lips);
+//   - the ICT-FaceKit head passes the same sweep at the encoder's shapes and the stretched
+//     extremes;
 //   - the ICT-FaceKit head with its eyes closed shows skin over them, not the dark bands that its
 //     eyelash cards (meant to be drawn with transparency) made drawn opaque.
 #include <catch2/catch.hpp>
@@ -16,6 +22,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -71,26 +78,20 @@ codec::FapFrame mouth(int jaw, int stretch, int raise = 0, int push = 0) {
 
 // The standard's extremes (codec/src/fap.cpp: open_jaw to 1080 MNS, the corners to +-600 MW),
 // far past what the encoder makes: the widest jaw with the corners stretched to 500 (25 mm each
-// side), raised and lowered, the lips pushed out and pulled in, and the corners drawn in by 400
-// at every opening, raised, lowered and with the lips pushed out. Not here, still wrong: the
-// lips pulled in by 300 with the corners drawn in at open_jaw 600, and the corners raised by 200
-// while drawn in at open_jaw 950 (the teeth show beside the lips; docs/heads/README.md).
-std::vector<codec::FapFrame> extremes() {
-    return {mouth(900, 400),
-            mouth(950, 450),
-            mouth(1080, 500),
-            mouth(1080, 500, 400),
-            mouth(1080, 500, -400),
-            mouth(1080, 500, 0, 600),
-            mouth(1080, 500, 0, -300),
-            mouth(600, 300, 400),
-            mouth(0, 500),
-            mouth(0, -400),
-            mouth(600, -400),
-            mouth(950, -400),
-            mouth(1080, -400, 0, 600),
-            mouth(600, -400, 200),
-            mouth(600, -400, -400)};
+// side), raised and lowered, the lips pushed out and pulled in, ...
+std::vector<codec::FapFrame> stretched_extremes() {
+    return {mouth(900, 400),           mouth(950, 450),        mouth(1080, 500),
+            mouth(1080, 500, 400),     mouth(1080, 500, -400), mouth(1080, 500, 0, 600),
+            mouth(1080, 500, 0, -300), mouth(600, 300, 400),   mouth(0, 500)};
+}
+// ... and the corners drawn in by 400 at every opening, raised, lowered and with the lips
+// pushed out. Not here, still wrong: the lips pulled in by 300 with the corners drawn in at
+// open_jaw 600, and the corners raised by 200 while drawn in at open_jaw 950 (the teeth show
+// beside the lips; docs/heads/README.md).
+std::vector<codec::FapFrame> drawn_in_extremes() {
+    return {mouth(0, -400),        mouth(600, -400),
+            mouth(950, -400),      mouth(1080, -400, 0, 600),
+            mouth(600, -400, 200), mouth(600, -400, -400)};
 }
 
 std::string shape_name(const codec::FapFrame& f) {
@@ -163,9 +164,10 @@ int folds(const player::FaceRig& rig) {
 
 // Renders each frame with the head's inside (mouth, teeth, tongue) in a flag colour and the
 // lips in another; checks that no inside pixel lies beside the lips, and that no skin folds
-// over (from frame first_extreme on, at most extreme_folds triangles).
+// over: at most max_folds[0] triangles before frame first_extreme, max_folds[1] from there on.
+constexpr int kUnchecked = std::numeric_limits<int>::max();
 void sweep(formats::HeadAsset head, const std::vector<codec::FapFrame>& frames,
-           std::size_t first_extreme, int extreme_folds, const std::string& name) {
+           std::size_t first_extreme, std::array<int, 2> max_folds, const std::string& name) {
     player::HeadlessContext* ctx = context();
     if (!ctx) return;
     for (formats::MeshPart& part : head.mesh.parts) {
@@ -191,7 +193,7 @@ void sweep(formats::HeadAsset head, const std::vector<codec::FapFrame>& frames,
         if (std::getenv("FACECAST_TEAR_LOG"))
             std::printf("%s %zu (%s): inside %d beside %d folded %d\n", name.c_str(), k,
                         shape_name(frames[k]).c_str(), t.inside, t.beside, folded);
-        const int allowed = k < first_extreme ? 0 : extreme_folds;
+        const int allowed = max_folds[k < first_extreme ? 0 : 1];
         if ((t.beside > 0 || folded > allowed) && std::getenv("FACECAST_TEAR_PNG"))
             player::write_png(
                 std::string(std::getenv("FACECAST_TEAR_PNG")) + name + std::to_string(k) + ".png",
@@ -215,11 +217,12 @@ TEST_CASE("the default head's mouth inside shows only between the lips", "[playe
     }
     for (int s : {stretch, pucker}) frames.push_back(mouth(jaw, s));
     const std::size_t first_extreme = frames.size();
-    for (const codec::FapFrame& f : extremes()) frames.push_back(f);
+    for (const codec::FapFrame& f : stretched_extremes()) frames.push_back(f);
+    for (const codec::FapFrame& f : drawn_in_extremes()) frames.push_back(f);
     // At the extremes a few skin triangles still fold, none in view: under the chin at the
     // widest jaw, where the jaw meets the throat, and just under the lips' corners stretched
     // 400 or more. Before the corners were drawn in along the face, up to 400 folded.
-    sweep(heads::default_head(), frames, first_extreme, 50, "default");
+    sweep(heads::default_head(), frames, first_extreme, {0, 50}, "default");
 }
 
 TEST_CASE("the ICT head's closed eyes are skin, with no dark bands", "[player][render]") {
@@ -304,4 +307,23 @@ TEST_CASE("the rounded visemes round the lips without a trunk", "[player]") {
             CHECK(r.forward < 0.2);
             CHECK(r.narrowing > 0.1);
         }
+}
+
+// The ICT-FaceKit head, made of ARKit blendshapes: clean at the encoder's shapes and with the
+// corners stretched to the extremes. Not here: drawn in by 400 its corners (mouthPucker,
+// stretched 2.5 times past its own reach) squeeze the lips into a column and the gums and teeth
+// show beside it (1100-2200 pixels), and its skin folds where the blendshapes add up (77-134
+// triangles at the rounded visemes, up to 260 at the extremes), so folds are not checked.
+TEST_CASE("the ICT head's mouth inside shows only between the lips", "[player][render]") {
+    const std::filesystem::path dir =
+        std::filesystem::path(FACECAST_SHARED_DIR) / "assets" / "ict-facekit";
+    if (!std::filesystem::exists(dir / "generic_neutral_mesh.obj.gz")) {
+        WARN("skipped: no ICT-FaceKit in " << dir);
+        return;
+    }
+    std::vector<codec::FapFrame> frames = targets("dominance-mpeg4.json");
+    for (const codec::FapFrame& f : targets("dominance-zh.json")) frames.push_back(f);
+    const std::size_t first_extreme = frames.size();
+    for (const codec::FapFrame& f : stretched_extremes()) frames.push_back(f);
+    sweep(heads::ict_head(dir), frames, first_extreme, {kUnchecked, kUnchecked}, "ICT");
 }
