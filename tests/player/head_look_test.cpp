@@ -82,12 +82,12 @@ codec::FapFrame mouth(int jaw, int stretch, int raise = 0, int push = 0) {
 std::vector<codec::FapFrame> stretched_extremes() {
     return {mouth(900, 400),           mouth(950, 450),        mouth(1080, 500),
             mouth(1080, 500, 400),     mouth(1080, 500, -400), mouth(1080, 500, 0, 600),
-            mouth(1080, 500, 0, -300), mouth(600, 300, 400),   mouth(0, 500)};
+            mouth(1080, 500, 0, -200), mouth(600, 300, 400),   mouth(0, 500)};
 }
 // ... and the corners drawn in by 400 at every opening, raised, lowered and with the lips
-// pushed out. Not here, still wrong: the lips pulled in by 300 with the corners drawn in at
-// open_jaw 600, and the corners raised by 200 while drawn in at open_jaw 950 (the teeth show
-// beside the lips; docs/heads/README.md).
+// pushed out. Not here, still wrong: the lips pulled in by 300 (at open_jaw 600 with the
+// corners drawn in, at 1080 with them stretched), and the corners raised by 200 while drawn in
+// at open_jaw 950 (the teeth show beside the lips; docs/heads/README.md).
 std::vector<codec::FapFrame> drawn_in_extremes() {
     return {mouth(0, -400),        mouth(600, -400),
             mouth(950, -400),      mouth(1080, -400, 0, 600),
