@@ -111,6 +111,8 @@ formats::HeadAsset default_head(double detail) {
     build_eyes(B, detail);
     build_brows(B, detail);
     build_ears(B, detail);
+    // Last, so that every other part's vertices keep their numbers.
+    build_hair(B, detail);
 
     formats::HeadAsset h;
     h.name = "facecast default head";

@@ -138,6 +138,7 @@ double jaw_weight(const Builder& B, const Cavity& cav, std::size_t v) {
         case Kind::LowerLid:
         case Kind::Brow:
         case Kind::Ear:
+        case Kind::Hair:
             return 0;
         case Kind::Mouth: {
             // Below the mouth the cavity goes with the jaw; toward the corners its opening goes

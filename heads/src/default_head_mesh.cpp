@@ -538,4 +538,91 @@ void build_ears(Builder& B, double detail) {
     }
 }
 
+namespace {
+
+// The hairline: how far down from the crown the hair reaches (polar angle from the top, seen
+// from the skull centre) by azimuth from the front (|phi|, radians): the forehead (11.1 lies
+// on it), the temples a little higher, a sideburn in front of the ear, over the ear, and down
+// behind it to the nape. A periodic Catmull-Rom spline through these keys.
+double hairline(double phi) {
+    constexpr std::array<std::pair<double, double>, 8> keys{{{0.0, 36.5},
+                                                             {30.0, 40.0},
+                                                             {58.0, 52.0},
+                                                             {72.0, 80.0},
+                                                             {84.0, 66.0},
+                                                             {104.0, 64.0},
+                                                             {135.0, 97.0},
+                                                             {180.0, 112.0}}};
+    const double a = std::abs(phi) * 180 / kPi;
+    std::size_t k = 0;
+    while (k + 2 < keys.size() && keys[k + 1].first <= a) ++k;
+    auto at = [&](std::ptrdiff_t i) {
+        // Mirrored about 0 and 180 degrees, so the curve is smooth across both.
+        if (i < 0)
+            return std::pair{-keys[static_cast<std::size_t>(-i)].first,
+                             keys[static_cast<std::size_t>(-i)].second};
+        const auto n = static_cast<std::ptrdiff_t>(keys.size());
+        if (i >= n) {
+            const auto& m = keys[static_cast<std::size_t>(2 * (n - 1) - i)];
+            return std::pair{360.0 - m.first, m.second};
+        }
+        return keys[static_cast<std::size_t>(i)];
+    };
+    const auto i = static_cast<std::ptrdiff_t>(k);
+    const auto p0 = at(i - 1), p1 = at(i), p2 = at(i + 1), p3 = at(i + 2);
+    const double t = (a - p1.first) / (p2.first - p1.first);
+    const double c = 0.5 * (2 * p1.second + (-p0.second + p2.second) * t +
+                            (2 * p0.second - 5 * p1.second + 4 * p2.second - p3.second) * t * t +
+                            (-p0.second + 3 * p1.second - 3 * p2.second + p3.second) * t * t * t);
+    return c * kPi / 180;
+}
+
+}  // namespace
+
+// A sculpted hair cap: a shell over the cranium down to the hairline, thickest on top, combed
+// back from a parting on the face's left in shallow locks; its edge dips under the skin so the
+// hairline is a clean line without a step. It only turns with the head.
+void build_hair(Builder& B, double detail) {
+    const auto rows = static_cast<std::size_t>(std::max(12.0, 30 * detail));
+    const auto cols = static_cast<std::size_t>(std::max(48.0, 160 * detail));
+    const double parting = 0.55;  // azimuth of the parting (radians toward +x)
+    auto shell = [&](double t, double phi) {
+        const double edge = hairline(phi);
+        const double theta = t * edge;
+        const D3 d{std::sin(theta) * std::sin(phi), std::cos(theta),
+                   std::sin(theta) * std::cos(phi)};
+        // Thickness: the volume on top, less toward the hairline, under the skin at the edge.
+        const double volume = 0.0028 + 0.0056 * std::pow(std::cos(0.5 * theta), 2);
+        const double taper = smoothstep(1.0, 0.80, t);
+        // Locks: shallow ridges that run from the parting back and down, combed away from it.
+        const double from_parting = std::remainder(phi - parting, 2 * kPi);
+        const double lock =
+            0.0006 *
+            std::pow(std::sin(11 * from_parting + 5 * t * (from_parting > 0 ? 1 : -1)), 2) *
+            smoothstep(0.05, 0.3, t);
+        // The parting itself: a narrow groove from the crown to the forehead.
+        const double groove = 0.0012 * std::exp(-std::pow(from_parting / 0.05, 2)) *
+                              smoothstep(0.15, 0.35, t) * smoothstep(1.0, 0.7, t) *
+                              smoothstep(kPi / 2, 0.0, std::abs(phi));
+        const double lift = (volume + lock - groove) * taper - 0.0009 * (1 - taper);
+        return skin_point(d) + d * lift;
+    };
+    B.begin_part("hair", {0.16f, 0.10f, 0.07f, 1}, 0.75f);
+    std::vector<std::vector<std::uint32_t>> ids(rows + 1, std::vector<std::uint32_t>(cols));
+    const auto crown = B.add(shell(0, 0), {Kind::Hair, 0, 0, 0});
+    for (auto& id : ids[0]) id = crown;
+    for (std::size_t i = 1; i <= rows; ++i) {
+        // Denser toward the hairline, where the shell bends back under the skin.
+        const double t = 1 - std::pow(1 - static_cast<double>(i) / static_cast<double>(rows), 1.4);
+        for (std::size_t j = 0; j < cols; ++j) {
+            const double phi = -kPi + 2 * kPi * static_cast<double>(j) / static_cast<double>(cols);
+            const D3 q = shell(t, phi);
+            ids[i][j] = B.add(q, {Kind::Hair, q.x > 1e-9 ? 1 : q.x < -1e-9 ? -1 : 0, t, phi});
+        }
+    }
+    B.grid(
+        ids, true, [](std::size_t, std::size_t) { return true; }, [](D3 q) { return q - kSkull; });
+    B.end_part();
+}
+
 }  // namespace facecast::heads::default_head_detail

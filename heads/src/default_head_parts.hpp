@@ -138,6 +138,7 @@ enum class Kind {
     LowerLid,
     Brow,
     Ear,
+    Hair,
 };
 
 struct VertexInfo {
@@ -220,6 +221,7 @@ void build_mouth(Builder& B, double detail);
 void build_eyes(Builder& B, double detail);
 void build_brows(Builder& B, double detail);
 void build_ears(Builder& B, double detail);
+void build_hair(Builder& B, double detail);
 std::pair<double, double> brow_curve(double u, int side);
 double brow_width(double u);
 D3 ear_centre(int side);
