@@ -178,21 +178,9 @@ double jaw_weight(const Builder& B, const Cavity& cav, std::size_t v) {
     return clamp01(lerp(w, near_mouth, b));
 }
 
-void jaw_and_lip_fields(Fields& F) {
-    const Builder& B = F.B;
-    const Cavity cav = cavity(B);
+// The lip contours' FAPs (4-13, 51-60) and, for the corners, the skin and cavity with them.
+void lip_contour_fields(Fields& F, const Cavity& cav) {
     auto X = [&](std::size_t v) { return F.p(v); };
-
-    // --- Jaw: FAP 3 as a rotation about the hinge; 14 thrust and 15 shift with its weights.
-    {
-        const D3 chin = F.fdp("2.1");
-        // One MNS of open_jaw lowers 2.1 by one MNS: the angle that does that at its lever arm.
-        const double arm = chin.z - kJawPivot.z;
-        F.rotation(3, kJawPivot, {1, 0, 0}, F.fapu.mns / arm,
-                   [&](std::size_t v) { return jaw_weight(B, cav, v); });
-        F.field(14, [&](std::size_t v) { return jaw_weight(B, cav, v); }, {0, 0, 1});
-        F.field(15, [&](std::size_t v) { return jaw_weight(B, cav, v); }, {-1, 0, 0});
-    }
 
     // --- Lips: each FAP moves its feature point; the lip between feature points follows a
     // partition of unity along the mouth (knots at u = -1, -0.5, 0, 0.5, 1) and across it (inner
@@ -302,6 +290,27 @@ void jaw_and_lip_fields(Fields& F) {
         }
         F.emit(L.fap);
     }
+}
+
+void jaw_and_lip_fields(Fields& F) {
+    const Builder& B = F.B;
+    const Cavity cav = cavity(B);
+    auto X = [&](std::size_t v) { return F.p(v); };
+
+    // --- Jaw: FAP 3 as a rotation about the hinge; 14 thrust and 15 shift with its weights.
+    {
+        const D3 chin = F.fdp("2.1");
+        // One MNS of open_jaw lowers 2.1 by one MNS: the angle that does that at its lever arm.
+        const double arm = chin.z - kJawPivot.z;
+        F.rotation(3, kJawPivot, {1, 0, 0}, F.fapu.mns / arm,
+                   [&](std::size_t v) { return jaw_weight(B, cav, v); });
+        F.field(14, [&](std::size_t v) { return jaw_weight(B, cav, v); }, {0, 0, 1});
+        F.field(15, [&](std::size_t v) { return jaw_weight(B, cav, v); }, {-1, 0, 0});
+    }
+
+    lip_contour_fields(F, cav);
+    const D3 up{0, 1, 0};
+
     // Protrusion (16 bottom, 17 top): the whole lip, most in the middle, and the skin next to it.
     for (const auto& [fap, upper] : {std::pair{16, false}, std::pair{17, true}}) {
         F.field(fap,
