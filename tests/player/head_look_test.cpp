@@ -59,10 +59,6 @@ player::HeadlessContext* context() { return test::headless_context(); }
 
 int luma(const std::uint8_t* p) { return (p[0] * 299 + p[1] * 587 + p[2] * 114) / 1000; }
 
-}  // namespace
-
-namespace {
-
 // A mouth shape: open_jaw, the corners' stretch (inner 6/7, outer 53/54 at 85%), their raise
 // (12/13, outer 59/60 at 85%) and the lips' push (16/17).
 codec::FapFrame mouth(int jaw, int stretch, int raise = 0, int push = 0) {
