@@ -52,3 +52,9 @@ add_executable(facecast-bench-bitrate bitrate_bench.cpp)
 target_link_libraries(facecast-bench-bitrate PRIVATE facecast::encoder facecast::cli)
 target_compile_definitions(facecast-bench-bitrate PRIVATE
   FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")
+
+# English or Mandarin per utterance (facecast-encode --lang auto), and the model's training.
+add_executable(facecast-bench-language language_bench.cpp)
+target_link_libraries(facecast-bench-language PRIVATE facecast::encoder facecast::cli)
+target_compile_definitions(facecast-bench-language PRIVATE
+  FACECAST_ENCODER_DATA="${CMAKE_SOURCE_DIR}/encoder/data")

@@ -32,6 +32,7 @@ add_library(facecast_encoder
   src/plot.cpp
   src/evaluation.cpp
   src/prosody.cpp
+  src/language_id.cpp
   src/face_error.cpp
   src/face_interpolation.cpp
   src/nonverbal.cpp

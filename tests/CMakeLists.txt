@@ -76,6 +76,7 @@ facecast_test(facecast_encoder_tests
     encoder/pipeline_test.cpp
     encoder/nonverbal_test.cpp
     encoder/face_error_test.cpp
+    encoder/language_id_test.cpp
   LIBS facecast::encoder PkgConfig::TEST_SNDFILE PkgConfig::TEST_OPUS)
 
 # The command-line tools, run as a user would.
