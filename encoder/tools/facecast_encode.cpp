@@ -3,17 +3,20 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "facecast/cli/args.hpp"
 #include "facecast/codec/fap_track.hpp"
 #include "facecast/encoder/audio.hpp"
 #include "facecast/encoder/espeak_synth.hpp"
+#include "facecast/encoder/language_id.hpp"
 #include "facecast/encoder/mouth_estimator.hpp"
 #include "facecast/encoder/nonverbal.hpp"
 #include "facecast/encoder/pinyin_alignment.hpp"
@@ -44,7 +47,10 @@ constexpr const char* kUsage =
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
     "                  [--mouth-estimator auto|on|off] [--still] [--expression NAME[:0..1]]\n"
     "                  [--seed N] [--quiet]\n"
-    "  facecast-encode --say \"text\" --lang en|zh -o OUT.ogg [same outputs and options]\n";
+    "  facecast-encode --say \"text\" [--lang auto|en|zh] -o OUT.ogg [same outputs and options]\n"
+    "--lang auto (the default): a recording's language from its first seconds of speech\n"
+    "(English or Mandarin, language_id.hpp); text's from its script (Chinese characters or\n"
+    "pinyin with tone digits are Mandarin).\n";
 
 constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
 
@@ -55,7 +61,10 @@ struct Args {
     // syllables) or phonetic decoding; auto is words with the default model (or any model given
     // a --word-lm).
     std::string recognizer = "auto";
-    std::string lang = "en";
+    // auto: English or Mandarin, from the text (resolve_text_language) or the recording's first
+    // kIdentifySeconds (encode_wav); then "en" or "zh" like the others.
+    std::string lang = "auto";
+    std::string lang_reason;     // how auto chose, for the report
     std::string mouth = "auto";  // fuse the acoustic mouth estimator with the phones
     std::optional<VisemeSet> set;
     double fps = 25, lookahead = file_face_options().model.lookahead_seconds;
@@ -81,7 +90,7 @@ Args parse(int argc, char** argv) {
         else if (args.is("--text-file"))
             a.text = formats::read_text_file(args.value());
         else if (args.is("--lang"))
-            a.lang = args.choice({"en", "zh"});
+            a.lang = args.choice({"auto", "en", "zh"});
         else if (args.is("--fps"))
             a.fps = args.number(1, 120);
         else if (args.is("--fap"))
@@ -315,9 +324,17 @@ void report(const Args& a, const Outputs& out, double seconds) {
                  out.events() ? "" : "");
 }
 
+// How --lang auto chose (said unless --quiet).
+void report_language(const Args& a) {
+    if (!a.quiet && !a.lang_reason.empty())
+        std::fprintf(stderr, "facecast-encode: language: %s (%s)\n", a.lang.c_str(),
+                     a.lang_reason.c_str());
+}
+
 int encode_text(const Args& a) {
     const std::string voice = a.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
     SpeechSynthesis syn = synthesize_speech(a.say, voice);
+    report_language(a);
     const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRate);
 
     FaceEncoder face(PhoneSet::Espeak, face_options(a));
@@ -366,12 +383,43 @@ std::unique_ptr<PhoneRecognizer> make_recognizer(const Args& a) {
                                        found_words ? MouthFusion::Gaps : MouthFusion::Scores);
 }
 
-int encode_wav(const Args& a) {
+// --lang auto on a recording: its language from the first kIdentifySeconds (the whole file
+// when shorter), decided once for the file (the recognizer, its phone set and the viseme set are
+// the file's). Ten seconds hold several utterances; on the sentence-long utterances of
+// bench/language_bench.cpp the identifier is right on 97% of real human speech (RESULTS.md).
+constexpr double kIdentifySeconds = 10;
+
+// Reads the head of the recording, decides its language, and returns the audio read (which the
+// encoder is then given first).
+std::vector<float> identify_language(Args& a, AudioFileReader& reader) {
+    std::vector<float> head;
+    const auto want = static_cast<std::size_t>(kIdentifySeconds * kRate);
+    while (head.size() < want) {
+        const std::vector<float> chunk = reader.read(want - head.size());
+        if (chunk.empty()) break;
+        head.insert(head.end(), chunk.begin(), chunk.end());
+    }
+    std::vector<float> pcm = head;
+    if (kRate != kLanguageIdSampleRate) pcm = resample(head, kRate, kLanguageIdSampleRate);
+    LanguageIdentifier id(load_language_id_model(default_language_id_model_path()));
+    const LanguageDecision d = id.identify(pcm);
+    a.lang = language_code(d.language);
+    char why[160];
+    std::snprintf(why, sizeof why, "identified from the first %.1f s (log-odds for Mandarin %+.2f)",
+                  static_cast<double>(head.size()) / kRate, d.log_odds);
+    a.lang_reason = why;
+    return head;
+}
+
+int encode_wav(Args a) {
     AudioFileReader reader(a.input, kRate);
+    std::vector<float> head;
+    if (a.lang == "auto") head = identify_language(a, reader);
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus = opus_options(a);
     SpeechEncoder enc(make_recognizer(a), so);
+    report_language(a);  // once the recognizer it chose could be made
     Outputs out(a, enc.face(), enc.opus_pre_skip());
     LevelMeter levels;
     const double total =
@@ -379,8 +427,17 @@ int encode_wav(const Args& a) {
     std::int64_t done = 0;
     {
         Progress bar(total, a.quiet);
-        for (;;) {
-            const std::vector<float> chunk = reader.read(kRate / 5);  // 200 ms at a time
+        for (std::size_t at = 0;;) {
+            // The audio the identifier read first, then 200 ms at a time.
+            std::vector<float> chunk;
+            if (at < head.size()) {
+                const std::size_t n = std::min<std::size_t>(kRate / 5, head.size() - at);
+                chunk.assign(head.begin() + static_cast<std::ptrdiff_t>(at),
+                             head.begin() + static_cast<std::ptrdiff_t>(at + n));
+                at += n;
+            } else {
+                chunk = reader.read(kRate / 5);
+            }
             if (chunk.empty()) break;
             levels.add(chunk);
             enc.push(chunk);
@@ -403,9 +460,52 @@ int encode_wav(const Args& a) {
 
 }  // namespace
 
+// Mandarin text: Chinese characters, or a pinyin syllable with its tone digit ("ni3"); anything
+// else is English (a toneless "an" or "men" is an English word as well as a syllable).
+bool text_is_mandarin(std::string_view text) {
+    for (std::size_t i = 0; i + 2 < text.size(); ++i) {
+        // UTF-8 of U+3400-U+9FFF (CJK ideographs): lead bytes 0xE3 (from 0x90) to 0xE9.
+        const auto b = static_cast<unsigned char>(text[i]);
+        const auto c = static_cast<unsigned char>(text[i + 1]);
+        if ((b >= 0xE4 && b <= 0xE9) || (b == 0xE3 && c >= 0x90)) return true;
+    }
+    std::size_t i = 0;
+    while (i < text.size()) {
+        while (i < text.size() && !std::isalnum(static_cast<unsigned char>(text[i]))) ++i;
+        std::size_t j = i;
+        while (j < text.size() && std::isalnum(static_cast<unsigned char>(text[j]))) ++j;
+        const std::string_view word = text.substr(i, j - i);
+        if (word.size() >= 2 && word.back() >= '1' && word.back() <= '5' &&
+            std::isalpha(static_cast<unsigned char>(word[word.size() - 2])) &&
+            pinyin_pronunciation(word))
+            return true;
+        i = j;
+    }
+    return false;
+}
+
+// --lang auto where it needs no audio: text goes by its script; another model, dictionary or
+// language model names its own language, which facecast-encode cannot tell, so it is English
+// as before --lang auto (said in the report).
+Args resolve_language(Args a) {
+    if (a.lang != "auto") return a;
+    const std::string& text = a.say.empty() ? a.text : a.say;
+    if (!text.empty()) {
+        a.lang = text_is_mandarin(text) ? "zh" : "en";
+        a.lang_reason = a.lang == "zh" ? "the text has Chinese characters or toned pinyin"
+                                       : "the text has no Chinese characters or toned pinyin";
+    } else if (!a.model.empty() || !a.dict.empty() || !a.word_lm.empty() || !a.phone_lm.empty() ||
+               !a.phone_map.empty()) {
+        a.lang = "en";
+        a.lang_reason =
+            "--lang auto identifies with the default model only; --lang zh for Mandarin";
+    }
+    return a;
+}
+
 int main(int argc, char** argv) {
     return cli::run_tool(kName, kUsage, [&] {
-        const Args a = parse(argc, argv);
+        const Args a = resolve_language(parse(argc, argv));
         return a.say.empty() ? encode_wav(a) : encode_text(a);
     });
 }

@@ -50,6 +50,21 @@ awk -F'\t' 'NR == 1 && $3 != 1 { exit 1 } $3 > 14 { t = 1 } END { exit !t }' "$t
 "$ENC" "$t/mabayu.wav" --lang zh --recognizer phones -o "$t/zhph.ogg" --visemes "$t/zhph.tsv" --quiet \
   && ok "--lang zh --recognizer phones" || bad "--lang zh --recognizer phones"
 cmp -s "$t/zhsyl.tsv" "$t/zhph.tsv" && bad "--recognizer phones gave the visemes of syllable recognition"
+# --lang auto (the default): a recording's language from its first seconds, said on stderr, then
+# the same path as the language named; text goes by its script.
+"$ENC" "$t/mabayu.wav" -o "$t/auto.ogg" --visemes "$t/auto.tsv" 2> "$t/autolog" \
+  && grep -q "language: zh (identified" "$t/autolog" && cmp -s "$t/auto.tsv" "$t/zhsyl.tsv" \
+  && ok "--lang auto: gcin-voice's Mandarin takes the --lang zh path" || bad "--lang auto, Mandarin: $(cat "$t/autolog")"
+"$ENC" "$WAV" -o "$t/autoen.ogg" --visemes "$t/autoen.tsv" --lang auto 2> "$t/autolog" \
+  && grep -q "language: en (identified" "$t/autolog" && cmp -s "$t/autoen.tsv" "$t/words.tsv" \
+  && ok "--lang auto: the librivox reader takes the --lang en path" || bad "--lang auto, English: $(cat "$t/autolog")"
+"$ENC" "$WAV" -o "$t/x.ogg" --quiet 2> "$t/autolog" && [ ! -s "$t/autolog" ] \
+  && ok "--lang auto --quiet says nothing" || bad "--quiet: $(cat "$t/autolog")"
+"$ENC" --say "ni3 hao3, wo3 shi4 facecast" -o "$t/sayauto.ogg" --visemes "$t/sayauto.tsv" 2> "$t/autolog" \
+  && grep -q "language: zh" "$t/autolog" && awk -F'\t' '$3 > 14 { f = 1 } END { exit !f }' "$t/sayauto.tsv" \
+  && ok "--say with toned pinyin is Mandarin" || bad "--say auto zh: $(cat "$t/autolog")"
+"$ENC" --say "an old man" -o "$t/sayen.ogg" 2> "$t/autolog" && grep -q "language: en" "$t/autolog" \
+  && ok "--say without Chinese characters or toned pinyin is English" || bad "--say auto en: $(cat "$t/autolog")"
 "$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --model /usr/share/pocketsphinx/model/en-us/en-us 2> /dev/null; [ $? -eq 2 ] \
   && ok "--recognizer words for another model without --word-lm: usage" || bad "words for --model"
 "$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --lang zh --dict /usr/share/pocketsphinx/model/en-us/cmudict-en-us.dict 2> /dev/null; [ $? -eq 2 ] \
