@@ -48,6 +48,7 @@ struct Item {
     bool train;
     double seconds = 0;
     LanguageFeatures features;
+    std::vector<float> audio;  // held-out items only
     Item(std::string s, std::string g, SpokenLanguage l, bool t)
         : set(std::move(s)), group(std::move(g)), language(l), train(t) {}
 };
@@ -78,6 +79,7 @@ class Measurer {
         const std::clock_t c0 = std::clock();
         item.features = id_.measure(audio);
         cpu_ += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+        if (!item.train) item.audio.assign(audio.begin(), audio.end());  // for the files below
         audio_ += item.seconds;
         items.push_back(std::move(item));
     }
@@ -183,8 +185,9 @@ struct Count {
     int right = 0, total = 0;
 };
 
-void print_counts(const std::vector<std::pair<std::string, Count>>& rows) {
-    std::printf("| set | utterances right | share |\n|---|---:|---:|\n");
+void print_counts(const std::vector<std::pair<std::string, Count>>& rows,
+                  const char* what = "utterances") {
+    std::printf("| set | %s right | share |\n|---|---:|---:|\n", what);
     for (const auto& [set, c] : rows)
         std::printf("| %s | %d / %d | %.1f%% |\n", set.c_str(), c.right, c.total,
                     c.total ? 100.0 * c.right / c.total : 0.0);
@@ -305,6 +308,50 @@ int main(int argc, char** argv) {
             "### Retrained without what is measured (leave one English set out; gcin "
             "halves swapped)\n\n");
         print_counts(loo);
+
+        // As facecast-encode decides: a fresh identifier per file, on its first kFileSeconds.
+        // Files here are consecutive held-out utterances of one set joined up to that length.
+        constexpr double kFileSeconds = 10;
+        std::vector<std::pair<std::string, Count>> files;
+        std::map<std::string, std::size_t> file_row;
+        double load_cpu = 0;
+        int loads = 0;
+        const auto judge = [&](const std::string& set, std::span<const float> audio,
+                               SpokenLanguage truth) {
+            const std::clock_t c0 = std::clock();
+            LanguageIdentifier fresh(load_language_id_model(o.model.empty()
+                                                                ? default_language_id_model_path()
+                                                                : std::filesystem::path(o.model)));
+            load_cpu += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+            loads += 1;
+            if (!file_row.count(set)) {
+                file_row[set] = files.size();
+                files.push_back({set, {}});
+            }
+            Count& c = files[file_row[set]].second;
+            c.right += fresh.identify(audio).language == truth;
+            c.total += 1;
+        };
+        std::vector<float> joined;
+        for (std::size_t k = 0; k < items.size(); ++k) {
+            const Item& i = items[k];
+            if (i.train) continue;
+            joined.insert(joined.end(), i.audio.begin(), i.audio.end());
+            const bool last = k + 1 == items.size() || items[k + 1].set != i.set;
+            if (joined.size() >= kFileSeconds * kLanguageIdSampleRate || last) {
+                joined.resize(
+                    std::min<std::size_t>(joined.size(), kFileSeconds * kLanguageIdSampleRate));
+                judge(i.set, joined, i.language);
+                joined.clear();
+            }
+        }
+        std::printf(
+            "### Files: held-out utterances joined into %.0f s, a fresh identifier each "
+            "(as facecast-encode --lang auto decides)\n\n",
+            kFileSeconds);
+        print_counts(files, "files");
+        std::printf("Loading the model and the phone loop: %.3f CPU s (mean of %d)\n\n",
+                    load_cpu / loads, loads);
         return 0;
     });
 }

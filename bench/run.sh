@@ -59,6 +59,10 @@ if [ "$what" = all ] || [ "$what" = speech ]; then
   echo
   "$BIN/facecast-bench-human" --sentences 60
   echo
+  echo "# English or Mandarin per utterance (--lang auto), held out"
+  echo
+  "$BIN/facecast-bench-language"
+  echo
   echo "# The face besides the mouth: bits per FAP group, blinks"
   echo
   "$BIN/facecast-bench-nonverbal"
