@@ -194,6 +194,122 @@ void print_counts(const std::vector<std::pair<std::string, Count>>& rows,
     std::printf("\n");
 }
 
+void write_features(const std::vector<Item>& items, const std::string& path) {
+    std::ofstream tsv(path);
+    if (!tsv) throw std::runtime_error(path + ": cannot write");
+    tsv << "set\tgroup\tlanguage\ttrain\tseconds\tpitch_motion\tphones\n";
+    for (const Item& i : items) {
+        tsv << i.set << '\t' << i.group << '\t' << language_code(i.language) << '\t' << i.train
+            << '\t' << i.seconds << '\t' << i.features.pitch_motion << '\t';
+        for (const std::string& p : i.features.phones) tsv << p << ' ';
+        tsv << '\n';
+    }
+}
+
+// The model as given, per set (training rows only show its fit).
+void report_model(const std::vector<Item>& items, const LanguageIdModel& model,
+                  const std::string& name) {
+    std::vector<std::pair<std::string, Count>> rows;
+    std::map<std::string, std::size_t> row_of;
+    Count held_out;
+    for (const Item& i : items) {
+        if (!row_of.count(i.set)) {
+            row_of[i.set] = rows.size();
+            rows.push_back({i.set, {}});
+        }
+        const bool right = decide_language(model, i.features).language == i.language;
+        Count& c = rows[row_of[i.set]].second;
+        c.right += right;
+        c.total += 1;
+        if (!i.train) {
+            held_out.right += right;
+            held_out.total += 1;
+        }
+    }
+    rows.push_back({"**all held-out sets**", held_out});
+    std::printf("### The model (%s), per set\n\n", name.c_str());
+    print_counts(rows);
+}
+
+// Leave one English recording set out; the gcin halves swapped.
+void report_left_out(const std::vector<Item>& items) {
+    std::vector<std::pair<std::string, Count>> loo;
+    Count loo_all;
+    std::vector<std::string> groups = {"librivox", "cards",     "goforward",
+                                       "numbers",  "something", "tidigits"};
+    const auto run = [&](const std::string& name, auto train_if, auto test_if) {
+        const LanguageIdModel m = train_language_id(examples_of(items, train_if));
+        Count c;
+        for (const Item& i : items)
+            if (test_if(i)) {
+                c.right += decide_language(m, i.features).language == i.language;
+                c.total += 1;
+            }
+        loo.push_back({name, c});
+        loo_all.right += c.right;
+        loo_all.total += c.total;
+    };
+    for (const std::string& g : groups)
+        // Every other English set counts as training then, the librivox reader included.
+        run(
+            "English " + g + ", trained without it",
+            [&](const Item& i) { return i.group != g && (i.train || i.group == "librivox"); },
+            [&](const Item& i) { return i.group == g; });
+    run(
+        "gcin-voice even half, trained on the odd half",
+        [](const Item& i) { return i.group == "gcin-odd" || (i.train && i.group != "gcin-even"); },
+        [](const Item& i) { return i.group == "gcin-even"; });
+    loo.push_back({"**all of these**", loo_all});
+    std::printf(
+        "### Retrained without what is measured (leave one English set out; gcin "
+        "halves swapped)\n\n");
+    print_counts(loo);
+}
+
+// As facecast-encode decides: a fresh identifier per file, on its first kFileSeconds. Files here
+// are consecutive held-out utterances of one set joined up to that length.
+void report_files(const std::vector<Item>& items, const std::filesystem::path& model_path) {
+    constexpr double kFileSeconds = 10;
+    std::vector<std::pair<std::string, Count>> files;
+    std::map<std::string, std::size_t> file_row;
+    double load_cpu = 0;
+    int loads = 0;
+    const auto judge = [&](const std::string& set, std::span<const float> audio,
+                           SpokenLanguage truth) {
+        const std::clock_t c0 = std::clock();
+        LanguageIdentifier fresh(load_language_id_model(model_path));
+        load_cpu += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+        loads += 1;
+        if (!file_row.count(set)) {
+            file_row[set] = files.size();
+            files.push_back({set, {}});
+        }
+        Count& c = files[file_row[set]].second;
+        c.right += fresh.identify(audio).language == truth;
+        c.total += 1;
+    };
+    std::vector<float> joined;
+    for (std::size_t k = 0; k < items.size(); ++k) {
+        const Item& i = items[k];
+        if (i.train) continue;
+        joined.insert(joined.end(), i.audio.begin(), i.audio.end());
+        const bool last = k + 1 == items.size() || items[k + 1].set != i.set;
+        if (joined.size() >= kFileSeconds * kLanguageIdSampleRate || last) {
+            joined.resize(
+                std::min<std::size_t>(joined.size(), kFileSeconds * kLanguageIdSampleRate));
+            judge(i.set, joined, i.language);
+            joined.clear();
+        }
+    }
+    std::printf(
+        "### Files: held-out utterances joined into %.0f s, a fresh identifier each "
+        "(as facecast-encode --lang auto decides)\n\n",
+        kFileSeconds);
+    print_counts(files, "files");
+    std::printf("Loading the model and the phone loop: %.3f CPU s (mean of %d)\n\n",
+                load_cpu / loads, loads);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -221,17 +337,7 @@ int main(int argc, char** argv) {
             "second: %.4f (phone loop and pitch, one thread)\n\n",
             items.size(), measurer.audio(), measurer.cpu() / measurer.audio());
 
-        if (!o.features.empty()) {
-            std::ofstream tsv(o.features);
-            if (!tsv) throw std::runtime_error(o.features + ": cannot write");
-            tsv << "set\tgroup\tlanguage\ttrain\tseconds\tpitch_motion\tphones\n";
-            for (const Item& i : items) {
-                tsv << i.set << '\t' << i.group << '\t' << language_code(i.language) << '\t'
-                    << i.train << '\t' << i.seconds << '\t' << i.features.pitch_motion << '\t';
-                for (const std::string& p : i.features.phones) tsv << p << ' ';
-                tsv << '\n';
-            }
-        }
+        if (!o.features.empty()) write_features(items, o.features);
         if (!o.train.empty()) {
             LanguageIdModel m =
                 train_language_id(examples_of(items, [](const Item& i) { return i.train; }));
@@ -248,110 +354,13 @@ int main(int argc, char** argv) {
                 o.train.c_str(), m.bias, m.phonotactic_weight, m.pitch_weight, m.phones.size());
             if (o.model.empty()) o.model = o.train;
         }
-        const LanguageIdModel model = load_language_id_model(
-            o.model.empty() ? default_language_id_model_path() : std::filesystem::path(o.model));
+        const std::filesystem::path model_path =
+            o.model.empty() ? default_language_id_model_path() : std::filesystem::path(o.model);
+        const LanguageIdModel model = load_language_id_model(model_path);
 
-        // The model as shipped, per set (training rows only show its fit).
-        std::vector<std::pair<std::string, Count>> rows;
-        std::map<std::string, std::size_t> row_of;
-        Count held_out;
-        for (const Item& i : items) {
-            if (!row_of.count(i.set)) {
-                row_of[i.set] = rows.size();
-                rows.push_back({i.set, {}});
-            }
-            const bool right = decide_language(model, i.features).language == i.language;
-            Count& c = rows[row_of[i.set]].second;
-            c.right += right;
-            c.total += 1;
-            if (!i.train) {
-                held_out.right += right;
-                held_out.total += 1;
-            }
-        }
-        rows.push_back({"**all held-out sets**", held_out});
-        std::printf("### The model (%s), per set\n\n",
-                    o.model.empty() ? "shipped" : o.model.c_str());
-        print_counts(rows);
-
-        // Leave one English recording set out; the gcin halves swapped.
-        std::vector<std::pair<std::string, Count>> loo;
-        Count loo_all;
-        std::vector<std::string> groups = {"librivox", "cards",     "goforward",
-                                           "numbers",  "something", "tidigits"};
-        const auto run = [&](const std::string& name, auto train_if, auto test_if) {
-            const LanguageIdModel m = train_language_id(examples_of(items, train_if));
-            Count c;
-            for (const Item& i : items)
-                if (test_if(i)) {
-                    c.right += decide_language(m, i.features).language == i.language;
-                    c.total += 1;
-                }
-            loo.push_back({name, c});
-            loo_all.right += c.right;
-            loo_all.total += c.total;
-        };
-        for (const std::string& g : groups)
-            // Every other English set counts as training then, the librivox reader included.
-            run(
-                "English " + g + ", trained without it",
-                [&](const Item& i) { return i.group != g && (i.train || i.group == "librivox"); },
-                [&](const Item& i) { return i.group == g; });
-        run(
-            "gcin-voice even half, trained on the odd half",
-            [](const Item& i) {
-                return i.group == "gcin-odd" || (i.train && i.group != "gcin-even");
-            },
-            [](const Item& i) { return i.group == "gcin-even"; });
-        loo.push_back({"**all of these**", loo_all});
-        std::printf(
-            "### Retrained without what is measured (leave one English set out; gcin "
-            "halves swapped)\n\n");
-        print_counts(loo);
-
-        // As facecast-encode decides: a fresh identifier per file, on its first kFileSeconds.
-        // Files here are consecutive held-out utterances of one set joined up to that length.
-        constexpr double kFileSeconds = 10;
-        std::vector<std::pair<std::string, Count>> files;
-        std::map<std::string, std::size_t> file_row;
-        double load_cpu = 0;
-        int loads = 0;
-        const auto judge = [&](const std::string& set, std::span<const float> audio,
-                               SpokenLanguage truth) {
-            const std::clock_t c0 = std::clock();
-            LanguageIdentifier fresh(load_language_id_model(o.model.empty()
-                                                                ? default_language_id_model_path()
-                                                                : std::filesystem::path(o.model)));
-            load_cpu += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
-            loads += 1;
-            if (!file_row.count(set)) {
-                file_row[set] = files.size();
-                files.push_back({set, {}});
-            }
-            Count& c = files[file_row[set]].second;
-            c.right += fresh.identify(audio).language == truth;
-            c.total += 1;
-        };
-        std::vector<float> joined;
-        for (std::size_t k = 0; k < items.size(); ++k) {
-            const Item& i = items[k];
-            if (i.train) continue;
-            joined.insert(joined.end(), i.audio.begin(), i.audio.end());
-            const bool last = k + 1 == items.size() || items[k + 1].set != i.set;
-            if (joined.size() >= kFileSeconds * kLanguageIdSampleRate || last) {
-                joined.resize(
-                    std::min<std::size_t>(joined.size(), kFileSeconds * kLanguageIdSampleRate));
-                judge(i.set, joined, i.language);
-                joined.clear();
-            }
-        }
-        std::printf(
-            "### Files: held-out utterances joined into %.0f s, a fresh identifier each "
-            "(as facecast-encode --lang auto decides)\n\n",
-            kFileSeconds);
-        print_counts(files, "files");
-        std::printf("Loading the model and the phone loop: %.3f CPU s (mean of %d)\n\n",
-                    load_cpu / loads, loads);
+        report_model(items, model, o.model.empty() ? "shipped" : o.model);
+        report_left_out(items);
+        report_files(items, model_path);
         return 0;
     });
 }

@@ -399,10 +399,9 @@ std::vector<float> identify_language(Args& a, AudioFileReader& reader) {
         if (chunk.empty()) break;
         head.insert(head.end(), chunk.begin(), chunk.end());
     }
-    std::vector<float> pcm = head;
-    if (kRate != kLanguageIdSampleRate) pcm = resample(head, kRate, kLanguageIdSampleRate);
+    static_assert(kRate == kLanguageIdSampleRate, "the reader gives the identifier's rate");
     LanguageIdentifier id(load_language_id_model(default_language_id_model_path()));
-    const LanguageDecision d = id.identify(pcm);
+    const LanguageDecision d = id.identify(head);
     a.lang = language_code(d.language);
     char why[160];
     std::snprintf(why, sizeof why, "identified from the first %.1f s (log-odds for Mandarin %+.2f)",
