@@ -387,25 +387,44 @@ std::unique_ptr<PhoneRecognizer> make_recognizer(const Args& a) {
 // when shorter), decided once for the file (the recognizer, its phone set and the viseme set are
 // the file's). Ten seconds hold several utterances; on the sentence-long utterances of
 // bench/language_bench.cpp the identifier is right on 97% of real human speech (RESULTS.md).
+// A start with little speech in it (a silent or noisy lead-in) is read on, 10 s at a time, until
+// kIdentifyMinPhones phones are heard or kIdentifyMaxSeconds are read: the phone pairs are the
+// main cue, and a few phones decide little.
 constexpr double kIdentifySeconds = 10;
+constexpr double kIdentifyMaxSeconds = 30;
+constexpr std::size_t kIdentifyMinPhones = 20;
 
 // Reads the head of the recording, decides its language, and returns the audio read (which the
 // encoder is then given first).
 std::vector<float> identify_language(Args& a, AudioFileReader& reader) {
-    std::vector<float> head;
-    const auto want = static_cast<std::size_t>(kIdentifySeconds * kRate);
-    while (head.size() < want) {
-        const std::vector<float> chunk = reader.read(want - head.size());
-        if (chunk.empty()) break;
-        head.insert(head.end(), chunk.begin(), chunk.end());
-    }
     static_assert(kRate == kLanguageIdSampleRate, "the reader gives the identifier's rate");
     LanguageIdentifier id(load_language_id_model(default_language_id_model_path()));
-    const LanguageDecision d = id.identify(head);
+    std::vector<float> head;
+    LanguageDecision d;
+    for (double seconds = kIdentifySeconds;; seconds += kIdentifySeconds) {
+        const auto want = static_cast<std::size_t>(seconds * kRate);
+        bool end = false;
+        while (head.size() < want && !end) {
+            const std::vector<float> chunk = reader.read(want - head.size());
+            end = chunk.empty();
+            head.insert(head.end(), chunk.begin(), chunk.end());
+        }
+        d = id.identify(head);
+        if (end || d.features.phones.size() >= kIdentifyMinPhones || seconds >= kIdentifyMaxSeconds)
+            break;
+    }
+    char why[200];
+    const double read = static_cast<double>(head.size()) / kRate;
+    if (d.features.phones.empty()) {
+        // Nothing to tell the languages apart by: the default of before --lang auto, said.
+        d.language = SpokenLanguage::English;
+        std::snprintf(why, sizeof why, "no speech heard in the first %.1f s; English", read);
+    } else {
+        std::snprintf(why, sizeof why,
+                      "identified from the first %.1f s, %zu phones (log-odds for Mandarin %+.2f)",
+                      read, d.features.phones.size(), d.log_odds);
+    }
     a.lang = language_code(d.language);
-    char why[160];
-    std::snprintf(why, sizeof why, "identified from the first %.1f s (log-odds for Mandarin %+.2f)",
-                  static_cast<double>(head.size()) / kRate, d.log_odds);
     a.lang_reason = why;
     return head;
 }

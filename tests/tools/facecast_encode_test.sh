@@ -63,6 +63,16 @@ cmp -s "$t/zhsyl.tsv" "$t/zhph.tsv" && bad "--recognizer phones gave the visemes
 "$ENC" --say "ni3 hao3, wo3 shi4 facecast" -o "$t/sayauto.ogg" --visemes "$t/sayauto.tsv" 2> "$t/autolog" \
   && grep -q "language: zh" "$t/autolog" && awk -F'\t' '$3 > 14 { f = 1 } END { exit !f }' "$t/sayauto.tsv" \
   && ok "--say with toned pinyin is Mandarin" || bad "--say auto zh: $(cat "$t/autolog")"
+"$ENC" --say "你好" -o "$t/sayhan.ogg" 2> "$t/autolog" && grep -q "language: zh" "$t/autolog" \
+  && ok "--say with Chinese characters is Mandarin" || bad "--say auto characters: $(cat "$t/autolog")"
+# A silent lead-in is read past (10 s at a time) to the speech; no speech at all is said to be so.
+ffmpeg -v error -y -f lavfi -i anullsrc=r=16000:cl=mono -t 12 "$t/silence.wav" || bad "ffmpeg silence"
+ffmpeg -v error -y -i "$t/silence.wav" -i "$t/mabayu.wav" -filter_complex "[0:a][1:a]concat=n=2:v=0:a=1" \
+  -ar 16000 -ac 1 "$t/lead.wav" || bad "ffmpeg lead-in"
+"$ENC" "$t/lead.wav" -o "$t/lead.ogg" 2> "$t/autolog" && grep -q "language: zh (identified from the first 13" "$t/autolog" \
+  && ok "--lang auto reads past a silent lead-in" || bad "lead-in: $(cat "$t/autolog")"
+"$ENC" "$t/silence.wav" -o "$t/silence.ogg" 2> "$t/autolog" && grep -q "language: en (no speech heard" "$t/autolog" \
+  && ok "--lang auto on silence says it heard no speech" || bad "silence: $(cat "$t/autolog")"
 "$ENC" --say "an old man" -o "$t/sayen.ogg" 2> "$t/autolog" && grep -q "language: en" "$t/autolog" \
   && ok "--say without Chinese characters or toned pinyin is English" || bad "--say auto en: $(cat "$t/autolog")"
 "$ENC" "$WAV" -o "$t/x.ogg" --recognizer words --model /usr/share/pocketsphinx/model/en-us/en-us 2> /dev/null; [ $? -eq 2 ] \
