@@ -88,7 +88,9 @@ void save_language_id_model(const LanguageIdModel& model, const std::filesystem:
 // models/language-id.json in the data folder (formats::data_file).
 std::filesystem::path default_language_id_model_path();
 
-// Measures speech and decides its language. Audio at kLanguageIdSampleRate.
+// Measures speech and decides its language. Audio at kLanguageIdSampleRate. The phone loop keeps
+// the cepstral mean it adapted from one call to the next (as PocketSphinx does), so a stretch
+// may come out slightly differently in a fresh identifier (facecast-encode makes one a file).
 class LanguageIdentifier {
   public:
     // The phone loop: `phone_loop` with its transcript and word model cleared (phonetic
