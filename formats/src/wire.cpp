@@ -510,7 +510,8 @@ MediaView parse_media(std::span<const std::uint8_t> message, Sender from, std::s
             if (!opus_packet_samples(v.payload)) policy("audio message is not a valid Opus packet");
             break;
         case MediaType::Face:
-            if ((v.header.flags & ~kFlagIntra) != 0) policy("face message with unknown flags");
+            if ((v.header.flags & ~(kFlagIntra | kFlagCatchUp)) != 0)
+                policy("face message with unknown flags");
             parse_face_payload(v.payload);
             break;
         case MediaType::PublishAudio:

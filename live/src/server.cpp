@@ -366,7 +366,7 @@ void Server::Impl::drain() {
                                 o.msg->state->state != wire::PublisherState::Gone)
                                 push(*r->publisher, o.msg);
                         }
-                        for (Conn* v : r->viewers) deliver(*v, o.msg);
+                        fan_out(*r, o.msg);
                         cluster_publish(*r, o.msg);
                         break;
                     case Outgoing::Kind::ClosePublisher:
@@ -647,10 +647,48 @@ void Server::Impl::begin_publishing(Room& room, Conn& c) {
 void Server::Impl::greet(Room& room, Conn& c) {
     c.awaiting_hello = false;
     push(c, text_message(hello(room, Conn::Role::View)));
-    if (room.state == wire::PublisherState::Live) {
+    if (room.state == wire::PublisherState::Live && !catch_up(room, c)) {
         c.waiting_intra = true;
         want_intra(room);
     }
+}
+
+void Server::Impl::fan_out(Room& r, const OutPtr& m) {
+    remember(r, m);
+    for (Conn* v : r.viewers) deliver(*v, m);
+}
+
+void Server::Impl::remember(Room& r, const OutPtr& m) {
+    if (m->state) {  // a session starts or ends: what came before belongs to no one joining
+        r.forget_since_intra();
+        return;
+    }
+    if (!m->media || !m->face) return;  // audio: a joiner's starts with the next packet
+    if (m->intra)
+        r.forget_since_intra();
+    else if (r.since_intra.empty())
+        return;  // no intra plane to start from
+    if (r.since_intra_bytes + m->size() > kCatchUpBytes) {
+        r.forget_since_intra();  // until the next intra plane: joiners ask for one meanwhile
+        return;
+    }
+    r.since_intra.push_back(m);
+    r.since_intra_bytes += m->size();
+}
+
+bool Server::Impl::catch_up(Room& r, Conn& c) {
+    if (r.since_intra.empty() || !r.since_intra.front()->intra) return false;
+    // Queued as of now (their mono time the newest's), so that the viewer's queue limit counts
+    // only the live media after them.
+    const std::int64_t now = r.since_intra.back()->mono;
+    for (const OutPtr& m : r.since_intra) {
+        auto copy = std::make_shared<OutMsg>(*m);
+        copy->buf[message_headroom() + 1] |= wire::kFlagCatchUp;
+        copy->mono = now;
+        push(c, std::move(copy));
+    }
+    update_stats([](ServerStats& s) { ++s.catch_ups; });
+    return true;
 }
 
 void Server::Impl::count_roles() {

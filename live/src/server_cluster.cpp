@@ -95,6 +95,7 @@ void Server::Impl::restart_at_intra(Room& r, Conn& v) {
 
 void Server::Impl::lost_messages(Room& r) {
     update_stats([](ServerStats& s) { ++s.cluster_gaps; });
+    r.forget_since_intra();
     if (r.state != wire::PublisherState::Live) return;
     for (Conn* v : r.viewers) restart_at_intra(r, *v);
     want_intra(r);
@@ -168,7 +169,7 @@ void Server::Impl::on_message(Room& r, const ClusterMessage& m) {
     if (lost || r.gap) lost_messages(r);
     r.gap = false;
     if (m.state_only) return;
-    for (Conn* v : r.viewers) deliver(*v, out);
+    fan_out(r, out);
 }
 
 void Server::Impl::on_watching(Room& r, const std::vector<ClusterMessage>& late) {

@@ -81,6 +81,10 @@ struct Conn {
     bool awaiting_hello = false;
 };
 
+// What a room keeps of its planes since the last intra plane for joiners (Room::since_intra):
+// 30 s of a face at 2-5 kbit/s, with the messages' headers, is 8-20 KiB.
+inline constexpr std::size_t kCatchUpBytes = 64 * 1024;
+
 struct Room {
     std::string name;
     std::vector<Conn*> viewers;
@@ -113,6 +117,18 @@ struct Room {
     // told "gone"; media of that stream are dropped until a publisher state comes.
     SteadyClock::time_point last_remote_message{};
     bool orphaned = false;
+
+    // The running session's face planes from its last intra plane on (Server::Impl::remember):
+    // a viewer that joins gets them marked catch-up, then the room's media as they come, so
+    // that its decoder starts where the room is with no intra plane coded for it (one costs
+    // every viewer about 3.4 kbit: bench/RESULTS.md). Empty when there is nothing to start
+    // from: no session, messages lost, or more than kCatchUpBytes since the intra plane.
+    std::vector<OutPtr> since_intra;
+    std::size_t since_intra_bytes = 0;
+    void forget_since_intra() {
+        since_intra.clear();
+        since_intra_bytes = 0;
+    }
 };
 
 struct Pss {
@@ -122,6 +138,7 @@ struct Pss {
 }  // namespace server_detail
 
 using server_detail::Conn;
+using server_detail::kCatchUpBytes;
 using server_detail::new_instance_id;
 using server_detail::Pss;
 using server_detail::Room;
@@ -187,6 +204,12 @@ struct Server::Impl {
     // tell it so.
     void skip(Conn& c);
     void deliver(Conn& c, const OutPtr& m);
+    // A room's message to all its viewers, remembered for those who join later.
+    void fan_out(Room& r, const OutPtr& m);
+    void remember(Room& r, const OutPtr& m);
+    // Sends a joining viewer the room's planes since its last intra plane, marked catch-up;
+    // false (nothing sent) when the room has none to start from.
+    bool catch_up(Room& r, Conn& c);
 
     // Closes c with an error message and a close frame, after what is queued for it now is
     // dropped. Works from any callback.
@@ -243,7 +266,8 @@ struct Server::Impl {
     void established(lws* wsi, Pss* pss);
     void begin_publishing(Room& room, Conn& c);
 
-    // A viewer's hello; one that joins a running session waits for an intra plane.
+    // A viewer's hello; one that joins a running session catches up (catch_up()), or else
+    // waits for an intra plane.
     void greet(Room& room, Conn& c);
     void count_roles();
     void closed(Pss* pss);

@@ -116,7 +116,9 @@ struct LiveSource::State {
             ask_intra();
             return;
         }
-        if (!frame) return;
+        // A plane from before we joined: it brings the decoder to where the room is; its time
+        // has passed, so it is not shown.
+        if (!frame || (v.header.flags & wire::kFlagCatchUp) != 0) return;
         LiveFrame lf;
         lf.session = session;
         lf.time = v.header.timestamp;

@@ -222,8 +222,16 @@ TEST_CASE("media messages round-trip and are checked", "[wire]") {
           wire::kClosePolicy);  // time
     CHECK(code(wire::encode_media({1, 0, 5}, {}), wire::Sender::Server) ==
           wire::kClosePolicy);  // no packet
-    CHECK(code(wire::encode_media({2, 2, 5}, wire::parse_media(face, wire::Sender::Server).payload),
-               wire::Sender::Server) == wire::kClosePolicy);  // unknown face flag
+    const auto face_payload = wire::parse_media(face, wire::Sender::Server).payload;
+    CHECK(code(wire::encode_media({2, 4, 5}, face_payload), wire::Sender::Server) ==
+          wire::kClosePolicy);  // unknown face flag
+    // A catch-up plane (a joiner's, from before it joined), intra or not.
+    const auto catch_up =
+        wire::encode_media({2, wire::kFlagCatchUp | wire::kFlagIntra, 5}, face_payload);
+    CHECK((wire::parse_media(catch_up, wire::Sender::Server).header.flags & wire::kFlagCatchUp) !=
+          0);
+    CHECK_NOTHROW(wire::parse_media(wire::encode_media({2, wire::kFlagCatchUp, 5}, face_payload),
+                                    wire::Sender::Server));
     CHECK(code(wire::encode_media({16, 0, 0}, {}), wire::Sender::Publisher) == wire::kClosePolicy);
 
     // Face payloads: header, bit count against the bytes, zero padding.

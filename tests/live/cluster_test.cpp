@@ -362,13 +362,26 @@ TEST_CASE("cluster: a viewer that moves between nodes picks the room up at an in
     CHECK(sc.hello->session == sb.states.back().session);
     CHECK(sc.hello->instance == sa.hello->instance);  // the same room, the same session numbers
     REQUIRE(await_faces(*vc, sc, 1));
-    // The intra plane was asked of node a: well before the scheduled one (2 s).
+    // Node c had just begun to watch, with nothing to catch up from: the intra plane was asked
+    // of node a (a say also carries one every second).
     CHECK(std::chrono::duration<double>(Clock::now() - joined).count() < 1.5);
     CHECK(sc.face.front().intra);
+    CHECK_FALSE(sc.face.front().catch_up);
+    // A second viewer on c, which now watches the room, catches up from the planes c has had
+    // since the last intra plane.
+    auto vc2 = connect(c.server, "view");
+    Stream sc2;
+    REQUIRE(await_hello(*vc2, sc2));
+    REQUIRE(await_faces(*vc2, sc2, 1));
+    CHECK(sc2.face.front().intra);
+    CHECK(sc2.face.front().catch_up);
+    CHECK(c.server.stats().catch_ups == 1);
     REQUIRE(sc.until(*vc, wire::PublisherState::Idle, 30));
+    REQUIRE(sc2.until(*vc2, wire::PublisherState::Idle, 30));
     check_healthy(*va, sa);
     CHECK(sc.skips.empty());
     check_same_frames(sa, sc);
+    check_same_frames(sa, sc2);
 }
 
 TEST_CASE("cluster: remote viewers have the same token, slow-viewer and not-reading rules",

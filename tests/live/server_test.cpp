@@ -103,9 +103,13 @@ void check_against(const Stream& s, const Offline& ref, bool from_start, bool ex
         CHECK(s.audio[k].second == p.data);
     }
     if (!from_start) {
-        // A late joiner's audio starts with the packet that holds its first frame's time.
-        CHECK(s.audio.front().first > s.face.front().ts);
-        CHECK(s.audio.front().first - 960 <= s.face.front().ts);
+        // A late joiner's audio starts with the packet that holds its first shown frame's time
+        // (after the planes it caught up with, from before it joined).
+        const auto shown = std::find_if(s.face.begin(), s.face.end(),
+                                        [](const Stream::Face& f) { return !f.catch_up; });
+        REQUIRE(shown != s.face.end());
+        CHECK(s.audio.front().first > shown->ts);
+        CHECK(s.audio.front().first - 960 <= shown->ts);
     }
 }
 
@@ -322,7 +326,8 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     std::filesystem::remove_all(dir);
 }
 
-TEST_CASE("a late joiner starts at an intra plane", "[server]") {
+TEST_CASE("a late joiner catches up from the room's last intra plane, none coded for it",
+          "[server]") {
     ServerOptions o = test_options();
     o.intra_seconds = 1.0;
     Server server(o);
@@ -342,23 +347,34 @@ TEST_CASE("a late joiner starts at an intra plane", "[server]") {
     CHECK(s.hello->publisher == wire::PublisherState::Live);
     CHECK(s.hello->session == 1);
     REQUIRE(!s.face.empty());
+    // It got the planes since the room's last scheduled intra plane, marked catch-up, then the
+    // room's planes as they came.
     CHECK(s.face.front().intra);
     CHECK(s.face.front().frame > 0);
+    CHECK(s.face.front().catch_up);
+    CHECK_FALSE(s.face.back().catch_up);
+    const auto caught_up = std::count_if(s.face.begin(), s.face.end(),
+                                         [](const Stream::Face& f) { return f.catch_up; });
+    CHECK(caught_up > 0);
+    CHECK(caught_up <= static_cast<long>(o.intra_seconds * o.fps) + 1);
+    CHECK(std::is_partitioned(s.face.begin(), s.face.end(),
+                              [](const Stream::Face& f) { return f.catch_up; }));
     check_against(s, ref, false, false);
+    CHECK(server.stats().catch_ups == 1);
 
     Stream e;
     REQUIRE(e.until(*early, wire::PublisherState::Idle));
     check_against(e, ref, true, false);
-    // The late joiner asked for an intra plane and got one off the schedule: the room carries
-    // one more than the offline encoder's schedule makes.
+    // No intra plane was coded for it: the room carries the offline encoder's schedule.
     const auto intras = [](auto& faces, auto is_intra) {
         return std::count_if(faces.begin(), faces.end(), is_intra);
     };
-    CHECK(intras(e.face, [](const Stream::Face& f) { return f.intra; }) >
+    CHECK(intras(e.face, [](const Stream::Face& f) { return f.intra; }) ==
           intras(ref.planes, [](const FacePlane& p) { return p.coded.intra; }));
 }
 
-TEST_CASE("a crowd of late joiners costs a few intra planes, not one each", "[server]") {
+TEST_CASE("a crowd of late joiners costs no intra plane, a crowd asking for one costs a few",
+          "[server]") {
     ServerOptions o = test_options();
     o.intra_seconds = 30;  // no scheduled intra plane during the test
     o.viewer_queue_seconds = 60;
@@ -371,9 +387,16 @@ TEST_CASE("a crowd of late joiners costs a few intra planes, not one each", "[se
     std::thread publisher([&] { publish_pcm(*pub, pcm, 1.0); });
     std::this_thread::sleep_for(std::chrono::milliseconds(800));
     std::vector<std::unique_ptr<live::Client>> late;
-    const auto joins_start = Clock::now();
-    for (int i = 0; i < 20; ++i) {  // one every 100 ms: without a limit, each gets its own
+    for (int i = 0; i < 10; ++i) {  // they catch up from the session's first plane
         late.push_back(connect(server, "view"));
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    // Then each asks for an intra plane (as a viewer whose decoder failed does), one every
+    // 100 ms: without a limit, each would get its own.
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const auto joins_start = Clock::now();
+    for (int i = 0; i < 20; ++i) {
+        late[static_cast<std::size_t>(i) % late.size()]->send(wire::RequestIntra{});
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     const double joining = std::chrono::duration<double>(Clock::now() - joins_start).count();
@@ -390,17 +413,20 @@ TEST_CASE("a crowd of late joiners costs a few intra planes, not one each", "[se
     int requested = 0;
     for (const Stream::Face& f : e.face)
         if (f.intra && !own.contains(f.frame)) ++requested, at += std::to_string(f.frame) + " ";
-    INFO(requested << " requested intra planes in " << joining << " s of joins, at frames " << at);
-    // At most one per 250 ms while the joins last, one at either edge, and a couple of range
-    // overflows that move when the requested planes change the reconstruction: about half of
-    // the 20 joins (without the limit, 20).
+    INFO(requested << " requested intra planes in " << joining << " s of requests, at frames "
+                   << at);
+    // At most one per 250 ms while the requests last, one at either edge: about half of the
+    // 20 requests (without the limit, 20), and none for the joins.
     CHECK(requested >= 2);
-    CHECK(requested <= static_cast<int>(joining / 0.25) + 4);
+    CHECK(requested <= static_cast<int>(joining / 0.25) + 2);
+    CHECK(server.stats().catch_ups == late.size());
     for (auto& v : late) {
         Stream s;
         REQUIRE(s.until(*v, wire::PublisherState::Idle));
         REQUIRE(!s.face.empty());
         CHECK(s.face.front().intra);
+        CHECK(s.face.front().catch_up);
+        CHECK(s.face.front().frame == 0);
     }
 }
 

@@ -151,6 +151,47 @@ TEST_CASE("a live room followed by the player is what the offline encoder makes,
     CHECK(st.decode_errors == 0);
 }
 
+TEST_CASE("a player that joins a running session catches up unseen, and shows it from there",
+          "[live]") {
+    encoder::Server server(options());
+    server.start();
+    const std::vector<float> pcm = encoder::read_audio_file(kWav, 16000);
+    auto pub = publisher(server.port());
+    std::thread publishing([&] { test::publish_pcm(*pub, pcm, 1.0); });  // at real time
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    player::LiveRoom room(room_options(server.port()));
+    Followed f;
+    const bool ended = f.until(room, [&] { return f.ended > 0; });
+    publishing.join();
+    REQUIRE(ended);
+    const test::Offline ref = test::offline(pcm, server.options());
+
+    // The planes from the session's start (its only intra plane) to the join were decoded but
+    // not shown: the first frame shown is about where it joined, and every one shown is the
+    // offline encoder's, exactly (no intra plane was coded for the join).
+    REQUIRE(!f.frames.empty());
+    CHECK(f.frames.front().time > 20 * kFrame);
+    CHECK(strictly_increasing(f.frames));
+    const codec::FapInterpolation table = encoder::face_interpolation();
+    std::size_t k = 0;
+    while (k < ref.planes.size() && ref.planes[k].time < f.frames.front().time) ++k;
+    REQUIRE(ref.planes.size() - k == f.frames.size());
+    int ref_intras = 0;
+    for (const encoder::FacePlane& p : ref.planes) ref_intras += p.coded.intra;
+    CHECK(ref_intras == 1);
+    for (std::size_t i = 0; i < f.frames.size(); ++i, ++k) {
+        INFO("frame " << k);
+        codec::FapFrame expected = ref.planes[k].coded.reconstructed;
+        codec::fill_derived(expected, table);
+        CHECK(f.frames[i].time == ref.planes[k].time);
+        CHECK(f.frames[i].faps == expected);
+    }
+    REQUIRE(!f.audio.empty());
+    CHECK(std::abs(f.audio.front().start - f.frames.front().time) <= 2 * kFrame);
+    CHECK(server.stats().catch_ups == 1);
+    CHECK(room.stats().decode_errors == 0);
+}
+
 TEST_CASE("the player reconnects when the server goes and comes back, the next session follows",
           "[live]") {
     auto server = std::make_unique<encoder::Server>(options());

@@ -73,6 +73,7 @@ struct Stream {
         bool intra;
         std::uint32_t frame;
         codec::FapFrame decoded;
+        bool catch_up = false;  // from before the viewer joined (wire::kFlagCatchUp)
     };
     std::vector<Face> face;
     std::vector<Clock::time_point> face_arrivals;  // when each face message came
@@ -127,7 +128,8 @@ struct Stream {
         decoder->push_plane(f.bits, f.bit_count);
         auto frame = decoder->next();
         REQUIRE(frame);
-        face.push_back({v.header.timestamp, intra, f.frame, frame->faps});
+        face.push_back({v.header.timestamp, intra, f.frame, frame->faps,
+                        (v.header.flags & wire::kFlagCatchUp) != 0});
         face_arrivals.push_back(Clock::now());
     }
 

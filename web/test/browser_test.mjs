@@ -359,7 +359,18 @@ async function main() {
   }
   // the WAV, then the server's latency, the viewer's jitter buffer and a margin
   const speechMs = (wav.seconds + latency + 0.3 + 1.5) * 1000;
+  // A second viewer joins halfway through the speech: it catches up from the session's intra
+  // plane (the planes since, decoded and not shown) and then shows the room as it goes on.
+  let late = null;
+  const lateJoin = sleep(wav.seconds * 500).then(async () => {
+    late = await context.newPage();
+    watch(late, 'late viewer');
+    await late.goto(`${base}/viewer.html?room=${ROOM}&aa=0`);
+  });
   await follow((s, ms) => ms > speechMs, speechMs + 1000, true);
+  await lateJoin;
+  const lateView = await late.evaluate(() => ({ caughtUp: window.facecast.caughtUp, frames: window.facecast.framesDecoded, errors: window.facecast.decodeErrors }));
+  log(`late viewer: ${lateView.caughtUp} planes caught up, ${lateView.frames} face frames shown, decoder errors ${lateView.errors}`);
   if (!shots) await viewer.screenshot({ path: shot });
   const pub = await publisher.evaluate(() => ({ ...window.facecast, hello: undefined }));
   const view = await viewer.evaluate(() => ({ ...window.facecast, hello: undefined, mouthOpenHistory: window.facecast.mouthOpenHistory.slice() }));
@@ -410,6 +421,8 @@ async function main() {
   // correlation: this is judged with the real server only)
   if (!mock) checks.push(['the face follows the audio heard (A/V lag within 120 ms, r >= 0.3)', !!sync && Math.abs(sync.lagMs) <= 120 && sync.r >= 0.3]);
   if (mock) checks.push(['the viewer\'s decoder took the hello\'s interpolation table', view.interpolation === MOCK_TABLE.length && !view.error]);
+  // (the mock sends no catch-up planes)
+  if (!mock) checks.push(['a viewer joining mid-speech caught up from the intra plane and showed the rest, no decoder error', lateView.caughtUp > 0 && lateView.frames > 10 && lateView.errors === 0]);
   if (mock) {
     // the mock keeps what the publisher sent: it must be the speech, at 16 kHz
     const r = mock.rooms.get(ROOM);

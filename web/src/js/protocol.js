@@ -10,6 +10,7 @@ export const MSG_AUDIO = 1;           // server -> viewer: one Opus packet
 export const MSG_FACE = 2;            // server -> viewer: one fba_object_plane
 export const MSG_PUBLISH_AUDIO = 16;  // publisher -> server: PCM or one Opus packet
 export const FLAG_INTRA = 1;          // face messages: the plane is intra
+export const FLAG_CATCH_UP = 2;       // face messages: from before we joined: decode, don't show
 
 export const ROOM_NAME = /^[A-Za-z0-9_-]{1,64}$/;
 

@@ -9,7 +9,7 @@ import { loadHead } from './head_rig.js';
 import { FbaDecoder, loadFbaModule } from './fba_decoder.js';
 import { FaceTimeline, Playout } from './playout.js';
 import {
-  FLAG_INTRA, MSG_AUDIO, MSG_FACE, PROTOCOL_VERSION, SUBPROTOCOL, parseBinary, parseFacePayload, roomUrl,
+  FLAG_CATCH_UP, FLAG_INTRA, MSG_AUDIO, MSG_FACE, PROTOCOL_VERSION, SUBPROTOCOL, parseBinary, parseFacePayload, roomUrl,
 } from './protocol.js';
 
 const params = new URLSearchParams(location.search);
@@ -26,7 +26,8 @@ const state = {
   room,
   connected: false,        // the socket is open and the server said hello
   publisher: 'unknown',    // "live" | "gone" | "unknown"
-  framesDecoded: 0,        // face frames the wasm decoder gave
+  framesDecoded: 0,        // face frames the wasm decoder gave (to show)
+  caughtUp: 0,             // planes from before we joined, decoded to reach the room, not shown
   facePackets: 0,
   audioPackets: 0,
   audioDecoded: 0,         // Opus packets decoded and scheduled
@@ -167,10 +168,14 @@ function onFace(msg) {
   if (!decoder) return;
   if (waitIntra && !intra) return;  // a decoder starts at an intra plane
   waitIntra = false;
-  playout.ensureBase(msg.timestamp);
+  // A plane from before we joined brings the decoder to where the room is; its time has passed.
+  const catchUp = (msg.flags & FLAG_CATCH_UP) !== 0;
+  if (catchUp) state.caughtUp++;
+  else playout.ensureBase(msg.timestamp);
   try {
     decoder.pushPlane(plane, bits);
     for (let f = decoder.next(); f; f = decoder.next()) {
+      if (catchUp) continue;
       state.framesDecoded++;
       const values = rig ? rig.resolve(f) : Float32Array.from(f.values);
       timeline.add(msg.timestamp, values);

@@ -75,6 +75,10 @@ enum class MediaType : std::uint8_t {
     PublishAudio = 16,  // publisher -> server: PCM or one Opus packet
 };
 inline constexpr std::uint8_t kFlagIntra = 0x01;  // Face: the plane is intra
+// Face: a plane from before the viewer joined, sent so that its decoder picks up the stream
+// where the room is (from the room's last intra plane on) without an intra plane coded for it:
+// decode it, do not show it (its time has passed).
+inline constexpr std::uint8_t kFlagCatchUp = 0x02;
 
 struct MediaHeader {
     std::uint8_t type = 0;  // a MediaType (a later protocol version may send others)

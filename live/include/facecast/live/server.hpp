@@ -74,6 +74,9 @@ struct ServerStats {
     std::uint64_t closed_malformed = 0;  // closed for a bad message (1008, 1009)
     std::uint64_t dropped_not_reading = 0;
     std::uint64_t skips = 0;  // "skipped" sent to slow viewers
+    // Viewers that joined a running session and were sent its planes since the last intra
+    // plane (no intra plane coded for them).
+    std::uint64_t catch_ups = 0;
     std::uint64_t sessions = 0;
     std::uint64_t media_sent = 0;             // media messages written to viewers
     std::size_t viewers = 0;                  // now
