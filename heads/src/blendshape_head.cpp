@@ -111,6 +111,10 @@ const std::vector<BlendshapeRecipe>& recipes() {
         {42, false, {{"cheekSquint_R"}}, ""},
         // tongue
         {45, false, {{"tongueOut"}}, ""},
+        // nose: the sneer lifts and widens a nostril (the expressions' disgust)
+        {61, false, {{"noseSneer_L"}}, ""},
+        {62, false, {{"noseSneer_R"}}, ""},
+        {63, false, {{"noseSneer_L", 0.5f}, {"noseSneer_R", 0.5f}}, ""},
         // outer lip contour
         {51, false, {{"mouthRollUpper", 1, R::Upper}}, ""},
         {51, true, {{"mouthUpperUp_L", 1, R::Upper}, {"mouthUpperUp_R", 1, R::Upper}}, ""},
@@ -208,6 +212,14 @@ Vec3 corner_drawn_in(const BlendshapeRecipe& rec, const LipSplit& ls, Vec3 d) {
     if (ls.corner && rec.negative && direction_of(rec.fap).value_or(Vec3{})[1] == 0)
         d[2] = std::min(d[2], 0.0f);
     return d;
+}
+
+// The brow squeezes (37, 38) are the horizontal part of browDown, which also lowers the brow:
+// lowering is 31-36's negative side, so the squeeze keeps only the motion along its direction.
+Vec3 squeeze_only(const BlendshapeRecipe& rec, Vec3 d) {
+    if (rec.fap != 37 && rec.fap != 38) return d;
+    const auto dir = direction_of(rec.fap);
+    return dir ? mul(*dir, dot(d, *dir)) : d;
 }
 
 // Brow thirds: 0 inner, 0.5 middle, 1 outer.
@@ -628,7 +640,7 @@ formats::HeadAsset head_from_blendshapes(
                 const double w = t.weight * region_weight(t.region, v, rec.fap) * split;
                 if (w != 0) acc = add(acc, mul(m.targets[shape.at(std::string(t.shape))][v], w));
             }
-            f[v] = corner_drawn_in(rec, ls, acc);
+            f[v] = squeeze_only(rec, corner_drawn_in(rec, ls, acc));
         }
         // Scale: one FAP unit moves the feature point by one FAPU along the FAP's direction.
         std::string point(rec.feature_point);
@@ -646,9 +658,13 @@ formats::HeadAsset head_from_blendshapes(
         if (rigid) rigid_eyes.insert(eye_side);
         const double units = *fap_units;
         // The shape must move the point the FAP's way, and by a fair part of the FAP's range:
-        // a shape that hardly moves it would be scaled up many times.
+        // a shape that hardly moves it would be scaled up many times. The squeezes' range is
+        // wide for what faces do: browDown slides ICT-FaceKit's inner brow 1.7 mm in (30 of its
+        // 900 units), and the expressions ask for 40-120 units (nonverbal.cpp), at most four
+        // times that.
         const codec::FapInfo& info = codec::fap_info(rec.fap);
-        if (!(units > 0.05 * info.intra_range.max * info.quant_step)) continue;
+        const double least = rec.fap == 37 || rec.fap == 38 ? 0.02 : 0.05;
+        if (!(units > least * info.intra_range.max * info.quant_step)) continue;
         for (auto& d : f) d = mul(d, 1.0 / units);
         auto& side = rec.negative ? faps[rec.fap].second : faps[rec.fap].first;
         side.field = std::move(f);

@@ -288,8 +288,11 @@ TEST_CASE("ICT-FaceKit head: mouth FAPs, and at most a fifth of plain glTF", "[h
     }
     const HeadAsset h = heads::ict_head(kIct);
     const auto c = h.covered();
-    for (int f : {3,  4,  5,  6,  7,  10, 11, 12, 13, 14, 16, 17, 18, 51, 52, 53,
-                  54, 57, 58, 59, 60, 19, 20, 23, 24, 25, 26, 31, 32, 48, 49, 50}) {
+    // The mouth, and every FAP the non-verbal model and its expressions move (nonverbal.cpp)
+    // but the nostrils' stretch (61, 62), which ICT-FaceKit's sneer hardly does.
+    for (int f :
+         {3,  4,  5,  6,  7,  10, 11, 12, 13, 14, 16, 17, 18, 51, 52, 53, 54, 57, 58, 59, 60, 19,
+          20, 21, 22, 23, 24, 25, 26, 31, 32, 33, 34, 35, 36, 37, 38, 41, 42, 48, 49, 50, 63}) {
         INFO("FAP " << f);
         CHECK(c.test(static_cast<std::size_t>(f)));
     }
