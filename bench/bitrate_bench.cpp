@@ -31,9 +31,7 @@
 #include "facecast/encoder/mouth_estimator.hpp"
 #include "facecast/encoder/pipeline.hpp"
 #include "facecast/encoder/pocketsphinx_recognizer.hpp"
-#include "facecast/formats/input_file.hpp"
 #include "facecast/formats/ogg_container.hpp"
-#include "facecast/formats/wire.hpp"
 
 namespace {
 
@@ -198,12 +196,6 @@ void print_row(const Material& m, const Config& c, const std::filesystem::path& 
     std::fflush(stdout);
 }
 
-// Headerless 16 kHz 16-bit little-endian mono (pocketsphinx-testdata's .raw).
-std::vector<float> read_raw(const std::filesystem::path& path) {
-    return formats::wire::decode_pcm(formats::read_binary_file(path),
-                                     formats::wire::PublishAudio::PcmS16le);
-}
-
 std::vector<Material> materials(const std::string& data, const std::filesystem::path& librivox,
                                 int sentences, bool quick) {
     std::vector<Material> out;
@@ -223,7 +215,7 @@ std::vector<Material> materials(const std::string& data, const std::filesystem::
     for (const char* raw : {"goforward.raw", "numbers.raw"}) {
         if (quick && std::string(raw) != "goforward.raw") continue;
         const std::filesystem::path p = librivox.parent_path() / raw;
-        if (std::filesystem::exists(p)) out.push_back({raw, read_raw(p), {}});
+        if (std::filesystem::exists(p)) out.push_back({raw, formats::read_audio_or_raw_file(p, kRate), {}});
     }
     const std::vector<std::string> list = read_sentence_list(data + "/mouth-test-en.txt");
     const std::size_t n = std::min<std::size_t>(list.size(), quick ? 3 : sentences);

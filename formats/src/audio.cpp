@@ -1,5 +1,6 @@
 #include "facecast/formats/audio.hpp"
 #include "facecast/formats/input_file.hpp"
+#include "facecast/formats/wire.hpp"
 
 #include <sndfile.h>
 #include <soxr.h>
@@ -273,6 +274,22 @@ std::vector<float> read_audio_file(const std::filesystem::path& path, int target
         all.insert(all.end(), chunk.begin(), chunk.end());
     }
     return all;
+}
+
+std::vector<float> read_audio_or_raw_file(const std::filesystem::path& path, int target_rate,
+                                          int raw_rate) {
+    if (path.extension() != ".raw") return read_audio_file(path, target_rate);
+    std::vector<std::uint8_t> bytes;
+    try {
+        bytes = read_binary_file(path);
+    } catch (const std::exception& e) {
+        throw AudioError(e.what());
+    }
+    if (bytes.size() % 2 != 0)
+        throw AudioError(path.string() + ": " + std::to_string(bytes.size()) +
+                         " bytes: headerless 16-bit PCM holds an even number");
+    std::vector<float> pcm = wire::decode_pcm(bytes, wire::PublishAudio::PcmS16le);
+    return raw_rate == target_rate ? pcm : resample(pcm, raw_rate, target_rate);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -222,6 +222,17 @@ Vec3 squeeze_only(const BlendshapeRecipe& rec, Vec3 d) {
     return dir ? mul(*dir, dot(d, *dir)) : d;
 }
 
+// What a shape must move its FAP's point by at weight 1 (FAP units, the FAP's way) to make the
+// FAP's field: a fair part of the FAP's range, since a shape that hardly moves it would be
+// scaled up many times. The squeezes' range is wide for what faces do: browDown slides
+// ICT-FaceKit's inner brow 1.7 mm in (30 of 900 units), and the expressions ask for 40-120
+// units (nonverbal.cpp), at most four times that.
+double least_motion(int fap) {
+    const codec::FapInfo& info = codec::fap_info(fap);
+    const double share = fap == 37 || fap == 38 ? 0.02 : 0.05;
+    return share * info.intra_range.max * info.quant_step;
+}
+
 // Brow thirds: 0 inner, 0.5 middle, 1 outer.
 std::optional<double> brow_knot(int fap) {
     if (fap >= 31 && fap <= 36) return 0.5 * ((fap - 31) / 2);
@@ -657,14 +668,7 @@ formats::HeadAsset head_from_blendshapes(
         if (!fap_units) continue;
         if (rigid) rigid_eyes.insert(eye_side);
         const double units = *fap_units;
-        // The shape must move the point the FAP's way, and by a fair part of the FAP's range:
-        // a shape that hardly moves it would be scaled up many times. The squeezes' range is
-        // wide for what faces do: browDown slides ICT-FaceKit's inner brow 1.7 mm in (30 of its
-        // 900 units), and the expressions ask for 40-120 units (nonverbal.cpp), at most four
-        // times that.
-        const codec::FapInfo& info = codec::fap_info(rec.fap);
-        const double least = rec.fap == 37 || rec.fap == 38 ? 0.02 : 0.05;
-        if (!(units > least * info.intra_range.max * info.quant_step)) continue;
+        if (!(units > least_motion(rec.fap))) continue;
         for (auto& d : f) d = mul(d, 1.0 / units);
         auto& side = rec.negative ? faps[rec.fap].second : faps[rec.fap].first;
         side.field = std::move(f);

@@ -95,6 +95,12 @@ class AudioFileReader {
 // The whole file at once, per AudioFileReader.
 std::vector<float> read_audio_file(const std::filesystem::path& path, int target_rate);
 
+// As read_audio_file, but a file named *.raw is headerless 16-bit little-endian mono PCM at
+// raw_rate Hz (as pocketsphinx-testdata keeps some of its recordings, at 16 kHz). Throws
+// AudioError for a .raw file that cannot be read or holds an odd number of bytes.
+std::vector<float> read_audio_or_raw_file(const std::filesystem::path& path, int target_rate,
+                                          int raw_rate = 16000);
+
 // Peak, RMS and clipping of a signal fed in chunks (cumulative over everything added).
 class LevelMeter {
   public:
