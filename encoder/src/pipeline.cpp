@@ -70,12 +70,12 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
         const int step =
             std::max({codec::fap_info(fap).quant_step * std::max(o.fap_quant, 1), f.steps[i], 1});
         // Values stay within the targets' span; a frame-to-frame step of the mouth rarely takes
-        // more than half of it, and a larger one is clipped (it lags a frame); a third clipped
-        // often enough to put the mouth over its error budget (bench/RESULTS.md). A blink or a
-        // saccade crosses its whole span in a frame. (A planned face fits each period's limits
+        // more than two thirds of it, and a larger one is clipped (it lags a frame); a third or
+        // a half clipped often enough to put the mouth over its error budget on some speech
+        // (bench/RESULTS.md). A blink or a saccade crosses its whole span in a frame. (A planned face fits each period's limits
         // to its plan instead: FbaEncoder::set_limits.)
         const int span = targets.max[i] - targets.min[i];
-        const int delta = mouth.contains(fap) ? span / 2 : span;
+        const int delta = mouth.contains(fap) ? span * 2 / 3 : span;
         f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -delta - step, delta + step};
     }
     return f;
