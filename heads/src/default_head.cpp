@@ -108,11 +108,13 @@ formats::HeadAsset default_head(double detail) {
     build_skin(B, detail);
     build_lips(B, detail);
     build_mouth(B, detail);
-    build_eyes(B, detail);
+    const auto lash_line = build_eyes(B, detail);
     build_brows(B, detail);
     build_ears(B, detail);
-    // Last, so that every other part's vertices keep their numbers.
+    // Last, so that every other part's vertices keep their numbers: the hair, then the lashes'
+    // strands.
     build_hair(B, detail);
+    build_lashes(B, detail, lash_line);
 
     formats::HeadAsset h;
     h.name = "facecast default head";

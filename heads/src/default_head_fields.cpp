@@ -139,6 +139,7 @@ double jaw_weight(const Builder& B, const Cavity& cav, std::size_t v) {
         case Kind::Brow:
         case Kind::Ear:
         case Kind::Hair:
+        case Kind::Lash:
             return 0;
         case Kind::Mouth: {
             // Below the mouth the cavity goes with the jaw; toward the corners its opening goes
@@ -360,13 +361,19 @@ void eye_fields(Fields& F) {
             const Kind kind = upper ? Kind::UpperLid : Kind::LowerLid;
             const int fap = upper ? (side > 0 ? 19 : 20) : (side > 0 ? 21 : 22);
             const std::string fp = upper ? (side > 0 ? "3.1" : "3.2") : (side > 0 ? "3.3" : "3.4");
+            // The upper lashes turn with the lid as it closes; as it opens they only go up with
+            // their root: turned up too, they went into the skin over the eye.
             auto turn = [&](std::size_t v, double edge_turn) -> D3 {
                 const VertexInfo& vi = F.info(v);
-                if (vi.kind != kind || vi.side != side) return {};
+                const bool lash = upper && vi.kind == Kind::Lash;
+                if ((vi.kind != kind && !lash) || vi.side != side) return {};
                 const double g = vi.c;
                 const double gap = upper_lid_edge(vi.a, side) - lower_lid_edge(vi.a, side) + 0.06;
                 const double angle = edge_turn * gap * g * (upper ? 1 : -1);
-                const D3 r = X(v) - c;
+                const D3 r =
+                    (lash && edge_turn < 0 ? lid_point(side, vi.a, vi.b, kEyeRadius + kUpperLidGap)
+                                           : X(v)) -
+                    c;
                 return rotate(r, {1, 0, 0}, angle) - r;
             };
             const std::uint32_t ref = B.fdp.at(fp);

@@ -310,7 +310,7 @@ void build_mouth(Builder& B, double detail) {
     B.end_part();
 }
 
-void build_eyes(Builder& B, double detail) {
+std::vector<std::array<std::uint32_t, 3>> build_eyes(Builder& B, double detail) {
     const std::size_t segs = static_cast<std::size_t>(std::max(24.0, 48 * detail));
     for (const int side : {1, -1}) {
         const D3 c = eye_centre(side);
@@ -448,9 +448,7 @@ void build_eyes(Builder& B, double detail) {
         }
     }
     B.end_part();
-    B.begin_part("lashes", {0.10f, 0.07f, 0.06f, 1}, 0.7f);
-    for (const auto& t : lash_tris) B.tri(t[0], t[1], t[2]);
-    B.end_part();
+    return lash_tris;
 }
 
 // The brow curve in face coordinates: u = 0 inner end, 1 outer end.
@@ -622,6 +620,117 @@ void build_hair(Builder& B, double detail) {
     }
     B.grid(
         ids, true, [](std::size_t, std::size_t) { return true; }, [](D3 q) { return q - kSkull; });
+    B.end_part();
+}
+
+namespace {
+
+// A repeatable scatter in [0, 1) for lash k (salt picks which property): the lashes vary in
+// place, length and curl without a random generator's state, so every build is the same.
+double scatter(std::size_t k, int salt) {
+    const double s = std::sin(static_cast<double>(k) * 12.9898 + salt * 78.233) * 43758.5453;
+    return s - std::floor(s);
+}
+
+// One lash: where it grows and its frame there (out of the lid, up away from the opening,
+// along the lid toward the outer corner), and its shape.
+struct Lash {
+    D3 root, out, up, along;
+    double length, width;  // metres; the width at the root
+    double lift0, lift1;   // its angle from `out` toward `up`, at the root and the tip (radians)
+    double splay;          // how far it sweeps along the lid by its tip, of its length
+};
+
+// Triangle a, b, c wound so that its normal points away from `inside`.
+void tri_away(Builder& B, std::uint32_t a, std::uint32_t b, std::uint32_t c, D3 inside) {
+    const D3 pa = B.pos(a), n = cross(B.pos(b) - pa, B.pos(c) - pa);
+    if (dot(n, (pa + B.pos(b) + B.pos(c)) * (1.0 / 3) - inside) >= 0)
+        B.tri(a, b, c);
+    else
+        B.tri(a, c, b);
+}
+
+// A lash as a closed three-sided tube that curls as it goes and tapers to a point: seen from
+// any side it has a face toward the camera, so back-face culling keeps it, and it needs no
+// transparency. Its vertices all take `vi`.
+void lay_lash(Builder& B, const Lash& L, const VertexInfo& vi) {
+    auto dir = [&](double s) {
+        const double a = L.lift0 + (L.lift1 - L.lift0) * s * s;  // curls most toward the tip
+        return unit(L.out * std::cos(a) + L.up * std::sin(a) + L.along * (L.splay * s));
+    };
+    auto centre = [&](double s) {
+        constexpr int steps = 8;
+        D3 q = L.root;
+        for (int i = 0; i < steps; ++i) q = q + dir(s * (i + 0.5) / steps) * (L.length * s / steps);
+        return q;
+    };
+    constexpr std::array<double, 3> rings{0.0, 0.3, 0.62};
+    std::array<std::array<std::uint32_t, 3>, rings.size()> ids{};
+    std::array<D3, rings.size()> axis{};
+    for (std::size_t k = 0; k < rings.size(); ++k) {
+        const double s = rings[k];
+        const D3 d = dir(s), c = centre(s);
+        const D3 e1 = unit(L.along - d * dot(L.along, d)), e2 = cross(d, e1);
+        const double r = 0.5 * L.width * std::pow(1 - s, 0.7);
+        for (std::size_t i = 0; i < 3; ++i) {
+            const double a = 2 * kPi * static_cast<double>(i) / 3 + kPi / 2;
+            ids[k][i] = B.add(c + (e1 * std::cos(a) + e2 * std::sin(a)) * r, vi);
+        }
+        axis[k] = c;
+    }
+    const std::uint32_t tip = B.add(centre(1), vi);
+    for (std::size_t k = 0; k < rings.size(); ++k)
+        for (std::size_t i = 0; i < 3; ++i) {
+            const std::size_t i1 = (i + 1) % 3;
+            if (k + 1 < rings.size()) {
+                const D3 mid = (axis[k] + axis[k + 1]) * 0.5;
+                tri_away(B, ids[k][i], ids[k + 1][i], ids[k][i1], mid);
+                tri_away(B, ids[k][i1], ids[k + 1][i], ids[k + 1][i1], mid);
+            } else {
+                tri_away(B, ids[k][i], tip, ids[k][i1], axis[k]);
+            }
+        }
+}
+
+}  // namespace
+
+// The lashes: the upper lids' dark margin (the lash line) and strands from it that curl up,
+// thick enough to read at the player's framing (0.4 mm at the root, where they overlap into a
+// fringe; real lashes are a tenth of that, and more of them). Each strand takes its lid's
+// blink whole, as the margin does (default_head_fields.cpp turns the lid about the eye's axis),
+// so it stays rooted through a blink; opened wide, it goes up with its root. No lower lashes:
+// at the player's framing short strands there read as stubble. Laid after the hair so that
+// every other part's vertices keep their numbers.
+void build_lashes(Builder& B, double detail,
+                  const std::vector<std::array<std::uint32_t, 3>>& line) {
+    B.begin_part("lashes", {0.035f, 0.025f, 0.02f, 1}, 0.7f);
+    for (const auto& t : line) B.tri(t[0], t[1], t[2]);
+    const auto n = static_cast<std::size_t>(std::max(24.0, 64 * std::min(detail, 1.5)));
+    const double radius = kEyeRadius + kUpperLidGap;
+    std::size_t serial = 0;
+    for (const int side : {1, -1})
+        for (std::size_t k = 0; k < n; ++k, ++serial) {
+            // t: along the opening, -1 the inner corner, +1 the outer.
+            const double t = lerp(
+                -0.86, 0.97,
+                (static_cast<double>(k) + 0.2 + 0.6 * scatter(serial, 1)) / static_cast<double>(n));
+            const double az = side * t * kCornerAzimuth;
+            const double edge = upper_lid_edge(az, side);
+            Lash L;
+            // Just up the lid from its margin and behind its sheet, so the root is hidden.
+            L.root = lid_point(side, az, edge + 0.02, radius - 0.0003);
+            L.out = lid_dir(az, edge);
+            L.up = {-std::sin(edge) * std::sin(az), std::cos(edge), -std::sin(edge) * std::cos(az)};
+            L.along = D3{std::cos(az), 0, -std::sin(az)} * side;
+            // Longest a little out from the middle, shorter toward both corners.
+            L.length = 0.0075 * (0.45 + 0.55 * smoothstep(-1.0, 0.3, t)) *
+                       (1 - 0.35 * smoothstep(0.6, 1.0, t)) * (0.85 + 0.3 * scatter(serial, 2));
+            L.width = 0.0004;
+            L.lift0 = -0.45;
+            L.lift1 = 0.4 + 0.3 * (scatter(serial, 3) - 0.5);
+            L.splay = 0.5 * t;
+            lay_lash(B, L, {Kind::Lash, side, az, edge, 1});
+        }
     B.end_part();
 }
 

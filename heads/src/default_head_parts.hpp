@@ -139,6 +139,7 @@ enum class Kind {
     Brow,
     Ear,
     Hair,
+    Lash,  // an upper lash's strand: a, b, c as its lid's margin where it grows
 };
 
 struct VertexInfo {
@@ -218,10 +219,12 @@ struct Builder {
 void build_skin(Builder& B, double detail);
 void build_lips(Builder& B, double detail);
 void build_mouth(Builder& B, double detail);
-void build_eyes(Builder& B, double detail);
+// Returns the upper lids' margin triangles, which build_lashes lays as the lash line.
+std::vector<std::array<std::uint32_t, 3>> build_eyes(Builder& B, double detail);
 void build_brows(Builder& B, double detail);
 void build_ears(Builder& B, double detail);
 void build_hair(Builder& B, double detail);
+void build_lashes(Builder& B, double detail, const std::vector<std::array<std::uint32_t, 3>>& line);
 std::pair<double, double> brow_curve(double u, int side);
 double brow_width(double u);
 D3 ear_centre(int side);

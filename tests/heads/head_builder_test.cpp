@@ -226,6 +226,66 @@ TEST_CASE("default head: one FAP unit moves its feature point one FAPU", "[head_
     CHECK(len(sub(turned[fp.at("9.3")], h.mesh.positions[fp.at("9.3")])) > 0.01);
 }
 
+TEST_CASE("default head: upper lashes curl up from the lids and stay rooted through a blink",
+          "[head_builder]") {
+    const HeadAsset& h = small_default();
+    const auto fp = fdps(h);
+    // The strands: the lashes part's vertices that are not the lash line's (the lid margin's).
+    std::set<std::uint32_t> lid, line, strands;
+    const auto& lids = part(h, "eyelids");
+    for (std::uint32_t i = lids.first_index; i < lids.first_index + lids.index_count; ++i)
+        lid.insert(h.mesh.indices[i]);
+    const auto& lashes = part(h, "lashes");
+    for (std::uint32_t i = lashes.first_index; i < lashes.first_index + lashes.index_count; ++i)
+        (lid.count(h.mesh.indices[i]) ? line : strands).insert(h.mesh.indices[i]);
+    REQUIRE(!line.empty());
+    REQUIRE(strands.size() > 200);
+    // The left eye's (+x): how far they reach up from its upper lid's middle (3.1), and out.
+    const auto& rest = h.mesh.positions;
+    const Vec3 margin = rest[fp.at("3.1")];
+    std::vector<std::uint32_t> left;
+    double up = 0, reach = 0;
+    for (const std::uint32_t v : strands) {
+        if (rest[v][0] <= 0) continue;
+        left.push_back(v);
+        up = std::max(up, double(rest[v][1] - margin[1]));
+        reach = std::max(reach, len(sub(rest[v], margin)));
+    }
+    REQUIRE(left.size() > 100);
+    CHECK(up > 0.002);
+    CHECK(reach > 0.006);
+    CHECK(reach < 0.014);
+    // Each strand vertex's root: the nearest point of the lash line.
+    std::map<std::uint32_t, std::uint32_t> root;
+    for (const std::uint32_t v : left) {
+        double best = 1e9;
+        for (const std::uint32_t m : line)
+            if (const double d = len(sub(rest[v], rest[m])); d < best) {
+                best = d;
+                root[v] = m;
+            }
+    }
+    // Closed (the encoder's blink), every strand turns with the lid: it keeps its distance to
+    // its root but for the stretch of the lid's own field (a turn stored as its chord), and
+    // comes down with it. Opened wide (surprise), it goes up with its root as it is. Left
+    // where they were, the strands would be 10 mm off the closed lid.
+    const auto closed = deform(h, {{19, 1000}, {20, 1000}});
+    const auto wide = deform(h, {{19, -250}, {20, -250}});
+    const std::uint32_t m = fp.at("3.1");
+    double stretched = 0, drop = 0, slid = 0;
+    for (const std::uint32_t v : left) {
+        const std::uint32_t r = root.at(v);
+        const double d = len(sub(rest[v], rest[r]));
+        stretched = std::max(stretched, std::abs(len(sub(closed[v], closed[r])) - d) - 0.1 * d);
+        drop += rest[v][1] - closed[v][1];
+        slid = std::max(slid, len(sub(sub(wide[v], rest[v]), sub(wide[r], rest[r]))));
+    }
+    CHECK(stretched < 0.0004);
+    CHECK(drop / static_cast<double>(left.size()) > 0.5 * (margin[1] - closed[m][1]));
+    CHECK(slid < 0.001);
+    CHECK(wide[m][1] > margin[1] + 0.002);
+}
+
 TEST_CASE("default head: the 15 visemes are defined and read as mouth shapes", "[head_builder]") {
     const HeadAsset& h = small_default();
     REQUIRE(h.visemes.size() == 15);
