@@ -26,7 +26,7 @@ void build_skin(Builder& B, double detail) {
             phi.push_back(half[k]);  // 0 .. (exclusive pi)
     }
     const std::size_t nj = phi.size();
-    B.begin_part("skin", {0.80f, 0.56f, 0.45f, 1.0f}, 0.62f);
+    B.begin_part("skin", {0.64f, 0.39f, 0.29f, 1.0f}, 0.45f);
     std::vector<std::vector<std::uint32_t>> ids(rows, std::vector<std::uint32_t>(nj));
     std::vector<std::vector<D3>> p(rows, std::vector<D3>(nj));
     for (std::size_t i = 0; i < rows; ++i) {
@@ -120,7 +120,7 @@ void build_lips(Builder& B, double detail) {
     for (const double v : {0.0,  0.06, 0.12, 0.17, 0.22, 0.28, 0.34, 0.40, 0.45, 0.50,
                            0.56, 0.62, 0.67, 0.72, 0.77, 0.82, 0.87, 0.91, 0.96, 1.0})
         vs.push_back(v);
-    B.begin_part("lips", {0.66f, 0.27f, 0.26f, 1.0f}, 0.42f);
+    B.begin_part("lips", {0.50f, 0.19f, 0.17f, 1.0f}, 0.40f);
     for (const bool upper : {true, false}) {
         std::vector<std::vector<std::uint32_t>> ids(
             vs.size(), std::vector<std::uint32_t>(static_cast<std::size_t>(nu + 1)));
@@ -232,7 +232,7 @@ void build_mouth(Builder& B, double detail) {
     B.end_part();
 
     // Teeth: a band round the arch for each row; the biting edges scalloped per tooth.
-    B.begin_part("teeth", {0.93f, 0.91f, 0.84f, 1.0f}, 0.35f);
+    B.begin_part("teeth", {0.84f, 0.80f, 0.71f, 1.0f}, 0.35f);
     for (const bool upper : {true, false}) {
         const std::size_t ns = static_cast<std::size_t>(std::max(24.0, 64 * detail));
         const double sgn = upper ? 1 : -1;
@@ -333,7 +333,7 @@ std::vector<std::array<std::uint32_t, 3>> build_eyes(Builder& B, double detail) 
         const std::array<Band, 3> bands{{
             {side > 0 ? "pupil_l" : "pupil_r", {0.02f, 0.02f, 0.025f, 1}, 0.2f, 0.0, gp, 3},
             {side > 0 ? "iris_l" : "iris_r", {0.22f, 0.38f, 0.52f, 1}, 0.3f, gp, gi, 5},
-            {side > 0 ? "eye_white_l" : "eye_white_r", {0.92f, 0.90f, 0.87f, 1}, 0.3f, gi, kPi, 18},
+            {side > 0 ? "eye_white_l" : "eye_white_r", {0.84f, 0.81f, 0.77f, 1}, 0.3f, gi, kPi, 18},
         }};
         for (const Band& band : bands) {
             B.begin_part(band.name, band.color, band.rough);
@@ -363,7 +363,7 @@ std::vector<std::array<std::uint32_t, 3>> build_eyes(Builder& B, double detail) 
     // from the margin each follows its sphere to the junction with the skin, then lies on the
     // skin and tucks under it, so that it covers the skin's eye hole. Only the part on the
     // sphere moves in a blink.
-    B.begin_part("eyelids", {0.80f, 0.56f, 0.45f, 1}, 0.62f);
+    B.begin_part("eyelids", {0.64f, 0.39f, 0.29f, 1}, 0.45f);
     std::vector<std::array<std::uint32_t, 3>> lash_tris;
     const std::size_t na = static_cast<std::size_t>(std::max(16.0, 40 * detail)) / 2 * 2;
     const std::size_t ne =
@@ -516,7 +516,7 @@ void build_ears(Builder& B, double detail) {
                 return c + D3{side * (ox + 0.004 * smoothstep(0.0, -0.015, zz)), yy,
                               zz - lx * std::sin(flare)};
             });
-        B.begin_part(side > 0 ? "ear_l" : "ear_r", {0.78f, 0.53f, 0.44f, 1}, 0.65f);
+        B.begin_part(side > 0 ? "ear_l" : "ear_r", {0.64f, 0.37f, 0.27f, 1}, 0.5f);
         B.grid(
             ids, true, [](std::size_t, std::size_t) { return true; }, [c](D3 q) { return q - c; });
         B.end_part();
@@ -605,7 +605,7 @@ void build_hair(Builder& B, double detail) {
         const double lift = (volume + lock - groove) * taper - 0.0009 * (1 - taper);
         return skin_point(d) + d * lift;
     };
-    B.begin_part("hair", {0.16f, 0.10f, 0.07f, 1}, 0.75f);
+    B.begin_part("hair", {0.14f, 0.085f, 0.055f, 1}, 0.7f);
     std::vector<std::vector<std::uint32_t>> ids(rows + 1, std::vector<std::uint32_t>(cols));
     const auto crown = B.add(shell(0, 0), {Kind::Hair, 0, 0, 0});
     for (auto& id : ids[0]) id = crown;

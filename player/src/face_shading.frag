@@ -2,8 +2,8 @@
 // the native renderer (player/src/renderer.cpp, embedded at build time) and the web viewer
 // (web/src/js/face_shading.js, copied into build/web/js by web/build.sh): one shading model.
 // Each side puts its own "#version", precision and "#define SHADING k" (0 surfaces, 2 mouth
-// interior, 3 teeth) before it; the inputs are the world position and normal, the eye, the
-// part's linear colour and material (wrap, specular strength, shininess) and the lips' front.
+// interior, 3 teeth, 4 hair) before it; the inputs are the world position and normal, the eye,
+// the part's linear colour and material (wrap, specular strength, shininess) and the lips' front.
 //
 in vec3 v_position;
 in vec3 v_normal;
@@ -32,8 +32,16 @@ float highlight(float x, float n) {
     return exp2(-1.442695 * n * u * (1.0 + u * (0.5 + u * 0.333333)));
 }
 
+// Wrapped Lambert (the wrap is the material's: wide on skin, about nothing on eyes and teeth),
+// and warm where the light falls off: light that enters skin comes out a little beyond where it
+// fell, its red furthest, so the edge of a shadow is a soft warm band rather than a grey line.
+// Only there: the lit and the shaded skin keep their colour.
+const vec3 kScatter = vec3(0.35, 0.09, 0.04);
 vec3 diffuse(vec3 n, vec3 l) {
-    return vec3(max((dot(n, l) + u_material.x) / (1.0 + u_material.x), 0.0));
+    float w = u_material.x;
+    float d = dot(n, l);
+    float edge = max(1.0 - abs(d) / (w + 0.001), 0.0);
+    return vec3(max((d + w) / (1.0 + w), 0.0)) + kScatter * (w * edge * edge);
 }
 
 void main() {
@@ -50,9 +58,22 @@ void main() {
     float f = 1.0 - max(dot(h, v), 0.0);
     float f2 = f * f;
     float fresnel = 0.04 + 0.96 * f2 * f2 * f;
+#if SHADING == 4
+    // Hair: a cap, not strands, so the strands' direction is made up: round the head's
+    // left-right axis (back over the top, down the sides and the back). The highlight runs
+    // across the strands as on real hair (Kajiya-Kay), broken up by the cap's locks, instead of
+    // the round spot of a plastic shell. (No streaks drawn here: the shader sees only where the
+    // surface is now, and a pattern made from that would slide over the hair as the head turns.)
+    vec3 strand = cross(n, vec3(1.0, 0.0, 0.0)) + vec3(0.0, -0.35, 0.0);
+    strand = normalize(strand - n * dot(n, strand));
+    float th = dot(strand, h);
+    float spec = highlight(sqrt(max(1.0 - th * th, 0.0)), u_material.z) * u_material.y *
+                 clamp(ndl * 2.0 + 0.3, 0.0, 1.0);
+#else
     float spec = ndl > 0.0 ? highlight(max(dot(n, h), 0.0), u_material.z) * (u_material.z + 8.0) * 0.0398 *
                                  fresnel * u_material.y * min(ndl * 4.0, 1.0)
                            : 0.0;
+#endif
     vec3 c = kKeyCol * (albedo * diffuse(n, kKeyDir) + spec);
     // Fill and back light (diffuse), hemispheric ambient, a rim at grazing angles.
     c += albedo * (kFillCol * diffuse(n, kFillDir) + kBackCol * max(dot(n, kBackDir), 0.0) +
@@ -60,7 +81,9 @@ void main() {
     float nv = 1.0 - max(dot(n, v), 0.0);
     // The mouth and the teeth: darker the deeper behind the lips.
 #if SHADING == 2
-    c *= mix(0.06, 0.85, exp(-max(u_cavity_z - v_position.z, 0.0) / u_cavity_scale));
+    // Soon dark: the lips and cheeks shade the inside, and its walls are never lit as the face
+    // is; what light there is is soft (the mouth's wrap is wide, its specular faint).
+    c *= mix(0.02, 0.55, exp(-max(u_cavity_z - v_position.z, 0.0) / (0.7 * u_cavity_scale)));
 #else
     c += 0.22 * nv * nv * nv * kSky;
 #endif

@@ -250,8 +250,8 @@ void main() {
 )";
 
 // One source (face_shading.frag), compiled once per shading kind (SHADING: 0 surfaces, 2 mouth
-// interior, 3 teeth) rather than branching on a uniform: llvmpipe runs both sides of a branch for
-// every pixel, and the cavity terms' exp() were a tenth of the ICT head's frame.
+// interior, 3 teeth, 4 hair) rather than branching on a uniform: llvmpipe runs both sides of a
+// branch for every pixel, and the cavity terms' exp() were a tenth of the ICT head's frame.
 const char* kFragmentShader = kFaceShadingSource;
 
 const char* kBackgroundVertex = R"(#version 330 core
@@ -281,8 +281,34 @@ int part_kind(const formats::MeshPart& p) {
     if (has("lip")) return 1;
     if (has("eye") && (has("white") || has("sclera") || has("ball"))) return 4;
     if (has("iris") || has("pupil") || has("cornea") || has("sclera")) return 4;
-    if (has("lash") || has("brow") || has("hair") || has("beard")) return 5;
+    if (has("lash") || has("brow") || has("beard")) return 5;
+    if (has("hair")) return 6;
     return 0;
+}
+
+// How each kind of part is lit (face_shading.frag's u_material, without the shininess, which
+// comes from the part's roughness): the diffuse's wrap, light carried under the surface past the
+// shadow's edge (wide on skin and lips, widest in the mouth, whose light is all soft), and the
+// specular's strength (a faint sheen on skin, wet lips and eyes, almost none inside the mouth,
+// whose walls lit like the face made it look shallow). web/src/js/face_shading.js has the same.
+struct Look {
+    float wrap, specular;
+};
+constexpr std::array<Look, 7> kLooks{{
+    {0.4f, 0.3f},    // 0 skin
+    {0.4f, 0.45f},   // 1 lips
+    {0.6f, 0.04f},   // 2 mouth interior, tongue
+    {0.1f, 0.28f},   // 3 teeth
+    {0.05f, 1.0f},   // 4 eyes
+    {0.15f, 0.05f},  // 5 lashes, brows, beard
+    {0.25f, 0.12f},  // 6 hair
+}};
+// The specular exponent of a part: Blinn-Phong's from the roughness; hair's highlight runs
+// across its strands and stays a band of some width whatever the roughness.
+float shininess_of(int kind, float roughness) {
+    const float rough = std::clamp(roughness, 0.08f, 1.0f);
+    if (kind == 6) return 20 + 120 * (1 - rough);
+    return std::clamp(2 / (rough * rough * rough * rough) - 2, 4.0f, 1024.0f);
 }
 bool part_hidden(const formats::MeshPart& p) {
     std::string n = p.name;
@@ -309,8 +335,10 @@ struct Renderer::Impl {
         GLint u_view_projection = -1, u_eye = -1, u_color = -1, u_material = -1, u_cavity_z = -1,
               u_cavity_scale = -1;
     };
-    std::array<Shading, 3> shadings;  // surfaces, mouth interior, teeth
-    static std::size_t shading_of(int kind) { return kind == 2 ? 1 : kind == 3 ? 2 : 0; }
+    std::array<Shading, 4> shadings;  // surfaces, mouth interior, teeth, hair
+    static std::size_t shading_of(int kind) {
+        return kind == 2 ? 1 : kind == 3 ? 2 : kind == 6 ? 3 : 0;
+    }
     GLuint background = 0;
     GLint u_top = -1, u_bottom = -1;
     GLuint vao = 0, empty_vao = 0, positions = 0, normals = 0, indices = 0;
@@ -586,17 +614,9 @@ void Renderer::render() {
             const auto& sh = r.shadings[Impl::shading_of(kind)];
             gl.UseProgram(sh.program);
             gl.Uniform4fv(sh.u_color, 1, p.base_color.data());
-            // Wrapped diffuse on skin and lips (light bleeding through), specular by kind, the
-            // Blinn-Phong exponent from the roughness.
-            const float rough = std::clamp(p.roughness, 0.08f, 1.0f);
-            const std::array<float, 3> material{
-                kind <= 1 ? 0.3f : 0.05f,
-                kind == 4   ? 1.0f
-                : kind == 1 ? 0.5f
-                : kind == 5 ? 0.05f
-                : kind == 2 ? 0.15f
-                            : 0.28f,
-                std::clamp(2 / (rough * rough * rough * rough) - 2, 4.0f, 1024.0f)};
+            const Look look = kLooks[static_cast<std::size_t>(kind)];
+            const std::array<float, 3> material{look.wrap, look.specular,
+                                                shininess_of(kind, p.roughness)};
             gl.Uniform3fv(sh.u_material, 1, material.data());
             // Back faces are culled but for the mouth interior, which is seen from inside.
             if (kind == 2)

@@ -48,7 +48,8 @@ export async function loadShading(url = new URL('./face_shading.frag', import.me
   return response.text();
 }
 
-// renderer.cpp's part_kind: 0 skin, 1 lips, 2 mouth interior, 3 teeth, 4 eyes, 5 hair.
+// renderer.cpp's part_kind: 0 skin, 1 lips, 2 mouth interior, 3 teeth, 4 eyes, 5 lashes, brows
+// and beard, 6 hair.
 export function partKind(name) {
   const n = name.toLowerCase();
   const has = (s) => n.includes(s);
@@ -57,7 +58,8 @@ export function partKind(name) {
   if (has('lip')) return 1;
   if (has('eye') && (has('white') || has('sclera') || has('ball'))) return 4;
   if (has('iris') || has('pupil') || has('cornea') || has('sclera')) return 4;
-  if (has('lash') || has('brow') || has('hair') || has('beard')) return 5;
+  if (has('lash') || has('brow') || has('beard')) return 5;
+  if (has('hair')) return 6;
   return 0;
 }
 
@@ -67,12 +69,26 @@ export function partHidden(name, alpha) {
   return alpha < 0.02 || n.includes('occlusion') || n.includes('lacrimal') || n.includes('eyeblend');
 }
 
-// The uniforms renderer.cpp gives a part: wrap, specular strength, shininess.
+// The uniforms renderer.cpp gives a part (its look_of and shininess_of): wrap, specular
+// strength, shininess.
+const LOOKS = [
+  [0.4, 0.3], // skin
+  [0.4, 0.45], // lips
+  [0.6, 0.04], // mouth interior, tongue
+  [0.1, 0.28], // teeth
+  [0.05, 1.0], // eyes
+  [0.15, 0.05], // lashes, brows, beard
+  [0.25, 0.12], // hair
+];
 function materialOf(kind, roughness) {
   const rough = Math.min(1, Math.max(0.08, roughness));
-  const spec = kind === 4 ? 1.0 : kind === 1 ? 0.5 : kind === 5 ? 0.05 : kind === 2 ? 0.15 : 0.28;
-  const shininess = Math.min(1024, Math.max(4, 2 / rough ** 4 - 2));
-  return new THREE.Vector3(kind <= 1 ? 0.3 : 0.05, spec, shininess);
+  const shininess = kind === 6 ? 20 + 120 * (1 - rough) : Math.min(1024, Math.max(4, 2 / rough ** 4 - 2));
+  return new THREE.Vector3(LOOKS[kind][0], LOOKS[kind][1], shininess);
+}
+
+// renderer.cpp's shading kinds (face_shading.frag's SHADING).
+function shadingOf(kind) {
+  return kind === 2 ? 2 : kind === 3 ? 3 : kind === 6 ? 4 : 0;
 }
 
 // The lips' front (feature points 2.2, 2.3, 8.1, 8.2 at rest, else the front of the mouth and
@@ -107,7 +123,7 @@ export function applyShading(rig, fragmentSource) {
       glslVersion: THREE.GLSL3,
       vertexShader: VERTEX,
       fragmentShader: `precision highp float;\n${fragmentSource}`,
-      defines: { SHADING: kind === 2 ? 2 : kind === 3 ? 3 : 0 },
+      defines: { SHADING: shadingOf(kind) },
       uniforms: {
         u_eye: { value: new THREE.Vector3() },
         u_color: { value: new THREE.Vector4(m.color.r, m.color.g, m.color.b, alpha) },
