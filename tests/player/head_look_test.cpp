@@ -12,7 +12,9 @@
 //   - the ICT-FaceKit head passes the same sweep at the encoder's shapes and the stretched
 //     extremes;
 //   - the ICT-FaceKit head with its eyes closed shows skin over them, not the dark bands that its
-//     eyelash cards (meant to be drawn with transparency) made drawn opaque.
+//     eyelash cards (meant to be drawn with transparency) made drawn opaque;
+//   - the default head's lashes read at the player's framing, open and closed, and its mouth's
+//     inside is dark.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -248,6 +250,95 @@ TEST_CASE("the ICT head's closed eyes are skin, with no dark bands", "[player][r
             if (luma(img.pixel(x, y)) < 70) ++dark;
     INFO(dark << " dark pixels around the closed eyes");
     CHECK(dark < 10);
+}
+
+namespace {
+
+// The default head at the player's framing (512x512, the exports' 4x multisampling).
+player::Image look(const formats::HeadAsset& head, const codec::FapFrame& frame) {
+    player::HeadlessContext* ctx = context();
+    player::FaceRig rig(head);
+    player::RenderOptions ro;
+    ro.width = ro.height = 512;
+    ro.samples = 4;
+    player::Renderer renderer(*ctx, rig, ro);
+    renderer.update(rig, rig.apply(frame));
+    renderer.render();
+    return renderer.read_image();
+}
+
+formats::MeshPart& part_named(formats::HeadAsset& head, const std::string& name) {
+    for (formats::MeshPart& p : head.mesh.parts)
+        if (p.name == name) return p;
+    FAIL("no part " << name);
+    return head.mesh.parts.front();
+}
+
+}  // namespace
+
+// The lashes read at the player's framing: the strands darken many pixels over the lash line
+// alone (the lashes part's triangles on the lids' vertices), at rest and closed: 838 and 853.
+// Strands a tenth of a millimetre thick, as real ones, darkened 396 and 161: a dotted line.
+TEST_CASE("the default head's lashes read at the player's framing", "[player][render]") {
+    if (!context()) return;
+    const formats::HeadAsset head = heads::default_head();
+    // The same head with the lashes part cut down to the lash line.
+    formats::HeadAsset line = head;
+    {
+        std::vector<bool> on_lid(head.mesh.positions.size(), false);
+        const formats::MeshPart& lids = part_named(line, "eyelids");
+        for (std::uint32_t i = lids.first_index; i < lids.first_index + lids.index_count; ++i)
+            on_lid[head.mesh.indices[i]] = true;
+        formats::MeshPart& lashes = part_named(line, "lashes");
+        std::vector<std::uint32_t> kept;
+        for (std::uint32_t i = lashes.first_index; i < lashes.first_index + lashes.index_count;
+             i += 3) {
+            const std::uint32_t* t = &head.mesh.indices[i];
+            if (on_lid[t[0]] && on_lid[t[1]] && on_lid[t[2]]) kept.insert(kept.end(), t, t + 3);
+        }
+        REQUIRE(!kept.empty());
+        REQUIRE(kept.size() < lashes.index_count);
+        std::copy(kept.begin(), kept.end(), line.mesh.indices.begin() + lashes.first_index);
+        lashes.index_count = static_cast<std::uint32_t>(kept.size());
+    }
+    codec::FapFrame rest, closed;
+    for (int fap : {19, 20}) closed.set(fap, 1000);
+    for (const auto& [name, frame] : {std::pair{"open", rest}, std::pair{"closed", closed}}) {
+        const player::Image with = look(head, frame), without = look(line, frame);
+        int darker = 0;
+        for (int y = 0; y < with.height; ++y)
+            for (int x = 0; x < with.width; ++x)
+                if (luma(with.pixel(x, y)) + 40 < luma(without.pixel(x, y))) ++darker;
+        INFO(name << " eyes: " << darker << " pixels darkened by the strands");
+        CHECK(darker > 600);
+    }
+}
+
+// The mouth's inside is dark and soft: at the open viseme (10, A:) and a wide jaw with the
+// corners stretched, its cavity's pixels (found in a render with the cavity in a flag colour)
+// are dark, the brightest tenth too (luma 17 from; 30 with the cavity's walls lit as the face
+// and darkening more slowly with depth, before): its walls are not lit as the face is.
+TEST_CASE("the default head's mouth inside is dark", "[player][render]") {
+    if (!context()) return;
+    const formats::HeadAsset head = heads::default_head();
+    formats::HeadAsset marked = head;
+    part_named(marked, "mouth").base_color = {0, 1, 0, 1};
+    codec::FapFrame open;
+    open.mask.set(1);
+    open.viseme = {10, 10, 63, false};
+    for (const auto& [name, frame] : {std::pair{"A:", open}, std::pair{"wide", mouth(600, 120)}}) {
+        const player::Image img = look(head, frame), flag = look(marked, frame);
+        std::vector<int> inside;
+        for (int y = 0; y < img.height; ++y)
+            for (int x = 0; x < img.width; ++x)
+                if (flagged(flag.pixel(x, y), 1)) inside.push_back(luma(img.pixel(x, y)));
+        REQUIRE(inside.size() > 500);
+        std::sort(inside.begin(), inside.end());
+        const int bright = inside[inside.size() * 9 / 10];
+        INFO(name << ": " << inside.size() << " cavity pixels, the brightest tenth from luma "
+                  << bright);
+        CHECK(bright < 24);
+    }
 }
 
 namespace {
