@@ -3,9 +3,9 @@
 // The skin is one star-shaped surface around the skull centre (a super-ellipsoid skull with
 // bumps for brows, eye sockets, nose, cheeks, muzzle and chin, smoothly merged with the neck),
 // sampled on a latitude/longitude grid that is denser over the face, with holes at the mouth
-// and the eyes. Lips, teeth, tongue, mouth cavity, eyeballs, eyelids, brows, ears and a hair
-// cap are their own surfaces laid on or behind it; the lips and lids overlap the edges of the
-// holes, so the holes need no exact shape. The feature points are vertices placed exactly on
+// and the eyes. Lips, teeth, tongue, mouth cavity, eyeballs, eyelids, lashes, brows, ears and
+// a hair cap are their own surfaces laid on or behind it; the lips and lids overlap the edges of
+// the holes, so the holes need no exact shape. The feature points are vertices placed exactly on
 // the FDPs; the FAP fields are smooth functions of the rest positions (so skin and lip
 // vertices at the same place move alike) with compact support, which keeps them sparse.
 //

@@ -1,5 +1,5 @@
 // The default head's mesh, part by part: skin, lips, mouth (teeth, tongue, cavity), eyes and
-// lids, brows, ears, hair.
+// lids, brows, ears, hair, lashes.
 #include "default_head_parts.hpp"
 
 namespace facecast::heads::default_head_detail {

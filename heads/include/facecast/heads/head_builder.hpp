@@ -15,10 +15,10 @@ namespace facecast::heads {
 
 // The default head, made entirely by code (no third-party data): a stylized head with neck and
 // ears; lips with a mouth opening and inner lip contour, a mouth cavity, upper and lower teeth,
-// a tongue; eyeballs (white, iris, pupil) under upper and lower eyelids with a lash line; brows.
-// Feature points for the FDPs of every FAP (2.x, 3.x, 4.x, 5.x, 6.x, 8.x, 9.x, 10.x, 11.1),
-// FAPU measured on them, displacement fields or rotations for FAPs 3-68, and the 15 visemes.
-// `detail` scales the grids (1: about 25k vertices, 49k triangles; 0.5: about 8k, 15k).
+// a tongue; eyeballs (white, iris, pupil) under upper and lower eyelids, upper lashes; brows; a
+// sculpted hair cap. Feature points for the FDPs of every FAP (2.x, 3.x, 4.x, 5.x, 6.x, 8.x, 9.x,
+// 10.x, 11.1), FAPU measured on them, displacement fields or rotations for FAPs 3-68, and the 15
+// visemes. `detail` scales the grids (1: about 32k vertices, 60k triangles; 0.5: about 10k, 19k).
 formats::HeadAsset default_head(double detail = 1.0);
 
 // The 15 MPEG-4 visemes as low-level FAP values (FAPU): jaw, inner and outer lips, corners,
