@@ -29,7 +29,7 @@ using detail::interpolate;
 using detail::same_high_level;
 
 int round_to(int x, int step) {
-    return static_cast<int>(std::lround(static_cast<double>(x) / step)) * step;
+    return detail::round_half_away(static_cast<double>(x) / step) * step;
 }
 
 // Bits of a predictive symbol (the change in steps), as the adaptive model of its FAP would
@@ -107,7 +107,11 @@ Solution best_values(const FapSeries& s, const std::vector<std::int64_t>& number
     const std::size_t m = kept.size();
     std::vector<double> cost(static_cast<std::size_t>(width)), next(cost.size());
     std::vector<std::uint8_t> from(m * static_cast<std::size_t>(width));
-    auto candidate = [&](std::size_t i, int d) { return round_to(s.x[kept[i]], step) + d * step; };
+    // Each kept frame's input value on the lattice, rounded once (the search asks for it at
+    // every pair of candidates).
+    std::vector<int> centre(m);
+    for (std::size_t i = 0; i < m; ++i) centre[i] = round_to(s.x[kept[i]], step);
+    auto candidate = [&](std::size_t i, int d) { return centre[i] + d * step; };
     // Values stay on the lattice points that span the input's range, so that a FAP whose
     // values never go below 0 (open_jaw, say) is never sent below 0 either.
     const int lowest = static_cast<int>(std::floor(static_cast<double>(s.x_min) / step)) * step;
@@ -117,8 +121,12 @@ Solution best_values(const FapSeries& s, const std::vector<std::int64_t>& number
         const int v = candidate(0, d - search);
         cost[static_cast<std::size_t>(d)] = allowed(v) ? lambda * std::abs(s.x[kept[0]] - v) : kInf;
     }
+    std::vector<double> share;  // of the frames between two kept ones, computed once a pair
     for (std::size_t i = 1; i < m; ++i) {
         const std::size_t a = kept[i - 1], b = kept[i];
+        share.clear();
+        for (std::size_t j = a + 1; j < b; ++j)
+            share.push_back(detail::share_of(numbers[a], numbers[b], numbers[j]));
         for (int d = 0; d < width; ++d) {
             const int v = candidate(i, d - search);
             double best = kInf;
@@ -134,8 +142,7 @@ Solution best_values(const FapSeries& s, const std::vector<std::int64_t>& number
                 if (c + own >= best) continue;
                 double between = 0;
                 for (std::size_t j = a + 1; j < b; ++j)
-                    between +=
-                        std::abs(s.x[j] - interpolate(u, v, numbers[a], numbers[b], numbers[j]));
+                    between += std::abs(s.x[j] - detail::interpolate_at(u, v, share[j - a - 1]));
                 c += lambda * between;
                 if (c < best) {
                     best = c;

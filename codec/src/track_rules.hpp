@@ -10,10 +10,26 @@
 
 namespace facecast::codec::detail {
 
+// std::lround (halves away from zero) for |x| < 2^31, inline: the planner rounds millions of
+// interpolated values, and the library call was a fifth of its time. x - trunc(x) is exact.
+inline int round_half_away(double x) {
+    const auto whole = static_cast<int>(x);  // truncates towards zero
+    const double frac = x - whole;
+    return frac >= 0.5 ? whole + 1 : frac <= -0.5 ? whole - 1 : whole;
+}
+
+// Linear interpolation between two values at a share t of the way, rounded: for callers that
+// interpolate many pairs over the same frames and so compute t once.
+inline int interpolate_at(int va, int vb, double t) { return round_half_away(va + (vb - va) * t); }
+
+// The share of the way from frame number na to nb that frame n is.
+inline double share_of(std::int64_t na, std::int64_t nb, std::int64_t n) {
+    return static_cast<double>(n - na) / static_cast<double>(nb - na);
+}
+
 // Linear interpolation between two frames' values at frame number n, rounded.
 inline int interpolate(int va, int vb, std::int64_t na, std::int64_t nb, std::int64_t n) {
-    const double t = static_cast<double>(n - na) / static_cast<double>(nb - na);
-    return static_cast<int>(std::lround(va + (vb - va) * t));
+    return interpolate_at(va, vb, share_of(na, nb, n));
 }
 
 // The same two visemes (FAP 1's blend may differ: a skipped frame's blend is interpolated

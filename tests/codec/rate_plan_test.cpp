@@ -9,6 +9,7 @@
 #include "facecast/codec/fba_decoder.hpp"
 #include "facecast/codec/fba_encoder.hpp"
 #include "facecast/codec/rate_plan.hpp"
+#include "track_rules.hpp"
 
 using namespace facecast::codec;
 
@@ -299,4 +300,41 @@ TEST_CASE("plan_rate skips through a viseme blend and budgets against the ranges
         if (!loose.planned.test(i)) continue;
         CHECK(loose.mean_error[i] <= o.error_percent / 100.0 * wide.span(fap) + 1e-9);
     }
+}
+
+TEST_CASE("the planner's inline rounding and interpolation are std::lround's to the last value") {
+    // The planner and fill_skipped_frames() must rebuild skipped frames alike, bit for bit, and
+    // as the library's std::lround did before: halves go away from zero, and the doubles just
+    // below a half (0.49999999999999994) must not round up as floor(x + 0.5) would.
+    std::vector<double> xs = {0.0,
+                              0.5,
+                              -0.5,
+                              1.5,
+                              -1.5,
+                              2.5,
+                              -2.5,
+                              0.49999999999999994,
+                              -0.49999999999999994,
+                              1e9 + 0.5,
+                              -1e9 - 0.5,
+                              2147483000.5};
+    for (int k = -40000; k <= 40000; ++k) xs.push_back(k / 8.0);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-3e4, 3e4);
+    for (int k = 0; k < 100000; ++k) xs.push_back(u(rng));
+    int mismatches = 0;
+    for (double x : xs)
+        mismatches += detail::round_half_away(x) != static_cast<int>(std::lround(x));
+    CHECK(mismatches == 0);
+    std::uniform_int_distribution<int> value(-2000, 2000), gap(2, 14);
+    mismatches = 0;
+    for (int k = 0; k < 20000; ++k) {
+        const int va = value(rng), vb = value(rng), nb = gap(rng);
+        for (int n = 1; n < nb; ++n) {
+            const double t = static_cast<double>(n) / nb;
+            mismatches += detail::interpolate(va, vb, 0, nb, n) !=
+                          static_cast<int>(std::lround(va + (vb - va) * t));
+        }
+    }
+    CHECK(mismatches == 0);
 }
