@@ -16,7 +16,9 @@
 // encoder/data/language-id.json is `facecast-bench-language --train
 // encoder/data/language-id.json`). Every measurement also reruns the training without each English
 // recording set in turn (leave one set out) and with the gcin halves swapped.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -266,6 +268,40 @@ void report_left_out(const std::vector<Item>& items) {
     print_counts(loo);
 }
 
+// Whether a file's first seconds could decide early, when already clear: each training
+// utterance decided by a model trained without its fold (5 round-robin folds); the threshold
+// such a rule would need is the next half unit above the largest |log-odds| of a wrong decision,
+// so that no training utterance that clear was decided wrongly (the rule was fixed before it was
+// run, on the training material only). facecast-encode does not decide early: on this material
+// hardly a right decision is that clear (bench/RESULTS.md, issue 13).
+void report_confidence(const std::vector<Item>& items) {
+    std::vector<const Item*> train;
+    for (const Item& i : items)
+        if (i.train) train.push_back(&i);
+    constexpr std::size_t kFolds = 5;
+    std::vector<double> right, wrong;
+    for (std::size_t f = 0; f < kFolds; ++f) {
+        std::vector<LanguageExample> rest;
+        for (std::size_t k = 0; k < train.size(); ++k)
+            if (k % kFolds != f) rest.push_back({train[k]->features, train[k]->language});
+        const LanguageIdModel m = train_language_id(rest);
+        for (std::size_t k = f; k < train.size(); k += kFolds) {
+            const LanguageDecision d = decide_language(m, train[k]->features);
+            (d.language == train[k]->language ? right : wrong).push_back(std::abs(d.log_odds));
+        }
+    }
+    const double worst = wrong.empty() ? 0 : *std::max_element(wrong.begin(), wrong.end());
+    const double threshold = (std::floor(worst * 2) + 1) / 2;
+    const auto beyond =
+        std::count_if(right.begin(), right.end(), [&](double x) { return x >= threshold; });
+    std::printf(
+        "### How clear a decision is (training material only, 5 folds)\n\n"
+        "%zu training utterances decided by models trained without their fold: %zu wrong, the "
+        "clearest of them at |log-odds| %.2f; an early decision would need |log-odds| >= %.1f, "
+        "which %td of the %zu right ones reach.\n\n",
+        right.size() + wrong.size(), wrong.size(), worst, threshold, beyond, right.size());
+}
+
 // As facecast-encode decides: a fresh identifier per file, on its first kFileSeconds. Files here
 // are consecutive held-out utterances of one set joined up to that length.
 void report_files(const std::vector<Item>& items, const std::filesystem::path& model_path) {
@@ -360,6 +396,7 @@ int main(int argc, char** argv) {
 
         report_model(items, model, o.model.empty() ? "shipped" : o.model);
         report_left_out(items);
+        report_confidence(items);
         report_files(items, model_path);
         return 0;
     });
