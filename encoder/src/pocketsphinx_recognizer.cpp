@@ -465,6 +465,9 @@ void PocketSphinxRecognizer::load_words() {
     std::unordered_map<std::string, std::size_t> wanted;
     for (const auto& w : text) wanted.emplace(w, wanted.size());
     std::vector<std::vector<std::vector<std::string>>> prons(wanted.size());
+    // No words to look up (word recognition's aligner, given its words later): the dictionary
+    // (cmudict, 3 MB) need not be read through.
+    if (wanted.empty()) return prepare_words();
 
     std::ifstream in(options_.dictionary);
     if (!in) fail("cannot open pronunciation dictionary " + quoted(options_.dictionary));
