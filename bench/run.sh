@@ -2,7 +2,7 @@
 # Runs the benchmarks and prints their tables (markdown). Build first: ./build.sh build
 #   bench/run.sh            all benchmarks (about 15 minutes on 2 cores)
 #   bench/run.sh fba        the FBA codec only (issue 2)
-#   bench/run.sh speech     the recognizer and the viseme agreement (issues 3 and 13)
+#   bench/run.sh speech     the recognizer, the viseme agreement, facecast-encode's RTF (issues 3 and 13)
 #   bench/run.sh player     decode + deform + render rates and memory (issue 4)
 #   bench/run.sh live       the live server's latency, sync and a 200-viewer load (issue 5)
 #   bench/run.sh cluster    three nodes through Redis: one room, 300 and 1000 viewers; 3, 6, 12 rooms on one node (issue 15)
@@ -58,6 +58,10 @@ if [ "$what" = all ] || [ "$what" = speech ]; then
   echo "# Agreement on held-out real human speakers (gcin-voice Mandarin, the librivox reader)"
   echo
   "$BIN/facecast-bench-human" --sentences 60
+  echo
+  echo "# facecast-encode's whole path per audio second, start-up included (issue 13's RTF goal)"
+  echo
+  BIN="$BIN" "$ROOT/bench/encode_rtf.sh" 5
   echo
   echo "# English or Mandarin per utterance (--lang auto), held out"
   echo
