@@ -23,7 +23,7 @@ settings=("default (--lang auto)|librivox.wav|"
   "start-up alone: 1 s of silence, --lang en|silence.wav|--lang en")
 times="$OUT/encode_rtf.times"
 : >"$times"
-for run in $(seq "$RUNS"); do
+for _ in $(seq "$RUNS"); do
   for k in "${!settings[@]}"; do
     IFS='|' read -r _ input options <<<"${settings[$k]}"
     # shellcheck disable=SC2086 # the options are words
@@ -33,7 +33,7 @@ for run in $(seq "$RUNS"); do
   done
 done
 
-seconds() { # a WAV's length from its header: data bytes / byte rate
+seconds() { # a WAV's length in seconds
   python3 -c "import sys, wave; w = wave.open(sys.argv[1]); print(w.getnframes() / w.getframerate())" "$1"
 }
 echo "| setting | audio (s) | CPU s (user + sys), median (range) | CPU / audio | wall / audio (median) |"
