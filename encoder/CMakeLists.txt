@@ -33,6 +33,7 @@ add_library(facecast_encoder
   src/evaluation.cpp
   src/prosody.cpp
   src/language_id.cpp
+  src/word_dictionary.cpp
   src/face_error.cpp
   src/face_interpolation.cpp
   src/nonverbal.cpp
@@ -56,7 +57,23 @@ foreach(model IN LISTS FACECAST_MODEL_FILES)
 endforeach()
 install(FILES ${FACECAST_MODEL_FILES} DESTINATION ${FACECAST_INSTALL_DATA_DIR}/models)
 
+# The English dictionary cut to the word model's words (english_word_dictionary()), made from the
+# Debian files the build finds, into the data folder, and installed with the models.
+add_executable(facecast-word-dictionary tools/facecast_word_dictionary.cpp)
+target_include_directories(facecast-word-dictionary SYSTEM PRIVATE ${POCKETSPHINX_EXISTING_INCLUDE_DIRS})
+target_link_libraries(facecast-word-dictionary PRIVATE facecast::encoder facecast::cli
+  ${POCKETSPHINX_LINK_LIBRARIES})
+set(FACECAST_WORD_DICTIONARY ${FACECAST_BUILD_DATA_DIR}/models/en-us-words.dict)
+add_custom_command(OUTPUT ${FACECAST_WORD_DICTIONARY}
+  COMMAND facecast-word-dictionary ${FACECAST_WORD_DICTIONARY}
+  DEPENDS facecast-word-dictionary /usr/share/pocketsphinx/model/en-us/en-us.lm.bin
+          /usr/share/pocketsphinx/model/en-us/cmudict-en-us.dict
+  COMMENT "Cutting the English dictionary to the word model's words")
+add_custom_target(facecast_word_dictionary ALL DEPENDS ${FACECAST_WORD_DICTIONARY})
+install(FILES ${FACECAST_WORD_DICTIONARY} DESTINATION ${FACECAST_INSTALL_DATA_DIR}/models)
+
 add_executable(facecast-encode tools/facecast_encode.cpp)
+add_dependencies(facecast-encode facecast_word_dictionary)
 target_link_libraries(facecast-encode PRIVATE facecast::encoder facecast::cli)
 add_executable(facecast-fit tools/facecast_fit.cpp)
 target_link_libraries(facecast-fit PRIVATE facecast::encoder facecast::cli)

@@ -371,8 +371,11 @@ std::unique_ptr<PhoneRecognizer> make_recognizer(const Args& a) {
     const bool pinyin_model = a.lang == "zh" && a.model.empty() && a.dict.empty();
     const bool syllables =
         pinyin_model && a.text.empty() && a.word_lm.empty() && a.recognizer != "phones";
-    if (words && a.text.empty() && !syllables)
+    if (words && a.text.empty() && !syllables) {
         ps.word_lm = a.word_lm.empty() ? kEnglishWordLm : a.word_lm;
+        // The default model's words only: the same words found, loaded in less time.
+        if (a.word_lm.empty() && a.dict.empty()) ps.dictionary = english_word_dictionary();
+    }
     std::unique_ptr<PhoneRecognizer> recognizer = syllables ? make_pinyin_syllable_recognizer(ps)
                                                   : pinyin_model && !pinyin_words(a.text).empty()
                                                       ? make_pinyin_aligned_recognizer(a.text, ps)

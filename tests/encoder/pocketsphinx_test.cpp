@@ -9,6 +9,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -619,5 +620,60 @@ TEST_CASE("pocketsphinx: PocketSphinx's log goes to log_file when asked", "[pock
     CHECK_THAT(text.str(), Contains("INFO"));
     o.log_file = dir / "no-such-dir" / "ps.log";
     REQUIRE_THROWS_WITH(make_pocketsphinx_recognizer(o), Contains(o.log_file.string()));
+    std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("pocketsphinx: word recognition with the word model's own dictionary finds the same",
+          "[pocketsphinx]") {
+    // The build cuts the full dictionary to the word model's words (english_word_dictionary):
+    // every entry it keeps is the full one's, in the full one's order, and the rest go.
+    const std::filesystem::path cut = english_word_dictionary();
+    REQUIRE(cut != kDictionary);
+    const auto lines = [](const std::filesystem::path& p) {
+        std::ifstream in(p);
+        std::vector<std::string> v;
+        for (std::string line; std::getline(in, line);) v.push_back(line);
+        return v;
+    };
+    const std::vector<std::string> full = lines(kDictionary), kept = lines(cut);
+    REQUIRE(kept.size() > 1);
+    CHECK(kept[0].rfind(";; facecast word dictionary:", 0) == 0);
+    std::size_t at = 0;
+    for (std::size_t k = 1; k < kept.size(); ++k) {
+        while (at < full.size() && full[at] != kept[k]) ++at;
+        REQUIRE(at < full.size());  // an entry of the full dictionary, after the one before
+        ++at;
+    }
+    CHECK(kept.size() < full.size() * 2 / 3);
+
+    // What the word search finds is the same, phone for phone and sample for sample.
+    const Audio a = read_wav(kLibrivox);
+    PocketSphinxOptions o;
+    o.word_lm = kEnglishWordLm;
+    auto with_full = make_pocketsphinx_recognizer(o);
+    const PhoneSequence by_full = decode_whole(*with_full, a);
+    o.dictionary = cut;
+    auto with_cut = make_pocketsphinx_recognizer(o);
+    const PhoneSequence by_cut = decode_whole(*with_cut, a);
+    CHECK(speech_phones(by_full).size() > 40);
+    CHECK(by_cut == by_full);
+
+    // A cut made from other files than those installed is not used.
+    const std::filesystem::path dir = temp_dir("stale_dictionary");
+    std::filesystem::create_directories(dir / "models");
+    {
+        std::ofstream stale(dir / "models" / "en-us-words.dict");
+        stale
+            << ";; facecast word dictionary: the entries of another dictionary\nhello HH AH L OW\n";
+    }
+    const char* before = std::getenv("FACECAST_DATA_DIR");
+    const std::string saved = before ? before : "";
+    ::setenv("FACECAST_DATA_DIR", dir.c_str(), 1);
+    const std::filesystem::path chosen = english_word_dictionary();
+    if (before)
+        ::setenv("FACECAST_DATA_DIR", saved.c_str(), 1);
+    else
+        ::unsetenv("FACECAST_DATA_DIR");
+    CHECK(chosen == kDictionary);
     std::filesystem::remove_all(dir);
 }

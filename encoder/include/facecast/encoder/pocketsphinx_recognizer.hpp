@@ -185,4 +185,16 @@ std::unique_ptr<PhoneRecognizer> make_pocketsphinx_recognizer(const PocketSphinx
 // Debian's English word model, for PocketSphinxOptions::word_lm.
 inline constexpr const char* kEnglishWordLm = "/usr/share/pocketsphinx/model/en-us/en-us.lm.bin";
 
+// The dictionary for word recognition with kEnglishWordLm: the default dictionary's entries for
+// the model's words only (79 thousand of cmudict's 135 thousand), which the build cuts into the
+// data folder (models/en-us-words.dict, write_word_dictionary). The word search uses no word its
+// model lacks, so what it finds is the same, and loading the rest took a tenth of a second a
+// file (bench/RESULTS.md, issue 13). The full default dictionary where the cut one is missing
+// or was cut from other files than those installed (its first line names them and their sizes).
+std::filesystem::path english_word_dictionary();
+// Writes the entries of `dictionary` whose word `word_lm` has, in their order, after that line.
+void write_word_dictionary(const std::filesystem::path& word_lm,
+                           const std::filesystem::path& dictionary,
+                           const std::filesystem::path& out);
+
 }  // namespace facecast::encoder
