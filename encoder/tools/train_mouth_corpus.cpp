@@ -66,16 +66,9 @@ const std::vector<RealClip> kRealClips = {
     {"tidigits/dhd.2934z.raw", "two nine three four zero", true},
 };
 
+// pocketsphinx-testdata's recordings: sound files and headerless 16 kHz .raw ones.
 std::vector<float> read_clip(const std::filesystem::path& path) {
-    if (path.extension() != ".raw") return read_audio_file(path, kMouthSampleRate);
-    // Headerless 16 kHz 16-bit little-endian mono.
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(path.string() + ": cannot open");
-    std::vector<float> x;
-    unsigned char b[2];
-    while (in.read(reinterpret_cast<char*>(b), 2))
-        x.push_back(static_cast<float>(static_cast<std::int16_t>(b[0] | (b[1] << 8))) / 32768.0f);
-    return x;
+    return formats::read_audio_or_raw_file(path, kMouthSampleRate);
 }
 
 // A biquad section (RBJ cookbook), run in place.

@@ -230,6 +230,41 @@ TEST_CASE("audio: errors name the file and what is wrong", "[audio]") {
     CHECK_THROWS_AS(AudioFileReader(missing, 0), std::invalid_argument);
 }
 
+TEST_CASE("audio: a .raw file is headerless 16-bit PCM, other names go to libsndfile", "[audio]") {
+    TempDir dir;
+    const fs::path raw = dir.path / "clip.raw";
+    {
+        std::ofstream out(raw, std::ios::binary);
+        for (int v : {0, 16384, -32768, 32767, -1}) {
+            const auto u = static_cast<std::uint16_t>(static_cast<std::int16_t>(v));
+            out.put(static_cast<char>(u & 0xFF)).put(static_cast<char>(u >> 8));
+        }
+    }
+    const std::vector<float> x = read_audio_or_raw_file(raw, 16000);
+    REQUIRE(x.size() == 5);
+    CHECK(x[0] == 0.0f);
+    CHECK(x[1] == 0.5f);
+    CHECK(x[2] == -1.0f);
+    CHECK(x[4] == -1.0f / 32768);
+    CHECK(read_audio_or_raw_file(raw, 16000, 8000).size() > x.size());  // taken as 8 kHz
+    {
+        std::ofstream(raw, std::ios::binary | std::ios::app).put('\0');  // 11 bytes
+    }
+    const std::string odd = [&] {
+        try {
+            read_audio_or_raw_file(raw, 16000);
+        } catch (const AudioError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    }();
+    CHECK_THAT(odd, Catch::Contains(raw.string()) && Catch::Contains("11 bytes"));
+    CHECK_THROWS_AS(read_audio_or_raw_file(dir.path / "missing.raw", 16000), AudioError);
+    const fs::path wav = dir.path / "tone.wav";
+    write_sine(wav, 16000, SF_FORMAT_WAV | SF_FORMAT_PCM_16, 1600, 440, {0.5});
+    CHECK(read_audio_or_raw_file(wav, 16000).size() == read_audio_file(wav, 16000).size());
+}
+
 TEST_CASE("audio: the resampler streams and keeps frequency and length", "[audio]") {
     SECTION("identity") {
         Resampler same(16000, 16000);
