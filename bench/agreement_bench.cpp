@@ -39,7 +39,7 @@ namespace {
 using namespace facecast;
 using namespace facecast::encoder;
 
-// Voice variants the trainer never uses (see kTrainingVariants in facecast_train_mouth.cpp).
+// Voice variants the trainers never use (espeak_training_variants(), espeak_synth.hpp).
 const std::vector<std::string> kHeldOutVariants = {"+m2",     "+m4",     "+m7",     "+f2",  "+f4",
                                                    "+klatt2", "+klatt4", "+Alicia", "+Mike"};
 

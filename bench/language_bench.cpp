@@ -127,18 +127,9 @@ std::vector<Item> build_items(const Options& o, Measurer& m) {
                    h ? "gcin-odd" : "gcin-even", SpokenLanguage::Mandarin, h == 0},
                   s.audio);
     // Synthetic.
-    // The voice variants facecast-train-mouth trains on (encoder/tools/train_mouth_corpus.cpp),
-    // one a sentence in turn; the held-out variants are those of bench/agreement_bench.cpp.
-    const std::vector<std::string> train_variants = {
-        "",          "+m1",       "+m3",     "+m5",          "+m6",      "+m8",      "+f1",
-        "+f3",       "+f5",       "+klatt",  "+klatt3",      "+klatt5",  "+klatt6",  "+adam",
-        "+Alex",     "+Andrea",   "+Andy",   "+Annie",       "+antonio", "+aunty",   "+belinda",
-        "+benjamin", "+boris",    "+caleb",  "+david",       "+Denis",   "+ed",      "+edward",
-        "+Gene",     "+Henrique", "+Hugo",   "+iven",        "+Jacky",   "+john",    "+Lee",
-        "+linda",    "+Marco",    "+max",    "+Michael",     "+michel",  "+miguel",  "+Nguyen",
-        "+pablo",    "+paul",     "+pedro",  "+quincy",      "+rob",     "+robert",  "+steph",
-        "+Storm",    "+zac",      "+anika",  "+AnxiousAndy", "+grandpa", "+grandma", "+norbert",
-        "+sandro",   "+shelby",   "+travis", "+victor",      "+croak"};
+    // The voice variants facecast-train-mouth trains on, one a sentence in turn; the held-out
+    // variants are those of bench/agreement_bench.cpp.
+    const std::vector<std::string>& train_variants = espeak_training_variants();
     const std::vector<std::string> test_variants = {"+m2", "+f4", "+klatt4", "+Mike"};
     for (const std::string lang : {"en", "zh"}) {
         const std::string base = lang == std::string("en") ? "en-us" : "cmn-latn-pinyin";

@@ -189,4 +189,18 @@ SpeechSynthesis synthesize_speech(std::string_view text, std::string_view voice,
     return result;
 }
 
+const std::vector<std::string>& espeak_training_variants() {
+    static const std::vector<std::string> v = {
+        "",          "+m1",       "+m3",     "+m5",          "+m6",      "+m8",      "+f1",
+        "+f3",       "+f5",       "+klatt",  "+klatt3",      "+klatt5",  "+klatt6",  "+adam",
+        "+Alex",     "+Andrea",   "+Andy",   "+Annie",       "+antonio", "+aunty",   "+belinda",
+        "+benjamin", "+boris",    "+caleb",  "+david",       "+Denis",   "+ed",      "+edward",
+        "+Gene",     "+Henrique", "+Hugo",   "+iven",        "+Jacky",   "+john",    "+Lee",
+        "+linda",    "+Marco",    "+max",    "+Michael",     "+michel",  "+miguel",  "+Nguyen",
+        "+pablo",    "+paul",     "+pedro",  "+quincy",      "+rob",     "+robert",  "+steph",
+        "+Storm",    "+zac",      "+anika",  "+AnxiousAndy", "+grandpa", "+grandma", "+norbert",
+        "+sandro",   "+shelby",   "+travis", "+victor",      "+croak"};
+    return v;
+}
+
 }  // namespace facecast::encoder

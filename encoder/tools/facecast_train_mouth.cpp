@@ -360,7 +360,7 @@ std::string source_of(const Options& o, const std::string& fusion_note) {
         << " speaking encoder/data/mouth-train-en.txt (en-us) and mouth-train-zh.txt "
            "(cmn-latn-pinyin), "
         << o.takes << " random takes per sentence from the variants";
-    for (const std::string& v : kTrainingVariants)
+    for (const std::string& v : espeak_training_variants())
         src << " '" << (v.empty() ? "(default)" : v.substr(1)) << "'";
     src << " at " << o.min_rate
         << "..220 wpm, augmented (vocal tract x0.88-1.12, pauses, room "

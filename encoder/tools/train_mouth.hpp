@@ -58,9 +58,6 @@ struct Corpus {
     std::vector<Utterance> utterances;
 };
 
-// The espeak-ng voice variants the corpus is spoken with.
-extern const std::vector<std::string> kTrainingVariants;
-
 // The settings a cached corpus was made with: a cache of other settings is not used.
 std::string cache_key(const Options& o);
 void save_cache(const std::string& path, const std::string& key, const Corpus& c);

@@ -32,20 +32,6 @@
 
 namespace facecast::encoder::train_mouth {
 
-// Voice variants used for training. The bench (bench/agreement_bench.cpp) speaks its held-out
-// sentences with other variants only: m2 m4 m7 f2 f4 klatt2 klatt4 Alicia Mike. Robotic and
-// whispering variants are left out.
-const std::vector<std::string> kTrainingVariants = {
-    "",          "+m1",       "+m3",     "+m5",          "+m6",      "+m8",      "+f1",
-    "+f3",       "+f5",       "+klatt",  "+klatt3",      "+klatt5",  "+klatt6",  "+adam",
-    "+Alex",     "+Andrea",   "+Andy",   "+Annie",       "+antonio", "+aunty",   "+belinda",
-    "+benjamin", "+boris",    "+caleb",  "+david",       "+Denis",   "+ed",      "+edward",
-    "+Gene",     "+Henrique", "+Hugo",   "+iven",        "+Jacky",   "+john",    "+Lee",
-    "+linda",    "+Marco",    "+max",    "+Michael",     "+michel",  "+miguel",  "+Nguyen",
-    "+pablo",    "+paul",     "+pedro",  "+quincy",      "+rob",     "+robert",  "+steph",
-    "+Storm",    "+zac",      "+anika",  "+AnxiousAndy", "+grandpa", "+grandma", "+norbert",
-    "+sandro",   "+shelby",   "+travis", "+victor",      "+croak"};
-
 namespace {
 
 // Real speech: PocketSphinx's test recordings (several speakers, none of them the librivox
@@ -333,14 +319,14 @@ Corpus make_corpus(const Options& o) {
         const auto sentences = read_sentence_list(o.data + "/mouth-train-" + lang + ".txt");
         const std::string base = lang == "en" ? "en-us" : "cmn-latn-pinyin";
         for (std::size_t s = 0; s < sentences.size(); ++s) {
-            std::vector<std::size_t> order(kTrainingVariants.size());
+            std::vector<std::size_t> order(espeak_training_variants().size());
             std::iota(order.begin(), order.end(), 0);
             std::shuffle(order.begin(), order.end(), rng);
             for (int t = 0; t < o.takes && t < static_cast<int>(order.size()); ++t) {
                 Job j;
                 j.language = lang;
                 j.text = sentences[s];
-                j.voice = base + kTrainingVariants[order[static_cast<std::size_t>(t)]];
+                j.voice = base + espeak_training_variants()[order[static_cast<std::size_t>(t)]];
                 j.rate =
                     o.min_rate + static_cast<int>(rng() % static_cast<unsigned>(221 - o.min_rate));
                 j.sentence = static_cast<int>(s);

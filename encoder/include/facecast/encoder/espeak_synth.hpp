@@ -48,4 +48,10 @@ struct SpeechSynthesis {
 // Text with nothing to say gives empty samples and phones.
 SpeechSynthesis synthesize_speech(std::string_view text, std::string_view voice, int rate_wpm = 0);
 
+// The espeak-ng voice variants ("+m1", ...; "" is the voice's own) that synthetic training
+// material is spoken with (facecast-train-mouth, the language identifier's training). Benches
+// speak their held-out sentences with other variants only (m2 m4 m7 f2 f4 klatt2 klatt4 Alicia
+// Mike, bench/agreement_bench.cpp). Robotic and whispering variants are left out.
+const std::vector<std::string>& espeak_training_variants();
+
 }  // namespace facecast::encoder
