@@ -215,7 +215,8 @@ std::vector<Material> materials(const std::string& data, const std::filesystem::
     for (const char* raw : {"goforward.raw", "numbers.raw"}) {
         if (quick && std::string(raw) != "goforward.raw") continue;
         const std::filesystem::path p = librivox.parent_path() / raw;
-        if (std::filesystem::exists(p)) out.push_back({raw, formats::read_audio_or_raw_file(p, kRate), {}});
+        if (std::filesystem::exists(p))
+            out.push_back({raw, formats::read_audio_or_raw_file(p, kRate), {}});
     }
     const std::vector<std::string> list = read_sentence_list(data + "/mouth-test-en.txt");
     const std::size_t n = std::min<std::size_t>(list.size(), quick ? 3 : sentences);

@@ -55,7 +55,7 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
     f.bounds = codec::BoundsMode::Fitted;
     // A change beyond the predictive bounds is clipped, and the closed loop catches up in the
     // next frame: the mouth lags a frame once in a while. Coded as an intra plane with wider
-    // bounds instead, it restarted every adaptive model, about 3 kbit each time, which was most
+    // bounds instead, it restarted every adaptive model, about 3.4 kbit each time, which was most
     // of a live room's face (bench/RESULTS.md). (A planned face's fitted limits never overflow.)
     f.overflow = codec::OverflowPolicy::Clip;
     const codec::UsedRanges targets = face_ranges(params, o);
@@ -72,8 +72,8 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
         // Values stay within the targets' span; a frame-to-frame step of the mouth rarely takes
         // more than two thirds of it, and a larger one is clipped (it lags a frame); a third or
         // a half clipped often enough to put the mouth over its error budget on some speech
-        // (bench/RESULTS.md). A blink or a saccade crosses its whole span in a frame. (A planned face fits each period's limits
-        // to its plan instead: FbaEncoder::set_limits.)
+        // (bench/RESULTS.md). A blink or a saccade crosses its whole span in a frame. (A planned
+        // face fits each period's limits to its plan instead: FbaEncoder::set_limits.)
         const int span = targets.max[i] - targets.min[i];
         const int delta = mouth.contains(fap) ? span * 2 / 3 : span;
         f.limits[i] = {targets.min[i] - step, targets.max[i] + step, -delta - step, delta + step};
