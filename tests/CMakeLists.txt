@@ -146,6 +146,11 @@ add_test(NAME facecast_play_live_cli
           $<TARGET_FILE:facecast-publish> $<TARGET_FILE:facecast-play>)
 set_tests_properties(facecast_play_live_cli PROPERTIES LABELS "unit;cli" TIMEOUT 180
   RESOURCE_LOCK x_server)  # its window player runs under xvfb-run -a (see above)
+if(FACECAST_SANITIZE)
+  # Its window drew 97 frames of a 7 s session in one ASan+UBSan run on 2 cores (over 100 in
+  # others): the check is sync, not speed.
+  set_tests_properties(facecast_play_live_cli PROPERTIES ENVIRONMENT FACECAST_MIN_DISPLAY_FRAMES=40)
+endif()
 # facecast-serve's --cluster and --node-name on the command line (usage errors; no broker).
 add_test(NAME facecast_serve_cluster_cli
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/facecast_serve_cluster_test.sh $<TARGET_FILE:facecast-serve>)

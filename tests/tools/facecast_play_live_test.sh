@@ -68,7 +68,11 @@ if command -v xvfb-run > /dev/null; then
   line=$(grep "display frames with audio" "$t/window.log")
   shown=$(sed -n 's/.*played \([0-9]*\) display frames.*/\1/p' <<< "$line")
   late=$(sed -n 's/.*late on \([0-9]*\) .*/\1/p' <<< "$line")
-  [ -n "$shown" ] && [ "$shown" -gt 100 ] && [ "$late" -le $((shown / 50)) ] \
+  # How many frames it draws is the machine's speed (facecast-bench-player measures that); under
+  # the sanitizers the rig's deformation costs several times more a frame (tests/CMakeLists.txt
+  # asks for fewer there). What is checked is that it shows the session with the face in time.
+  min_shown=${FACECAST_MIN_DISPLAY_FRAMES:-100}
+  [ -n "$shown" ] && [ "$shown" -gt "$min_shown" ] && [ "$late" -le $((shown / 50)) ] \
     && ok "window: $line" || { bad "window sync: '$line'"; cat "$t/window.log"; }
 else
   echo "skip: no xvfb-run for the window player"
