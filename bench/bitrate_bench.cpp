@@ -68,6 +68,7 @@ std::vector<Config> configs() {
     before.planning = FacePlanning::EachFrame;
     before.intra_seconds = 2;
     before.fap_quant = 1;
+    before.error_percent = 0.75;
     before.visemes_with_low_level = true;
     before.interpolation = {};
     FaceEncoderOptions no_table = file_face_options();

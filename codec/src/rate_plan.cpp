@@ -84,6 +84,7 @@ struct FapSeries {
     int base = 1;         // QP x fap_quant: steps are multiples of it
     int widest_step = 1;  // the step whose rounding alone makes the target error
     double budget = 0;    // total absolute error allowed over the track (FAPU)
+    double required = 0;  // the total beyond which the plan gives up (options.required), or 0
     int step = 1;         // chosen
     double lambda = 1;    // chosen: bits per FAPU of error
     SymbolCosts costs = SymbolCosts::guess();
@@ -338,11 +339,13 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
         const int budget_span = o.budget_ranges && o.budget_ranges->present.test(i)
                                     ? std::max(o.budget_ranges->span(fap), used.span(fap))
                                     : used.span(fap);
+        const double percent = o.error_percent;
         s.widest_step = std::max(
-            s.base,
-            static_cast<int>(4.0 * o.error_percent / 100.0 * budget_span / s.base) * s.base);
+            s.base, static_cast<int>(4.0 * percent / 100.0 * budget_span / s.base) * s.base);
         s.step = s.widest_step;
-        s.budget = o.error_percent / 100.0 * budget_span * static_cast<double>(n);
+        s.budget = percent / 100.0 * budget_span * static_cast<double>(n);
+        if (o.required.test(i))
+            s.required = o.required_percent / 100.0 * budget_span * static_cast<double>(n);
         s.x.reserve(n);
         for (const TrackFrame& t : f) s.x.push_back(t.faps.value(fap));
         s.x_min = *std::min_element(s.x.begin(), s.x.end());
@@ -370,6 +373,12 @@ RatePlan plan_rate(const FapTrack& track, const RatePlanOptions& o) {
         // step's rounding) would leave every frame kept for all FAPs: hold that FAP to 5%
         // more than what it can do then, and report it.
         if (!choose_values(s, numbers, kept, o.search)) {
+            if (s.required > 0 && s.error > s.required) {
+                RatePlan given_up;
+                given_up.within_budget = false;
+                given_up.abandoned = true;
+                return given_up;
+            }
             over_budget[k] = true;
             s.budget = 1.05 * s.error;
             choose_values(s, numbers, kept, o.search);

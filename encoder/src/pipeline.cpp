@@ -84,8 +84,9 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
 FaceEncoderOptions file_face_options() {
     FaceEncoderOptions f;
     f.planning = FacePlanning::IntraPeriod;
-    f.intra_seconds = 30;
-    f.fap_quant = 2;
+    f.intra_seconds = 60;
+    f.fap_quant = 3;
+    f.error_percent = 0.85;
     // A file's face can wait for the visemes ahead: the paper's anticipation in full.
     f.model.lookahead_seconds = 0.3;
     return f;
@@ -102,6 +103,12 @@ OpusAudioOptions file_opus_options() {
     o.frame_ms = 40;
     return o;
 }
+
+// How much further from the model a FAP players derive is than the FAP it is derived from: the
+// table's rounding and the relation's residual, up to 0.11 points of the range on the bench's
+// real and synthetic speech (bench/RESULTS.md). A planned FAP further off than its budget by
+// more than this could leave a derived one over the goal.
+constexpr double kDerivedErrorMarginPercent = 0.1;
 
 struct FaceEncoder::Impl {
     PhoneSet phone_set;
@@ -121,7 +128,8 @@ struct FaceEncoder::Impl {
     codec::FapTrack period;
     codec::RatePlanOptions plan_options;
     std::size_t period_frames = 1;
-    codec::FapMask derived;  // left out for the players' interpolation table to derive
+    codec::FapMask derived;      // left out for the players' interpolation table to derive
+    codec::FapMask finer_helps;  // finer_could_help(), once
 
     Impl(PhoneSet ps, const FaceEncoderOptions& o, DominanceParams p)
         : phone_set(ps),
@@ -140,6 +148,7 @@ struct FaceEncoder::Impl {
         plan_options.passes = 1;
         plan_options.search = 2;
         derived = derivable_faps(o.interpolation, params, o.nonverbal.expression);
+        finer_helps = finer_could_help();
         period.fps = o.model.fps;
         period_frames =
             static_cast<std::size_t>(std::max(1L, std::lround(o.intra_seconds * o.model.fps)));
@@ -217,31 +226,57 @@ struct FaceEncoder::Impl {
         ready.push_back(std::move(plane));
     }
 
-    // Whether a plan at fap_quant `fq` leaves a FAP over the goal (1% of its range) that
-    // fap_quant 1's finer step could keep within it: its rounding alone stays under it there.
-    bool finer_would_help(const codec::RatePlan& plan, int fq) const {
-        if (fq <= 1) return false;
+    // The FAPs whose goal (1% of the range) a finer fap_quant could reach where a coarser one
+    // misses it: fap_quant 1's rounding alone stays well under it.
+    codec::FapMask finer_could_help() const {
+        codec::FapMask m;
         const codec::UsedRanges& r = *plan_options.budget_ranges;
         for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
             const auto i = static_cast<std::size_t>(fap);
-            if (!plan.planned.test(i) || !r.present.test(i)) continue;
             const double goal = kFaceErrorGoalPercent / 100.0 * std::max(1, r.span(fap));
-            if (plan.mean_error[i] > goal && codec::fap_info(fap).quant_step / 4.0 < goal / 2)
-                return true;
+            if (r.present.test(i) && codec::fap_info(fap).quant_step / 4.0 < goal / 2) m.set(i);
+        }
+        return m;
+    }
+
+    // How far off a planned FAP may be before a finer fap_quant is taken: its budget and the
+    // derived FAPs' margin, within the goal.
+    double finer_above_percent() const {
+        return std::min(kFaceErrorGoalPercent,
+                        plan_options.error_percent + kDerivedErrorMarginPercent);
+    }
+
+    // Whether a plan at fap_quant `fq` leaves a FAP further off than finer_above_percent() that
+    // a finer fap_quant could keep within the goal.
+    bool finer_would_help(const codec::RatePlan& plan, int fq) const {
+        if (fq <= 1) return false;
+        if (plan.abandoned) return true;
+        const codec::UsedRanges& r = *plan_options.budget_ranges;
+        for (int fap = codec::kFirstLowLevelFap; fap <= codec::kNumFaps; ++fap) {
+            const auto i = static_cast<std::size_t>(fap);
+            if (!plan.planned.test(i) || !finer_helps.test(i)) continue;
+            const double limit = finer_above_percent() / 100.0 * std::max(1, r.span(fap));
+            if (plan.mean_error[i] > limit) return true;
         }
         return false;
     }
 
     // Plans the intra period held so far and codes it, from an intra plane: at the options'
-    // fap_quant, or at 1 if that leaves a FAP over the goal that 1 would not.
+    // fap_quant, or at the next finer one while that leaves a FAP too far off that a finer one
+    // would not (finer_would_help()). A coarser fap_quant has smaller alphabets (the bounds count
+    // steps of 60 / fap_quant), so it is tried first; a FAP whose step it makes too coarse gives
+    // the plan up at once (RatePlanOptions::required).
     void code_period() {
         if (period.frames.empty()) return;
         codec::RatePlanOptions po = plan_options;
-        codec::RatePlan plan = codec::plan_rate(period, po);
-        if (finer_would_help(plan, po.fap_quant)) {
-            po.fap_quant = 1;
-            plan = codec::plan_rate(period, po);
-        }
+        auto plan_at = [&](int fq) {
+            po.fap_quant = fq;
+            po.required = fq > 1 ? finer_helps : codec::FapMask{};  // at 1, nothing finer
+            po.required_percent = finer_above_percent();
+            return codec::plan_rate(period, po);
+        };
+        codec::RatePlan plan = plan_at(po.fap_quant);
+        while (finer_would_help(plan, po.fap_quant)) plan = plan_at(po.fap_quant - 1);
         std::vector<codec::FapFrame> planned;
         for (const codec::TrackFrame& t : plan.track.frames) planned.push_back(t.faps);
         fba.set_fap_quant(po.fap_quant);

@@ -284,7 +284,9 @@ class Progress {
 constexpr double kContainerKbps = 0.8;
 bool coarse_face(const Args& a) { return a.kbps && *a.kbps < 12; }
 double face_error_percent(const Args& a) {
-    const double fine = FaceEncoderOptions{}.error_percent;
+    // --unplanned codes each frame as a live room does, with a room's per-FAP steps.
+    const double fine =
+        a.planned ? file_face_options().error_percent : FaceEncoderOptions{}.error_percent;
     return coarse_face(a) ? 2 * fine : fine;
 }
 OpusAudioOptions opus_options(const Args& a) {

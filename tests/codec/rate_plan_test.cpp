@@ -302,6 +302,37 @@ TEST_CASE("plan_rate skips through a viseme blend and budgets against the ranges
     }
 }
 
+TEST_CASE("plan_rate gives up at once where a required FAP cannot keep its error at this fap_quant",
+          "[codec][plan]") {
+    FapTrack t = speech_like(100, 9);
+    drop_mirrored(t, 0);
+    drop_outer_lips(t, 0);
+    // fap_quant 8 makes the corner raise's step (QP x 8) too coarse for its small range.
+    RatePlanOptions coarse;
+    coarse.fap_quant = 8;
+    const RatePlan plain = plan_rate(t, coarse);
+    REQUIRE_FALSE(plain.abandoned);
+    REQUIRE_FALSE(plain.within_budget);
+    REQUIRE(plain.track.frames.size() > 0);
+    const double span = used_ranges(t).span(12);
+    REQUIRE(plain.mean_error[12] > coarse.error_percent / 100.0 * span);
+
+    coarse.required.set(12);
+    coarse.required_percent = 1.0;
+    const RatePlan given_up = plan_rate(t, coarse);
+    CHECK(given_up.abandoned);
+    CHECK_FALSE(given_up.within_budget);
+    CHECK(given_up.track.frames.empty());
+
+    // At fap_quant 1 the same requirement is kept: a whole plan, within budget.
+    RatePlanOptions fine = coarse;
+    fine.fap_quant = 1;
+    const RatePlan kept = plan_rate(t, fine);
+    CHECK_FALSE(kept.abandoned);
+    CHECK(kept.within_budget);
+    CHECK(kept.mean_error[12] <= fine.error_percent / 100.0 * span + 1e-9);
+}
+
 TEST_CASE("the planner's inline rounding and interpolation are std::lround's to the last value") {
     // The planner and fill_skipped_frames() must rebuild skipped frames alike, bit for bit, and
     // as the library's std::lround did before: halves go away from zero, and the doubles just

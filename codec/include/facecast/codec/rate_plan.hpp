@@ -27,6 +27,12 @@ struct RatePlanOptions {
     // encoder's model knows it), where present; else the range the track happens to use, which
     // for a FAP that barely moves in a short track makes a budget finer than its coding step.
     std::optional<UsedRanges> budget_ranges;
+    // FAPs whose mean error must stay within required_percent of their range. When one of them
+    // cannot, even with every frame coded (its step at this fap_quant is too coarse for its
+    // range), plan_rate() gives up at once and says so (RatePlan::abandoned): a caller that
+    // tries a coarse fap_quant first then takes a finer one without paying for a whole plan.
+    FapMask required;
+    double required_percent = 1.0;
 };
 
 struct RatePlan {
@@ -42,6 +48,9 @@ struct RatePlan {
     // what the finest step's rounding costs, for instance at a high fap_quant), the plan
     // keeps every frame and that FAP's values as close as the finest step comes.
     bool within_budget = true;
+    // A FAP of RatePlanOptions::required could not keep required_percent: the plan is empty
+    // (and not within budget).
+    bool abandoned = false;
     double estimated_bits = 0;  // the planner's own estimate of the predictive bits
 };
 

@@ -34,8 +34,8 @@ struct FaceEncoderOptions {
     VisemeSet viseme_set = VisemeSet::Mpeg4;
     std::optional<DominanceParams> dominance;  // default: the shipped parameters of the set
     DominanceOptions model;                    // frame rate, look-ahead, FAP 1
-    // A planned face takes 1 for an intra period where this one would leave a FAP over
-    // kFaceErrorGoalPercent that 1 would not.
+    // A planned face takes a finer one for an intra period where this one would leave a FAP
+    // too far off that the finer one would not.
     int fap_quant = 1;
     double error_percent = 0.75;  // per-FAP coding steps for this mean error (% of the range the
                                   // model's targets span); 0 = plain QP x fap_quant
@@ -61,11 +61,13 @@ struct FaceEncoderOptions {
     bool settle_on_heard = false;
 };
 
-// The face of a file, as facecast-encode makes it by default: a look-ahead of 0.3 s, each intra
-// period planned, an intra plane every 30 s (a file is read from its start or sought to one;
-// nobody joins late),
-// fap_quant 2 (half the predictive alphabets of fap_quant 1; the planner still keeps each FAP's
-// budget with it, bench/RESULTS.md).
+// The face of a file, as facecast-encode makes it by default: a look-ahead of 0.3 s; each intra
+// period planned, an intra plane every 60 s (a file is read from its start or sought to one;
+// nobody joins late, and each intra plane restarts every adaptive model's learning); each FAP's
+// mean error within 0.85% of its range, which leaves the FAPs players derive from the sent ones
+// (the interpolation table's rounding on top) under the 1% goal; fap_quant 3, a third of the
+// predictive alphabets of fap_quant 1, or 2 (then 1) for a period where 3 would leave a FAP
+// further off than that margin allows and a finer step would not (bench/RESULTS.md).
 FaceEncoderOptions file_face_options();
 
 // The Ogg pages of a file, as facecast-encode writes them: up to 2 s each, so that a page's
