@@ -647,10 +647,10 @@ void Server::Impl::begin_publishing(Room& room, Conn& c) {
 void Server::Impl::greet(Room& room, Conn& c) {
     c.awaiting_hello = false;
     push(c, text_message(hello(room, Conn::Role::View)));
-    if (room.state == wire::PublisherState::Live && !catch_up(room, c)) {
-        c.waiting_intra = true;
-        want_intra(room);
-    }
+    if (room.state != wire::PublisherState::Live) return;
+    // (A viewer waiting for a watched room to be known was set to wait for an intra plane.)
+    c.waiting_intra = !catch_up(room, c);
+    if (c.waiting_intra) want_intra(room);
 }
 
 void Server::Impl::fan_out(Room& r, const OutPtr& m) {

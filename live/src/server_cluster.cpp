@@ -205,10 +205,39 @@ void Server::Impl::on_watching(Room& r, const std::vector<ClusterMessage>& late)
     log("room " + r.name + ": watched through the cluster (" +
         std::string(wire::to_string(r.state)) + ", session " + std::to_string(r.session) +
         (r.remote_instance.empty() ? "" : ", from instance " + r.remote_instance) + ")");
-    if (lost) lost_messages(r);
+    if (lost)
+        lost_messages(r);
+    else
+        seed_catch_up(r, late);
     for (Conn* v : r.viewers)
         if (v->awaiting_hello && !v->closing && !v->killed) greet(r, *v);
     count_roles();
+}
+
+void Server::Impl::seed_catch_up(Room& r, const std::vector<ClusterMessage>& late) {
+    if (late.empty() || !r.since_intra.empty() || r.state != wire::PublisherState::Live) return;
+    // Only for viewers that have nothing of the room yet: the others go on as the subscription
+    // says.
+    for (const Conn* v : r.viewers)
+        if (!v->awaiting_hello) return;
+    // The subscription passed over messages up to remote_seq before the room was known (they
+    // are not sent again): the key must hold them all. What it holds beyond them is on its way
+    // through the subscription. A stream first seen in the key is taken up to its end, and the
+    // subscription goes on from there.
+    const std::uint64_t upto = r.resync ? late.back().seq : r.remote_seq;
+    if (late.back().seq < upto) return;  // the key is behind: viewers ask for an intra plane
+    try {
+        for (const ClusterMessage& m : late)
+            if (m.seq <= upto) remember(r, to_out(r, m));
+    } catch (const std::exception& e) {
+        log("room " + r.name + ": late-join planes: " + e.what());
+        r.forget_since_intra();
+        return;
+    }
+    if (r.resync) {
+        r.remote_seq = upto;
+        r.resync = false;
+    }
 }
 
 void Server::Impl::on_unleased(Room& r) {

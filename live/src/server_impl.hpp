@@ -245,6 +245,9 @@ struct Server::Impl {
     void adopt_stream(Room& r, const ClusterMessage& m);
     void on_message(Room& r, const ClusterMessage& m);
     void on_watching(Room& r, const std::vector<ClusterMessage>& late);
+    // A node that begins to watch a live room keeps the late-join key's planes since the room's
+    // last intra plane, for its viewers to catch up from instead of asking for an intra plane.
+    void seed_catch_up(Room& r, const std::vector<ClusterMessage>& late);
 
     // No node holds the room's lease: if it had a publisher, and nothing has come from it for
     // a lease's time, its node died; the viewers are told it is gone, as on one node.

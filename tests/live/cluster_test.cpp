@@ -362,11 +362,12 @@ TEST_CASE("cluster: a viewer that moves between nodes picks the room up at an in
     CHECK(sc.hello->session == sb.states.back().session);
     CHECK(sc.hello->instance == sa.hello->instance);  // the same room, the same session numbers
     REQUIRE(await_faces(*vc, sc, 1));
-    // Node c had just begun to watch, with nothing to catch up from: the intra plane was asked
-    // of node a (a say also carries one every second).
+    // Node c had just begun to watch: it caught its viewer up from the late-join key's planes
+    // since the room's last intra plane, without asking node a for one.
     CHECK(std::chrono::duration<double>(Clock::now() - joined).count() < 1.5);
     CHECK(sc.face.front().intra);
-    CHECK_FALSE(sc.face.front().catch_up);
+    CHECK(sc.face.front().catch_up);
+    CHECK(c.server.stats().catch_ups == 1);
     // A second viewer on c, which now watches the room, catches up from the planes c has had
     // since the last intra plane.
     auto vc2 = connect(c.server, "view");
@@ -375,7 +376,7 @@ TEST_CASE("cluster: a viewer that moves between nodes picks the room up at an in
     REQUIRE(await_faces(*vc2, sc2, 1));
     CHECK(sc2.face.front().intra);
     CHECK(sc2.face.front().catch_up);
-    CHECK(c.server.stats().catch_ups == 1);
+    CHECK(c.server.stats().catch_ups == 2);
     REQUIRE(sc.until(*vc, wire::PublisherState::Idle, 30));
     REQUIRE(sc2.until(*vc2, wire::PublisherState::Idle, 30));
     check_healthy(*va, sa);
