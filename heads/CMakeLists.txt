@@ -8,6 +8,7 @@ add_library(facecast_heads
   src/default_head_mesh.cpp
   src/default_head_fields.cpp
   src/blendshape_head.cpp
+  src/blendshape_drawn_in.cpp
   src/ict_head.cpp
   src/gltf_blendshape_head.cpp
   src/sample_head.cpp

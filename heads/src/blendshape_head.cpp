@@ -24,6 +24,7 @@
 #include <tuple>
 #include <vector>
 
+#include "blendshape_drawn_in.hpp"
 #include "blendshape_vectors.hpp"
 #include "facecast/formats/input_file.hpp"
 #include "facecast/heads/head_builder.hpp"
@@ -214,6 +215,18 @@ Vec3 corner_drawn_in(const BlendshapeRecipe& rec, const LipSplit& ls, Vec3 d) {
     return d;
 }
 
+// A recipe's field f, which moves its FAP's point by `units`, per FAP unit; for a corner drawn
+// in (6, 7, 53, 54 below 0), one that stays clean past the blendshape's reach (drawn_in_field()).
+std::vector<Vec3> per_unit(std::vector<Vec3> f, double units, const BlendshapeRecipe& rec,
+                           const LipSplit& ls, const std::vector<std::uint32_t>& moved,
+                           std::uint32_t point, double mw_unit, const DrawnInMouth& mouth,
+                           const std::vector<Vec3>& positions) {
+    if (ls.corner && rec.negative && direction_of(rec.fap).value_or(Vec3{})[1] == 0)
+        return drawn_in_field(f, units, moved, rec.fap, point, mw_unit, mouth, positions);
+    for (auto& d : f) d = mul(d, 1.0 / units);
+    return f;
+}
+
 // The brow squeezes (37, 38) are the horizontal part of browDown, which also lowers the brow:
 // lowering is 31-36's negative side, so the squeeze keeps only the motion along its direction.
 Vec3 squeeze_only(const BlendshapeRecipe& rec, Vec3 d) {
@@ -347,10 +360,24 @@ void add_eyeball_rotations(formats::HeadAsset& h, const std::set<int>& rigid_eye
 
 // Where each vertex lies about the mouth, as weights 0..1: lower (follows the jaw), left (the
 // face's left half), inner (the inner lip contour rather than the outer), and u, the position
-// along the mouth (-1 the right corner .. 1 the left).
+// along the mouth (-1 the right corner .. 1 the left); and, for the corners drawn in, lip_gap:
+// how far outside the outer lip contour it is.
 struct MouthRegions {
-    std::vector<double> lower, left, inner, u;
+    std::vector<double> lower, left, inner, u, lip_gap;
+    double y_line = 0;
 };
+
+// Whether (x, y) is inside the polygon.
+bool inside_xy(const Vec3& p, const std::vector<Vec3>& polygon) {
+    bool in = false;
+    for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
+        const Vec3 &a = polygon[i], &b = polygon[j];
+        if ((a[1] > p[1]) != (b[1] > p[1]) &&
+            p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0])
+            in = !in;
+    }
+    return in;
+}
 
 MouthRegions mouth_regions(const formats::MorphTargetMesh& m,
                            const std::map<std::string, std::size_t>& shape,
@@ -359,7 +386,7 @@ MouthRegions mouth_regions(const formats::MorphTargetMesh& m,
     const std::size_t n = m.mesh.positions.size();
     const auto P = [&](const std::string& name) { return m.mesh.positions[fp.at(name)]; };
     MouthRegions r{std::vector<double>(n), std::vector<double>(n), std::vector<double>(n),
-                   std::vector<double>(n)};
+                   std::vector<double>(n), std::vector<double>(n)};
     std::vector<double>&lower = r.lower, &left = r.left, &inner = r.inner, &u = r.u;
     // Lower: what follows the jaw (jawOpen moves the lower lip about as much as the chin),
     // else below the mouth line.
@@ -368,6 +395,7 @@ MouthRegions mouth_regions(const formats::MorphTargetMesh& m,
     const double chin_drop =
         jaw != shape.end() ? dot(m.targets[jaw->second][fp.at("2.1")], down) : 0.0;
     const double y_line = 0.5 * (P("2.2")[1] + P("2.3")[1]);
+    r.y_line = y_line;
     std::vector<Vec3> in_up, in_lo, out_up, out_lo;
     for (const char* k : {"2.5", "2.7", "2.2", "2.6", "2.4"})
         if (fp.count(k)) in_up.push_back(P(k));
@@ -377,6 +405,11 @@ MouthRegions mouth_regions(const formats::MorphTargetMesh& m,
         if (fp.count(k)) out_up.push_back(P(k));
     for (const char* k : {"8.4", "8.8", "8.2", "8.7", "8.3"})
         if (fp.count(k)) out_lo.push_back(P(k));
+    // The outer contour as a polygon, and how far behind the corners its inside still counts
+    // as the lips (the back of the head is inside it too).
+    std::vector<Vec3> outline = out_up;
+    outline.insert(outline.end(), out_lo.rbegin(), out_lo.rend());
+    const double lips_back = 0.5 * (P("8.3")[2] + P("8.4")[2]) - 0.3 * mw;
     for (std::size_t v = 0; v < n; ++v) {
         const Vec3& p = m.mesh.positions[v];
         if (chin_drop > 1e-6) {
@@ -392,6 +425,7 @@ MouthRegions mouth_regions(const formats::MorphTargetMesh& m,
             std::min(distance_to_polyline(p, out_up), distance_to_polyline(p, out_lo));
         const double eps = 0.01 * mw;  // where the contours meet (the corners) the split is even
         inner[v] = smoothstep(0.3, 0.7, (dout + eps) / (di + dout + 2 * eps));
+        r.lip_gap[v] = p[2] > lips_back && inside_xy(p, outline) ? 0.0 : dout;
     }
     return r;
 }
@@ -614,6 +648,7 @@ formats::HeadAsset head_from_blendshapes(
         return 0.19 * h.distances.eye_separation;
     };
 
+    const DrawnInMouth drawn_in_mouth{u, regions.lip_gap, inner, x_mid, regions.y_line, mw};
     std::set<int> rigid_eyes;
     std::map<int, std::pair<FapSide, FapSide>> faps;
     const std::vector<std::vector<std::uint32_t>> moves = moving_vertices(m);
@@ -669,7 +704,8 @@ formats::HeadAsset head_from_blendshapes(
         if (rigid) rigid_eyes.insert(eye_side);
         const double units = *fap_units;
         if (!(units > least_motion(rec.fap))) continue;
-        for (auto& d : f) d = mul(d, 1.0 / units);
+        f = per_unit(std::move(f), units, rec, ls, todo, fp.at(point), fapu.mw, drawn_in_mouth,
+                     m.mesh.positions);
         auto& side = rec.negative ? faps[rec.fap].second : faps[rec.fap].first;
         side.field = std::move(f);
         side.set = true;

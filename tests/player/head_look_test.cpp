@@ -9,8 +9,8 @@
 //     showed it through the cheeks beside them (10 of the 38 frames); before the cavity and the
 //     drawn-in corners followed the corners along the face, every extreme failed (235-2313
 //     inside pixels beside the lips);
-//   - the ICT-FaceKit head passes the same sweep at the encoder's shapes and the stretched
-//     extremes;
+//   - the ICT-FaceKit head passes the same sweep at the encoder's shapes and the stretched and
+//     drawn-in extremes, and its skin does not fold at the encoder's shapes;
 //   - the ICT-FaceKit head with its eyes closed shows skin over them, not the dark bands that its
 //     eyelash cards (meant to be drawn with transparency) made drawn opaque;
 //   - the default head's lashes read at the player's framing, open and closed, and its mouth's
@@ -397,10 +397,12 @@ TEST_CASE("the rounded visemes round the lips without a trunk", "[player]") {
 }
 
 // The ICT-FaceKit head, made of ARKit blendshapes: clean at the encoder's shapes and with the
-// corners stretched to the extremes. Not here: drawn in by 400 its corners (mouthPucker,
-// stretched 2.5 times past its own reach) squeeze the lips into a column and the gums and teeth
-// show beside it (1100-2200 pixels), and its skin folds where the blendshapes add up (77-134
-// triangles at the rounded visemes, up to 260 at the extremes), so folds are not checked.
+// corners stretched or drawn in to the extremes. Drawn in by 400 from mouthPucker alone
+// (stretched 2.5 times past its own reach), its corners squeezed the lips into a column and the
+// gums and teeth showed beside it (1118-2177 pixels at the six drawn-in extremes), and its skin
+// folded at the rounded visemes (77-134 triangles); now the lips pressed (p, b, m) fold 6 at
+// their tips. Not checked at the extremes: the stretched corners fold 58-260 triangles where
+// the blendshapes add up, the drawn-in ones with the lips pushed out by 600, 48.
 TEST_CASE("the ICT head's mouth inside shows only between the lips", "[player][render]") {
     const std::filesystem::path dir =
         std::filesystem::path(FACECAST_SHARED_DIR) / "assets" / "ict-facekit";
@@ -412,5 +414,6 @@ TEST_CASE("the ICT head's mouth inside shows only between the lips", "[player][r
     for (const codec::FapFrame& f : targets("dominance-zh.json")) frames.push_back(f);
     const std::size_t first_extreme = frames.size();
     for (const codec::FapFrame& f : stretched_extremes()) frames.push_back(f);
-    sweep(heads::ict_head(dir), frames, first_extreme, {kUnchecked, kUnchecked}, "ICT");
+    for (const codec::FapFrame& f : drawn_in_extremes()) frames.push_back(f);
+    sweep(heads::ict_head(dir), frames, first_extreme, {8, kUnchecked}, "ICT");
 }
