@@ -230,9 +230,11 @@ void Server::Impl::skip(Conn& c) {
     const bool at_intra = resume < c.queue.size();
     std::deque<OutPtr> keep;
     std::optional<std::int64_t> from, to;
+    std::size_t dropped_bytes = 0;
     for (std::size_t i = 0; i < resume; ++i) {
         OutPtr& m = c.queue[i];
         if (m->media) {
+            dropped_bytes += m->size();
             if (!from) from = m->ts;
             to = m->ts;
         } else {
@@ -247,7 +249,11 @@ void Server::Impl::skip(Conn& c) {
     c.queue = std::move(keep);
     c.queued_bytes = 0;
     for (const OutPtr& m : c.queue) c.queued_bytes += m->size();
-    c.waiting_intra = !at_intra;
+    // With no intra plane left to resume at, the viewer catches up from the room's planes since
+    // its last one, as a joiner does, where they weigh no more than what the skip took off its
+    // queue: an intra plane asked for it would cost every viewer of the room.
+    c.waiting_intra = !at_intra && !(c.room && c.room->since_intra_bytes <= dropped_bytes &&
+                                     catch_up(*c.room, c));
     wake(c);
     update_stats([](ServerStats& st) { ++st.skips; });
     if (c.waiting_intra && c.room) want_intra(*c.room);

@@ -535,6 +535,36 @@ TEST_CASE("fault: a slow subscriber skips to the next intra plane and is told so
     CHECK(!s.face.empty());
 }
 
+TEST_CASE("fault: a slow subscriber with no intra plane left to resume at catches up instead",
+          "[server][fault]") {
+    ServerOptions o = test_options();
+    o.viewer_queue_seconds = 0.5;
+    o.pace_text = false;  // the whole sentence at once: more than any queue holds
+    Server server(o);     // (a say carries an intra plane every second: kSayIntraSeconds)
+    server.start();
+    auto viewer = connect(server, "view");
+    auto pub = connect(server, "publish");
+    pub->send(wire::Say{kSentence, "en"});
+    Stream s;
+    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
+    REQUIRE(!s.skips.empty());
+    // Half a second after an intra plane a skip has none left within the limit: the planes since
+    // it came again, marked catch-up, and the decoder went on from them without waiting.
+    CHECK(server.stats().catch_ups >= 1);
+    CHECK(s.first_face_intra);
+    std::size_t caught_up = 0, shown_after = 0;
+    for (std::size_t k = 0; k < s.face.size(); ++k) {
+        if (!s.face[k].catch_up) continue;
+        ++caught_up;
+        if (k + 1 < s.face.size() && !s.face[k + 1].catch_up) {
+            ++shown_after;
+            CHECK(s.face[k + 1].frame == s.face[k].frame + 1);  // straight on from the catch-up
+        }
+    }
+    CHECK(caught_up > 0);
+    CHECK(shown_after > 0);
+}
+
 TEST_CASE("fault: a publisher that vanishes, viewers are told it is gone", "[server][fault]") {
     Server server(test_options());
     server.start();

@@ -3,8 +3,9 @@
 // messages. Each room with a publisher has an encoding session (room_session.hpp) made by the
 // SessionFactory the server is given; it hands the service thread media and state messages in
 // timestamp order. The service thread copies nothing per viewer: one buffer per message is
-// shared by every viewer's queue. Every queue is bounded (a slow viewer skips to the next intra
-// plane, one that stops reading is dropped), every message is size-limited and checked
+// shared by every viewer's queue. Every queue is bounded (a slow viewer skips ahead to an intra
+// plane, caught up from the room's planes since the last one where it can be; one that stops
+// reading is dropped), every message is size-limited and checked
 // (formats/wire.hpp), and a connection that breaks the protocol is closed with a reason without
 // touching any other.
 #pragma once
@@ -74,8 +75,8 @@ struct ServerStats {
     std::uint64_t closed_malformed = 0;  // closed for a bad message (1008, 1009)
     std::uint64_t dropped_not_reading = 0;
     std::uint64_t skips = 0;  // "skipped" sent to slow viewers
-    // Viewers that joined a running session and were sent its planes since the last intra
-    // plane (no intra plane coded for them).
+    // Viewers that joined a running session, or skipped ahead with no intra plane left in their
+    // queue, and were sent its planes since the last intra plane (no intra plane coded for them).
     std::uint64_t catch_ups = 0;
     std::uint64_t sessions = 0;
     std::uint64_t media_sent = 0;             // media messages written to viewers
