@@ -1,6 +1,7 @@
 #include "facecast/encoder/dominance.hpp"
 
 #include "facecast/formats/data_dir.hpp"
+#include "json_file.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -36,14 +37,7 @@ int left_silence_function() { return 0; }
 int right_silence_function(VisemeSet set) { return viseme_count(set); }
 
 DominanceParams load_dominance_params(const std::filesystem::path& path) {
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error(path.string() + ": cannot open the dominance parameters");
-    nlohmann::json j;
-    try {
-        in >> j;
-    } catch (const std::exception& e) {
-        throw std::runtime_error(path.string() + ": not valid JSON: " + e.what());
-    }
+    const nlohmann::json j = detail::read_json_file(path, "dominance parameters");
     auto fail = [&path](const std::string& what) -> std::runtime_error {
         return std::runtime_error(path.string() + ": " + what);
     };

@@ -9,6 +9,7 @@
 
 #include "facecast/encoder/prosody.hpp"
 #include "facecast/formats/data_dir.hpp"
+#include "json_file.hpp"
 
 namespace facecast::encoder {
 
@@ -195,14 +196,7 @@ LanguageDecision decide_language(const LanguageIdModel& model, const LanguageFea
 }
 
 LanguageIdModel load_language_id_model(const std::filesystem::path& path) {
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error(path.string() + ": cannot open the language model");
-    nlohmann::json j;
-    try {
-        in >> j;
-    } catch (const nlohmann::json::exception& e) {
-        throw std::runtime_error(path.string() + ": not JSON: " + e.what());
-    }
+    const nlohmann::json j = detail::read_json_file(path, "language model");
     const auto bad = [&](const std::string& why) {
         return std::runtime_error(path.string() + ": " + why);
     };

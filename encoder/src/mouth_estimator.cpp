@@ -13,6 +13,7 @@
 
 #include "facecast/codec/clock.hpp"
 #include "facecast/encoder/evaluation.hpp"
+#include "json_file.hpp"
 #include "mouth_internal.hpp"
 
 namespace facecast::encoder {
@@ -540,14 +541,7 @@ nlohmann::json row_json(const std::array<float, kNumMouthClasses>& r) {
 
 MouthModel load_mouth_model(const std::filesystem::path& path) {
     const std::string what = path.string();
-    std::ifstream in(path);
-    if (!in) throw MouthModelError(what + ": cannot open the mouth estimator model");
-    nlohmann::json j;
-    try {
-        in >> j;
-    } catch (const std::exception& e) {
-        throw MouthModelError(what + ": not valid JSON: " + e.what());
-    }
+    const nlohmann::json j = detail::read_json_file<MouthModelError>(path, "mouth estimator model");
     auto fail = [&what](const std::string& s) { return MouthModelError(what + ": " + s); };
     MouthModel m;
     try {
