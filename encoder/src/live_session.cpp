@@ -58,6 +58,12 @@ FaceEncoderOptions live_face_options(const LiveSessionOptions& o, const std::str
     return f;
 }
 
+FaceEncoderOptions say_face_options(const LiveSessionOptions& o, const std::string& lang) {
+    FaceEncoderOptions f = live_face_options(o, lang);
+    f.intra_seconds = std::min(f.intra_seconds, kSayIntraSeconds);
+    return f;
+}
+
 SpeechEncoderOptions live_speech_options(const LiveSessionOptions& o, const std::string& lang) {
     SpeechEncoderOptions s;
     s.face = live_face_options(o, lang);
@@ -349,9 +355,8 @@ class RoomWorker final : public live::RoomSession {
         const std::string voice = s.lang == "zh" ? "cmn-latn-pinyin" : "en-us";
         SpeechSynthesis syn = synthesize_speech(s.text, voice);
         const std::vector<float> pcm = resample(syn.samples, syn.sample_rate, kRecognizerRate);
-        FaceEncoderOptions fo = live_face_options(opt_, s.lang);
+        FaceEncoderOptions fo = say_face_options(opt_, s.lang);
         fo.nonverbal.expression = expression_;
-        fo.intra_seconds = std::min(fo.intra_seconds, kSayIntraSeconds);
         FaceEncoder face(PhoneSet::Espeak, fo);
         OpusAudioEncoder opus;
         push_spoken(face, pcm, kRecognizerRate, syn.phones);

@@ -93,12 +93,12 @@ void Server::Impl::restart_at_intra(Room& r, Conn& v) {
     v.waiting_intra = true;
 }
 
-void Server::Impl::lost_messages(Room& r) {
+void Server::Impl::lost_messages(Room& r, bool ask) {
     update_stats([](ServerStats& s) { ++s.cluster_gaps; });
     r.forget_since_intra();
     if (r.state != wire::PublisherState::Live) return;
     for (Conn* v : r.viewers) restart_at_intra(r, *v);
-    want_intra(r);
+    if (ask) want_intra(r);
 }
 
 void Server::Impl::apply_state(Room& r, const wire::PublisherMessage& p, bool state_only) {
@@ -205,39 +205,47 @@ void Server::Impl::on_watching(Room& r, const std::vector<ClusterMessage>& late)
     log("room " + r.name + ": watched through the cluster (" +
         std::string(wire::to_string(r.state)) + ", session " + std::to_string(r.session) +
         (r.remote_instance.empty() ? "" : ", from instance " + r.remote_instance) + ")");
-    if (lost)
-        lost_messages(r);
-    else
-        seed_catch_up(r, late);
-    for (Conn* v : r.viewers)
-        if (v->awaiting_hello && !v->closing && !v->killed) greet(r, *v);
+    // Viewers that lost their place (here, or before, while the broker was away) go on from
+    // the late-join list's planes where it has them; an intra plane is asked for otherwise.
+    if (lost) lost_messages(r, false);
+    const bool seeded = seed_catch_up(r, late);
+    bool ask = lost && !seeded;
+    for (Conn* v : r.viewers) {
+        if (v->closing || v->killed) continue;
+        if (v->awaiting_hello) {
+            greet(r, *v);
+        } else if (v->waiting_intra && r.state == wire::PublisherState::Live) {
+            v->waiting_intra = !(seeded && catch_up(r, *v));
+            ask = ask || v->waiting_intra;
+        }
+    }
+    if (ask) want_intra(r);
     count_roles();
 }
 
-void Server::Impl::seed_catch_up(Room& r, const std::vector<ClusterMessage>& late) {
-    if (late.empty() || !r.since_intra.empty() || r.state != wire::PublisherState::Live) return;
-    // Only for viewers that have nothing of the room yet: the others go on as the subscription
-    // says.
+bool Server::Impl::seed_catch_up(Room& r, const std::vector<ClusterMessage>& late) {
+    if (late.empty() || !r.since_intra.empty() || r.state != wire::PublisherState::Live)
+        return false;
+    // Only for viewers that have nothing of the room now (joining, or waiting for an intra
+    // plane): the others go on as the subscription says.
     for (const Conn* v : r.viewers)
-        if (!v->awaiting_hello) return;
-    // The subscription passed over messages up to remote_seq before the room was known (they
-    // are not sent again): the key must hold them all. What it holds beyond them is on its way
-    // through the subscription. A stream first seen in the key is taken up to its end, and the
-    // subscription goes on from there.
-    const std::uint64_t upto = r.resync ? late.back().seq : r.remote_seq;
-    if (late.back().seq < upto) return;  // the key is behind: viewers ask for an intra plane
+        if (!v->awaiting_hello && !v->waiting_intra && !v->closing && !v->killed) return false;
+    // The list was read after the subscription began: it holds every message up to its last,
+    // and the subscription brings the ones after (some of the list's too, taken then as had).
+    // It must also reach the last message the subscription brought, which no viewer here has
+    // (they came before the room was known, or while its viewers waited for an intra plane).
+    const std::uint64_t last = late.back().seq;
+    if (!r.resync && last < r.remote_seq) return false;  // viewers ask for an intra plane
     try {
-        for (const ClusterMessage& m : late)
-            if (m.seq <= upto) remember(r, to_out(r, m));
+        for (const ClusterMessage& m : late) remember(r, to_out(r, m));
     } catch (const std::exception& e) {
         log("room " + r.name + ": late-join planes: " + e.what());
         r.forget_since_intra();
-        return;
+        return false;
     }
-    if (r.resync) {
-        r.remote_seq = upto;
-        r.resync = false;
-    }
+    r.remote_seq = last;
+    r.resync = false;
+    return !r.since_intra.empty() && r.since_intra.front()->intra;
 }
 
 void Server::Impl::on_unleased(Room& r) {

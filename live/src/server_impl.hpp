@@ -235,7 +235,8 @@ struct Server::Impl {
 
     // A viewer of a watched room lost messages: it is told, and restarts at an intra plane.
     void restart_at_intra(Room& r, Conn& v);
-    void lost_messages(Room& r);
+    // ask: ask the publishing node for an intra plane (false: the caller may catch them up).
+    void lost_messages(Room& r, bool ask = true);
     void apply_state(Room& r, const wire::PublisherMessage& p, bool state_only);
 
     // The message as this node's viewers get it, checked as a client would.
@@ -245,9 +246,10 @@ struct Server::Impl {
     void adopt_stream(Room& r, const ClusterMessage& m);
     void on_message(Room& r, const ClusterMessage& m);
     void on_watching(Room& r, const std::vector<ClusterMessage>& late);
-    // A node that begins to watch a live room keeps the late-join key's planes since the room's
-    // last intra plane, for its viewers to catch up from instead of asking for an intra plane.
-    void seed_catch_up(Room& r, const std::vector<ClusterMessage>& late);
+    // A node that begins to watch a live room, or comes back to it after losing messages, keeps
+    // the late-join list's planes since the room's last intra plane, for its viewers to catch up
+    // from instead of asking for an intra plane. True when it has them.
+    bool seed_catch_up(Room& r, const std::vector<ClusterMessage>& late);
 
     // No node holds the room's lease: if it had a publisher, and nothing has come from it for
     // a lease's time, its node died; the viewers are told it is gone, as on one node.

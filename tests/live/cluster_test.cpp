@@ -274,7 +274,7 @@ TEST_CASE("cluster: the publishing node is killed: the publisher moves, viewers 
     CHECK(fresh.face.size() > 50);
     CHECK(fresh.face.front().frame == 0);
     for (std::size_t k = 1; k < fresh.face.size(); ++k)
-        CHECK(fresh.face[k].frame == fresh.face[k - 1].frame + 1);
+        CHECK(fresh.face[k].frame == fresh.face[k - 1].next());
     // The room whose publisher did not come back: its viewers were told it is gone, as on one
     // node when a publisher's connection ends (within the lease and a check: 2 s, and slack).
     std::optional<Clock::time_point> gone_at;
@@ -339,6 +339,48 @@ TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, rem
     CHECK(a.server.stats().peak_queued_bytes < (4u << 20));
     CHECK(b.server.stats().peak_queued_bytes < (4u << 20));
     CHECK(b.server.stats().cluster_gaps >= 1);
+}
+
+TEST_CASE(
+    "cluster: a node whose subscription the broker cuts catches its viewers up from the late list",
+    "[cluster][fault]") {
+    RedisServer redis;
+    Node a(redis, "a"), b(redis, "b");
+    auto va = connect(a.server, "view"), vb = connect(b.server, "view");
+    Stream sa, sb;
+    REQUIRE(await_hello(*va, sa));
+    REQUIRE(await_hello(*vb, sb));
+    auto pub = publisher_at(a.server.port());
+    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+    REQUIRE(await_faces(*vb, sb, 25));
+    // The broker drops every subscriber (as it does one that falls behind): node b loses what
+    // came meanwhile, subscribes again and reads the late list, which the broker kept.
+    const std::string kill =
+        "redis-cli -p " + std::to_string(redis.port()) + " client kill type pubsub >/dev/null";
+    REQUIRE(std::system(kill.c_str()) == 0);
+    const std::size_t before = sb.face.size();
+    const auto cut = Clock::now();
+    while (sb.face.size() == before && Clock::now() - cut < std::chrono::seconds(10))
+        if (auto m = vb->receive(0.05)) sb.feed(*m);
+    REQUIRE(sb.face.size() > before);
+    // Back within a say's intra period (5 s), from the list's planes since the say's last intra
+    // plane, marked catch-up: no intra plane was coded for it.
+    CHECK(std::chrono::duration<double>(Clock::now() - cut).count() < 4.0);
+    CHECK(sb.face[before].intra);
+    CHECK(sb.face[before].catch_up);
+    REQUIRE(sb.until(*vb, wire::PublisherState::Idle, 30));
+    check_healthy(*va, sa);
+    Stream after;
+    after.face.assign(sb.face.begin() + static_cast<long>(before), sb.face.end());
+    for (std::size_t k = 1; k < after.face.size(); ++k)
+        CHECK(after.face[k].frame == after.face[k - 1].next());
+    // The audio from the first frame shown after the cut on (what came before it was lost).
+    const auto shown = std::find_if(after.face.begin(), after.face.end(),
+                                    [](const Stream::Face& f) { return !f.catch_up; });
+    REQUIRE(shown != after.face.end());
+    for (const auto& p : sb.audio)
+        if (p.first > shown->ts) after.audio.push_back(p);
+    check_same_frames(sa, after);
 }
 
 TEST_CASE("cluster: a viewer that moves between nodes picks the room up at an intra plane",

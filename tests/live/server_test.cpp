@@ -160,13 +160,13 @@ namespace {
 
 // facecast-encode's options to code as a room does: each frame as it settles, a room's intra
 // planes and fap_quant, and its 20 ms Opus packets.
-// `say`: as a room codes a say (kSayIntraSeconds).
+// `say`: as a room codes a say (say_face_options()).
 std::string as_a_room(bool say = false) {
     const LiveSessionOptions room;
-    const double intra = say ? std::min(room.intra_seconds, kSayIntraSeconds) : room.intra_seconds;
+    const std::string opus = " --opus-frame-ms " + std::to_string(OpusAudioOptions{}.frame_ms);
+    const double intra = say ? say_face_options(room, "en").intra_seconds : room.intra_seconds;
     return " --unplanned --intra-seconds " + std::to_string(intra) + " --fap-quant " +
-           std::to_string(room.fap_quant) + " --opus-frame-ms " +
-           std::to_string(OpusAudioOptions{}.frame_ms);
+           std::to_string(room.fap_quant) + opus;
 }
 
 void compare_with_file(const Stream& s, const std::filesystem::path& ogg_path) {
@@ -540,7 +540,7 @@ TEST_CASE("fault: a slow subscriber with no intra plane left to resume at catche
     ServerOptions o = test_options();
     o.viewer_queue_seconds = 0.5;
     o.pace_text = false;  // the whole sentence at once: more than any queue holds
-    Server server(o);     // (a say carries an intra plane every second: kSayIntraSeconds)
+    Server server(o);     // (a say's face has an intra plane every 5 s: kSayIntraSeconds)
     server.start();
     auto viewer = connect(server, "view");
     auto pub = connect(server, "publish");
@@ -558,7 +558,7 @@ TEST_CASE("fault: a slow subscriber with no intra plane left to resume at catche
         ++caught_up;
         if (k + 1 < s.face.size() && !s.face[k + 1].catch_up) {
             ++shown_after;
-            CHECK(s.face[k + 1].frame == s.face[k].frame + 1);  // straight on from the catch-up
+            CHECK(s.face[k + 1].frame == s.face[k].next());  // straight on from the catch-up
         }
     }
     CHECK(caught_up > 0);

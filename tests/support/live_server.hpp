@@ -74,6 +74,9 @@ struct Stream {
         std::uint32_t frame;
         codec::FapFrame decoded;
         bool catch_up = false;  // from before the viewer joined (wire::kFlagCatchUp)
+        int skip_after = 0;     // frames the plane skips after it (a planned say's)
+        // The frame the next plane must have, if none is lost.
+        std::uint32_t next() const { return frame + 1 + static_cast<std::uint32_t>(skip_after); }
     };
     std::vector<Face> face;
     std::vector<Clock::time_point> face_arrivals;  // when each face message came
@@ -129,7 +132,7 @@ struct Stream {
         auto frame = decoder->next();
         REQUIRE(frame);
         face.push_back({v.header.timestamp, intra, f.frame, frame->faps,
-                        (v.header.flags & wire::kFlagCatchUp) != 0});
+                        (v.header.flags & wire::kFlagCatchUp) != 0, frame->skip_after});
         face_arrivals.push_back(Clock::now());
     }
 
@@ -176,7 +179,7 @@ inline void check_healthy(live::Client& viewer, Stream& s) {
     CHECK(s.audio.size() > 100);
     CHECK(s.worst_sync <= kSyncBound);
     for (std::size_t k = 1; k < s.face.size(); ++k)
-        CHECK(s.face[k].frame == s.face[k - 1].frame + 1);
+        CHECK(s.face[k].frame == s.face[k - 1].next());
 }
 
 }  // namespace facecast::test

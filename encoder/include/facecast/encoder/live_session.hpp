@@ -81,9 +81,15 @@ int live_latency_ms(const LiveSessionOptions& options);
 std::shared_ptr<live::SessionFactory> make_live_session_factory(
     LiveSessionOptions options, std::function<void(const std::string&)> log = {});
 
-// A room's "say" is coded whole before it is paced out, so a viewer's request for an intra
-// plane cannot be met before it ends: its face carries one at least this often instead.
-inline constexpr double kSayIntraSeconds = 1.0;
+// A room's "say" is coded as the room codes speech, each frame, with an intra plane at least
+// every kSayIntraSeconds. It is coded whole before it is paced out, so a request for an intra
+// plane cannot be met before it ends: a viewer that joins or skips during it catches up from the
+// planes since the last intra plane (the server's), but a cluster node that lost messages while
+// the broker was away (its late-join list starts again at an intra plane) waits for the next.
+// (Planned as a file's face, a say would cost a third less, but its planes skip frames, which
+// the players' live paths take for losses.)
+inline constexpr double kSayIntraSeconds = 5.0;
+FaceEncoderOptions say_face_options(const LiveSessionOptions& options, const std::string& lang);
 
 // A live server whose rooms run the encoder's session, with both sets of options in one struct.
 struct ServerOptions : live::ServerOptions, LiveSessionOptions {};
