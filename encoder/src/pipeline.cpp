@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
+#include <future>
 #include <set>
 #include <stdexcept>
 #include <utility>
@@ -346,16 +348,39 @@ struct SpeechEncoder::Impl {
     OpusAudioEncoder opus;
     ProsodyTracker prosody;
     Output out;
+    bool overlap_audio = false;
 
     Impl(std::unique_ptr<PhoneRecognizer> r, const SpeechEncoderOptions& o)
         : recognizer(std::move(r)),
           face(recognizer->phone_set(), o.face),
           opus(o.opus),
-          prosody(recognizer->sample_rate()) {}
+          prosody(recognizer->sample_rate()),
+          overlap_audio(o.overlap_audio) {}
 
     void feed(PhoneSequence phones, const std::optional<PhoneSegment>& heard = std::nullopt) {
         face.push(phones, heard);
         out.phones.insert(out.phones.end(), phones.begin(), phones.end());
+    }
+
+    // Runs `side` (the audio: Opus, prosody) and `main` (the recognizer), which share no state,
+    // on two threads with overlap_audio, else one after the other. An exception of either is
+    // rethrown once both have ended.
+    template <class Side, class Main>
+    void beside(Side&& side, Main&& main) {
+        if (!overlap_audio) {
+            main();
+            side();
+            return;
+        }
+        std::future<void> audio = std::async(std::launch::async, side);
+        std::exception_ptr failed;
+        try {
+            main();
+        } catch (...) {
+            failed = std::current_exception();
+        }
+        audio.get();  // waits; throws the side's exception first
+        if (failed) std::rethrow_exception(failed);
     }
 };
 
@@ -376,20 +401,35 @@ int SpeechEncoder::sample_rate() const { return impl_->recognizer->sample_rate()
 
 void SpeechEncoder::push(std::span<const float> pcm) {
     Impl& m = *impl_;
-    m.recognizer->push(pcm);
-    for (OpusPacket& p : m.opus.push(pcm)) m.out.audio.push_back(std::move(p));
-    if (m.face.wants_prosody())
-        m.face.push_prosody(m.prosody.push(pcm));       // before the phones of the same audio
+    const bool prosody = m.face.wants_prosody();
+    std::vector<OpusPacket> audio;
+    std::vector<ProsodyFrame> frames;
+    auto sound = [&] {
+        audio = m.opus.push(pcm);
+        if (prosody) frames = m.prosody.push(pcm);
+    };
+    m.beside(sound, [&] { m.recognizer->push(pcm); });
+    for (OpusPacket& p : audio) m.out.audio.push_back(std::move(p));
+    if (prosody) m.face.push_prosody(frames);           // before the phones of the same audio
     PhoneSequence phones = m.recognizer->take_final();  // before heard(), which follows it
     m.feed(std::move(phones), m.recognizer->heard());
 }
 
 void SpeechEncoder::finish() {
     Impl& m = *impl_;
-    if (m.face.wants_prosody()) m.face.push_prosody(m.prosody.finish());
-    m.feed(m.recognizer->finish());
+    const bool prosody = m.face.wants_prosody();
+    std::vector<OpusPacket> audio;
+    std::vector<ProsodyFrame> frames;
+    PhoneSequence phones;
+    auto sound = [&] {
+        audio = m.opus.finish();
+        if (prosody) frames = m.prosody.finish();
+    };
+    m.beside(sound, [&] { phones = m.recognizer->finish(); });
+    if (prosody) m.face.push_prosody(frames);
+    m.feed(std::move(phones));
     m.face.finish();
-    for (OpusPacket& p : m.opus.finish()) m.out.audio.push_back(std::move(p));
+    for (OpusPacket& p : audio) m.out.audio.push_back(std::move(p));
 }
 
 SpeechEncoder::Output SpeechEncoder::take() {

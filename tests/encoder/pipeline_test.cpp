@@ -115,3 +115,38 @@ TEST_CASE("a recording goes through PocketSphinx, the face and Opus together",
     for (std::size_t k = 0; k < decoded.size(); ++k) moving += decoded[k].value(3) > 100;
     CHECK(moving > static_cast<int>(decoded.size()) / 5);
 }
+
+TEST_CASE("Opus and the prosody on a second thread give the same output as one thread",
+          "[encoder][pipeline]") {
+    const auto pcm = read_audio_file(
+        "/usr/share/pocketsphinx/test/data/librivox/sense_and_sensibility_01_austen_64kb-0870.wav",
+        16000);
+    auto encode = [&](bool overlap) {
+        SpeechEncoderOptions so;
+        so.face = file_face_options();
+        so.opus = file_opus_options();
+        so.overlap_audio = overlap;
+        SpeechEncoder enc(make_pocketsphinx_recognizer({}), so);
+        return encode_recording(enc, pcm);
+    };
+    const SpeechEncoder::Output one = encode(false), two = encode(true);
+    REQUIRE(one.audio.size() > 100);
+    REQUIRE(one.face.size() > 50);
+    REQUIRE(two.audio.size() == one.audio.size());
+    for (std::size_t k = 0; k < one.audio.size(); ++k) {
+        CHECK(two.audio[k].data == one.audio[k].data);
+        CHECK(two.audio[k].end_time == one.audio[k].end_time);
+    }
+    REQUIRE(two.face.size() == one.face.size());
+    for (std::size_t k = 0; k < one.face.size(); ++k) {
+        CHECK(two.face[k].bits.bytes == one.face[k].bits.bytes);
+        CHECK(two.face[k].bits.bit_count == one.face[k].bits.bit_count);
+        CHECK(two.face[k].time == one.face[k].time);
+    }
+    REQUIRE(two.phones.size() == one.phones.size());
+    for (std::size_t k = 0; k < one.phones.size(); ++k) {
+        CHECK(two.phones[k].phone == one.phones[k].phone);
+        CHECK(two.phones[k].start == one.phones[k].start);
+        CHECK(two.phones[k].end == one.phones[k].end);
+    }
+}

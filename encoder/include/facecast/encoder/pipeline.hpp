@@ -154,9 +154,16 @@ codec::FbaEncoderOptions face_fba_options(const DominanceParams& params,
 struct SpeechEncoderOptions {
     FaceEncoderOptions face;
     OpusAudioOptions opus;  // input_rate must equal the recognizer's rate
+    // Opus and the prosody tracker run on a second thread while the recognizer takes the same
+    // audio, joined before push() or finish() returns: each stage gets the same calls in the
+    // same order, so the output is the same, in less wall time where a core is free
+    // (facecast-encode; a live server's rooms keep to one thread each, so off by default).
+    bool overlap_audio = false;
 };
 
 // Audio -> (recognizer -> FaceEncoder) and (Opus), together.
+// Threading: one thread at a time; with overlap_audio, push() and finish() also use a thread of
+// their own, which has ended when they return.
 class SpeechEncoder {
   public:
     SpeechEncoder(std::unique_ptr<PhoneRecognizer> recognizer, SpeechEncoderOptions options = {});
