@@ -16,6 +16,7 @@
 #include <cstring>
 #include <deque>
 #include <fstream>
+#include <future>
 #include <mutex>
 #include <span>
 #include <stdexcept>
@@ -225,6 +226,7 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
   public:
     explicit PocketSphinxRecognizer(const PocketSphinxOptions& options);
     ~PocketSphinxRecognizer() override {
+        if (beside_ && beside_->segs.valid()) beside_->segs.wait();  // it uses aligner_
         if (ps_ && !broken_) {
             // 5prealpha's allphone search frees its last backtrace only when it makes the next
             // one: an empty utterance leaves an empty one behind.
@@ -274,6 +276,8 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
     void emit(const std::vector<Seg>& segs, bool final, std::int64_t utt_end);
     void append(const std::string& phone, std::int64_t start, std::int64_t end);
     void silence_until(std::int64_t t);
+    void emit_aligned(std::vector<Seg> aligned, std::int64_t utt_start, std::int64_t utt_end);
+    void join_alignment();
     void reset_stream();
     void check(bool ok, const std::string& what);
 
@@ -302,6 +306,14 @@ class PocketSphinxRecognizer final : public PhoneRecognizer {
     // Word recognition: the aligner for the words found, and the utterance's audio.
     std::unique_ptr<PocketSphinxRecognizer> aligner_;
     std::vector<std::int16_t> utt_audio_;
+    // With word_align_thread: the ended utterance the aligner works on, on a thread of its own,
+    // and the silence after it, held back until its phones are in out_ (join_alignment).
+    struct BesideAlignment {
+        std::future<std::vector<Seg>> segs;
+        std::int64_t utt_start = 0, utt_end = 0;
+        std::int64_t silence_until = 0;
+    };
+    std::optional<BesideAlignment> beside_;
 
     // The stream, in samples at rate_.
     EnergyVad vad_;
@@ -434,6 +446,7 @@ PocketSphinxRecognizer::PocketSphinxRecognizer(const PocketSphinxOptions& option
         lag_samples_ = -1;
         PocketSphinxOptions a = options_;
         a.word_lm.clear();
+        a.word_align_thread = false;
         a.transcript = std::string();
         a.extra_args.clear();  // they are the word search's
         aligner_ = std::make_unique<PocketSphinxRecognizer>(a);
@@ -665,13 +678,20 @@ void PocketSphinxRecognizer::end_utterance(bool cut) {
     const std::int64_t utt_end = utt_start_ + utt_fed_;
     if (recognizing_words()) {
         // A cut utterance keeps the words found up to the cut: they are aligned to its audio.
-        std::vector<Seg> aligned = aligner_->align_words(hypothesis_words(), utt_audio_);
-        for (Seg& seg : aligned) {
-            seg.start += utt_start_;
-            seg.end += utt_start_;
+        std::vector<Word> words = hypothesis_words();
+        join_alignment();  // the utterance before comes first
+        if (options_.word_align_thread) {
+            // The aligner has a decoder of its own, and these words and audio are its alone.
+            auto align = [this, w = std::move(words), audio = std::move(utt_audio_)]() mutable {
+                return aligner_->align_words(std::move(w), audio);
+            };
+            utt_audio_ = {};
+            beside_ = BesideAlignment{std::async(std::launch::async, std::move(align)), utt_start_,
+                                      utt_end, utt_end};
+            return;
         }
+        emit_aligned(aligner_->align_words(std::move(words), utt_audio_), utt_start_, utt_end);
         utt_audio_.clear();
-        emit(aligned, true, utt_end);
         return;
     }
     std::vector<Seg> segs;
@@ -818,7 +838,38 @@ void PocketSphinxRecognizer::append(const std::string& phone, std::int64_t start
 }
 
 void PocketSphinxRecognizer::silence_until(std::int64_t t) {
+    if (beside_) {
+        beside_->silence_until = std::max(beside_->silence_until, t);
+        return;
+    }
     if (t > committed_end_) append(silence_, committed_end_, t);
+}
+
+// An utterance's aligned phones (in samples from its start) made final, then its silence.
+void PocketSphinxRecognizer::emit_aligned(std::vector<Seg> aligned, std::int64_t utt_start,
+                                          std::int64_t utt_end) {
+    for (Seg& seg : aligned) {
+        seg.start += utt_start;
+        seg.end += utt_start;
+    }
+    emit(aligned, true, utt_end);
+}
+
+// The alignment running beside, if any, waited for: its phones, then the silence held back
+// (one segment where take_final() might have cut it in several: the face sees no cuts).
+void PocketSphinxRecognizer::join_alignment() {
+    if (!beside_) return;
+    BesideAlignment b = std::move(*beside_);
+    beside_.reset();
+    std::vector<Seg> aligned;
+    try {
+        aligned = b.segs.get();
+    } catch (...) {
+        broken_ = true;
+        throw;
+    }
+    emit_aligned(std::move(aligned), b.utt_start, b.utt_end);
+    silence_until(b.silence_until);
 }
 
 // The grammar of the next utterance: the transcript from cursor_ on, a window of words, any of
@@ -942,6 +993,7 @@ PhoneSequence PocketSphinxRecognizer::finish() {
         feed(pending_.data(), pending_.size());
         end_utterance(false);
     }
+    join_alignment();
     silence_until(end);
     PhoneSequence result = take_final();
     reset_stream();
@@ -949,6 +1001,8 @@ PhoneSequence PocketSphinxRecognizer::finish() {
 }
 
 void PocketSphinxRecognizer::reset_stream() {
+    if (beside_ && beside_->segs.valid()) beside_->segs.wait();
+    beside_.reset();
     vad_.reset();
     pending_.clear();
     preroll_.clear();

@@ -677,3 +677,50 @@ TEST_CASE("pocketsphinx: word recognition with the word model's own dictionary f
     CHECK(chosen == kDictionary);
     std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("pocketsphinx: word recognition aligning on a second thread finds the same phones later",
+          "[pocketsphinx][slow]") {
+    // Two sentences with the pause between them, so that one utterance is aligned while the
+    // word search decodes the next.
+    Audio a = read_wav(kLibrivox);
+    const Audio b = read_wav(kData / "librivox" / "sense_and_sensibility_01_austen_64kb-0880.wav");
+    const std::size_t first_len = a.samples.size();
+    a.samples.insert(a.samples.end(), b.samples.begin(), b.samples.end());
+    PocketSphinxOptions o;
+    o.word_lm = kEnglishWordLm;
+    o.dictionary = english_word_dictionary();
+    auto one = make_pocketsphinx_recognizer(o);
+    o.word_align_thread = true;
+    auto two = make_pocketsphinx_recognizer(o);
+    // The phones of the first sentence among those taken.
+    const std::int64_t first_end = static_cast<std::int64_t>(first_len) * kClockRate / a.rate;
+    const auto by_first_end = [&](const PhoneSequence& p) {
+        return std::count_if(p.begin(), p.end(), [&](const PhoneSegment& s) {
+            return s.phone != "SIL" && s.end <= first_end;
+        });
+    };
+    std::vector<PhoneSequence> taken(2);
+    std::vector<std::ptrdiff_t> early(2, 0);
+    for (std::size_t i = 0; i < a.samples.size(); i += 3200) {
+        const std::span<const float> piece(a.samples.data() + i,
+                                           std::min<std::size_t>(3200, a.samples.size() - i));
+        for (std::size_t k = 0; k < 2; ++k) {
+            PhoneRecognizer& r = k == 0 ? *one : *two;
+            r.push(piece);
+            const PhoneSequence p = r.take_final();
+            taken[k].insert(taken[k].end(), p.begin(), p.end());
+            if (i + piece.size() <= first_len + a.rate / 2) early[k] = by_first_end(taken[k]);
+        }
+    }
+    for (std::size_t k = 0; k < 2; ++k) {
+        const PhoneSequence rest = (k == 0 ? *one : *two).finish();
+        taken[k].insert(taken[k].end(), rest.begin(), rest.end());
+        check_tiling(taken[k], clock_duration(a));
+    }
+    CHECK(speech_phones(taken[0]).size() > 40);
+    CHECK(describe(merge_silence(taken[1])) == describe(merge_silence(taken[0])));
+    // On one thread the first sentence's phones are out half a second after it; on two they
+    // wait for the second sentence's end.
+    CHECK(early[0] > 20);
+    CHECK(early[1] < early[0]);
+}

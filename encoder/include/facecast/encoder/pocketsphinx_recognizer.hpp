@@ -54,7 +54,9 @@
 // in that call is lost. The usual broken models (missing files; cut or overwritten parameter
 // files) are caught before PocketSphinx reads them.
 //
-// Not thread-safe: a recognizer is used by one thread at a time.
+// Not thread-safe: a recognizer is used by one thread at a time. With word_align_thread, word
+// recognition also aligns each utterance on a thread of its own, which has ended when finish()
+// returns or the recognizer is destroyed.
 #pragma once
 
 #include <filesystem>
@@ -158,6 +160,11 @@ struct PocketSphinxOptions {
     // agreement 94.8% -> 94.9% in 0.8 of the CPU time; then once on the held-out librivox
     // reader: 90.2% -> 86.9% (RTF 0.107 -> 0.091), so it stays on (bench/RESULTS.md).
     bool word_second_pass = true;
+    // Word recognition: each ended utterance's words are aligned on a second thread while the
+    // word search goes on with the next utterance. The same phones, given later: an utterance's
+    // when the next one ends (or at finish()), and the silence after it as one segment. For
+    // files on a machine with a core to spare (facecast-encode --threads 2), not live rooms.
+    bool word_align_thread = false;
     int align_window_words = 0;  // words per utterance grammar; 0: from max utterance
 
     // Streaming (see above). stability_lag_seconds <= 0: only ended utterances are final.
