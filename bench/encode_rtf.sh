@@ -2,7 +2,8 @@
 # facecast-encode's whole path as a user runs it (issue 13: "RTF at most 0.1 for files"): the
 # librivox reader's five sentences joined (24.7 s), the process's CPU time (user + sys) and wall
 # time per audio second, start-up and --lang auto's identification included; and a second of
-# silence, which costs the start-up (models loaded, freed) and nearly nothing else. The settings
+# silence, which costs the start-up (models loaded, freed) and nearly nothing else; each with
+# --threads 1 as well (the same output on one thread: CPU time alike, wall time not). The settings
 # run interleaved, RUNS times each, so that a load from other jobs falls on all of them alike;
 # medians, the range beside them.
 #   bench/encode_rtf.sh [RUNS]        (default 5; BIN=DIR for another build's bin/)
@@ -18,9 +19,12 @@ ffmpeg -loglevel error -y -f concat -safe 0 -i "$OUT/librivox.list" -ac 1 "$OUT/
 ffmpeg -loglevel error -y -f lavfi -i anullsrc=r=16000:cl=mono -t 1 "$OUT/silence.wav"
 
 # name|input|options
-settings=("default (--lang auto)|librivox.wav|"
+settings=("default (--lang auto, --threads 2)|librivox.wav|"
+  "--lang auto --threads 1|librivox.wav|--threads 1"
   "--lang en|librivox.wav|--lang en"
-  "start-up alone: 1 s of silence, --lang en|silence.wav|--lang en")
+  "--lang en --threads 1|librivox.wav|--lang en --threads 1"
+  "start-up alone: 1 s of silence, --lang en|silence.wav|--lang en"
+  "start-up alone, --threads 1|silence.wav|--lang en --threads 1")
 times="$OUT/encode_rtf.times"
 : >"$times"
 for _ in $(seq "$RUNS"); do
@@ -36,8 +40,8 @@ done
 seconds() { # a WAV's length in seconds
   python3 -c "import sys, wave; w = wave.open(sys.argv[1]); print(w.getnframes() / w.getframerate())" "$1"
 }
-echo "| setting | audio (s) | CPU s (user + sys), median (range) | CPU / audio | wall / audio (median) |"
-echo "|---|---:|---:|---:|---:|"
+echo "| setting | audio (s) | CPU s (user + sys), median (range) | CPU / audio | wall s, median (range) | wall / audio |"
+echo "|---|---:|---:|---:|---:|---:|"
 for k in "${!settings[@]}"; do
   IFS='|' read -r name input _ <<<"${settings[$k]}"
   audio=$(seconds "$OUT/$input")
@@ -49,8 +53,9 @@ for k in "${!settings[@]}"; do
       return n % 2 ? a[int(n / 2)] : (a[n / 2 - 1] + a[n / 2]) / 2
     }
     END {
-      c = median(cpu, n); lo = cpu[0]; hi = cpu[n - 1]; w = median(wall, n)
-      printf "| %s | %.1f | %.2f (%.2f-%.2f) | %.3f | %.3f |\n", name, audio, c, lo, hi, c / audio, w / audio
+      c = median(cpu, n); lo = cpu[0]; hi = cpu[n - 1]
+      w = median(wall, n); wlo = wall[0]; whi = wall[n - 1]
+      printf "| %s | %.1f | %.2f (%.2f-%.2f) | %.3f | %.2f (%.2f-%.2f) | %.3f |\n", name, audio, c, lo, hi, c / audio, w, wlo, whi, w / audio
     }' "$times"
 done
 echo

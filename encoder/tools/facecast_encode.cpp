@@ -6,7 +6,10 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <fstream>
+#include <future>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -46,11 +49,14 @@ constexpr const char* kUsage =
     "                  [--recognizer auto|words|phones] [--word-lm FILE] [--model DIR]\n"
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
     "                  [--mouth-estimator auto|on|off] [--still] [--expression NAME[:0..1]]\n"
-    "                  [--seed N] [--quiet]\n"
+    "                  [--seed N] [--threads 1|2] [--quiet]\n"
     "  facecast-encode --say \"text\" [--lang auto|en|zh] -o OUT.ogg [same outputs and options]\n"
     "--lang auto (the default): a recording's language from its first seconds of speech\n"
     "(English or Mandarin, language_id.hpp); text's from its script (Chinese characters or\n"
-    "pinyin with tone digits are Mandarin).\n";
+    "pinyin with tone digits are Mandarin).\n"
+    "--threads 2 (the default): Opus, the pitch and the alignment of the words found beside the\n"
+    "word search, and the English recognizer loaded while --lang auto listens; 1: one thread.\n"
+    "The output is the same.\n";
 
 constexpr int kRate = 16000;  // the recognizer's rate, and Opus wideband
 
@@ -74,6 +80,7 @@ struct Args {
     std::optional<double> kbps;  // --kbps: the whole file's bitrate, audio and face
     std::optional<int> opus_frame_ms;
     bool quiet = false, visemes_only = false;
+    int threads = 2;             // 1: everything on one thread (the same output, in more time)
     NonVerbalOptions nonverbal;  // blinks, gaze, brows, head; --still turns them off
 };
 
@@ -141,6 +148,8 @@ Args parse(int argc, char** argv) {
             a.nonverbal.seed = static_cast<std::uint64_t>(args.integer(0, 4294967295LL));
         else if (args.is("--quiet"))
             a.quiet = true;
+        else if (args.is("--threads"))
+            a.threads = static_cast<int>(args.integer(1, 2));
         else if (args.is_option())
             args.unknown();
         else if (a.input.empty())
@@ -363,6 +372,7 @@ std::unique_ptr<PhoneRecognizer> make_recognizer(const Args& a) {
     if (!a.phone_lm.empty()) ps.phone_lm = a.phone_lm;
     if (!a.phone_map.empty()) ps.phone_map = a.phone_map;
     if (!a.text.empty()) ps.transcript = a.text;
+    ps.word_align_thread = a.threads > 1;  // the same phones, later: a file does not mind
     const bool words =
         a.recognizer == "words" ||
         (a.recognizer == "auto" && (!a.word_lm.empty() || (a.lang == "en" && a.model.empty())));
@@ -432,14 +442,39 @@ std::vector<float> identify_language(Args& a, AudioFileReader& reader) {
     return head;
 }
 
+// --lang auto on a recording with --threads 2: the English recognizer (the commoner answer, and
+// the longer load) is made on a second thread while the identifier listens; a Mandarin file
+// drops it, and a failure to make it, and makes its own. The same recognizer as make_recognizer
+// after the identification, made from the same arguments.
+std::unique_ptr<PhoneRecognizer> identify_and_make_recognizer(Args& a, AudioFileReader& reader,
+                                                              std::vector<float>& head) {
+    std::future<std::unique_ptr<PhoneRecognizer>> english;
+    if (a.threads > 1) {
+        Args en = a;
+        en.lang = "en";
+        english = std::async(std::launch::async, [en] { return make_recognizer(en); });
+    }
+    head = identify_language(a, reader);  // (a throw waits for the load, in ~future)
+    if (!english.valid()) return make_recognizer(a);
+    if (a.lang == "en") return english.get();  // rethrows what the load threw
+    try {
+        english.get();
+    } catch (const std::exception&) {
+        // Not needed: the Mandarin recognizer is made below, and says what is wrong with it.
+    }
+    return make_recognizer(a);
+}
+
 int encode_wav(Args a) {
     AudioFileReader reader(a.input, kRate);
     std::vector<float> head;
-    if (a.lang == "auto") head = identify_language(a, reader);
+    std::unique_ptr<PhoneRecognizer> recognizer =
+        a.lang == "auto" ? identify_and_make_recognizer(a, reader, head) : make_recognizer(a);
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus = opus_options(a);
-    SpeechEncoder enc(make_recognizer(a), so);
+    so.overlap_audio = a.threads > 1;
+    SpeechEncoder enc(std::move(recognizer), so);
     report_language(a);  // once the recognizer it chose could be made
     Outputs out(a, enc.face(), enc.opus_pre_skip());
     LevelMeter levels;

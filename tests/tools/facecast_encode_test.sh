@@ -60,6 +60,12 @@ cmp -s "$t/zhsyl.tsv" "$t/zhph.tsv" && bad "--recognizer phones gave the visemes
   && ok "--lang auto: the librivox reader takes the --lang en path" || bad "--lang auto, English: $(cat "$t/autolog")"
 "$ENC" "$WAV" -o "$t/x.ogg" --quiet 2> "$t/autolog" && [ ! -s "$t/autolog" ] \
   && ok "--lang auto --quiet says nothing" || bad "--quiet: $(cat "$t/autolog")"
+# --threads 2 (the default) runs Opus and the pitch beside the recognizer and loads the English
+# recognizer while --lang auto listens (a Mandarin file drops it): the same bytes as one thread.
+"$ENC" "$WAV" -o "$t/x1.ogg" --quiet --threads 1 && cmp -s "$t/x1.ogg" "$t/x.ogg" \
+  && ok "--threads 1 and 2: the same English file" || bad "--threads 1 changed the English .ogg"
+"$ENC" "$t/mabayu.wav" -o "$t/auto1.ogg" --quiet --threads 1 && cmp -s "$t/auto1.ogg" "$t/auto.ogg" \
+  && ok "--threads 1 and 2: the same Mandarin file" || bad "--threads 1 changed the Mandarin .ogg"
 "$ENC" --say "ni3 hao3, wo3 shi4 facecast" -o "$t/sayauto.ogg" --visemes "$t/sayauto.tsv" 2> "$t/autolog" \
   && grep -q "language: zh" "$t/autolog" && awk -F'\t' '$3 > 14 { f = 1 } END { exit !f }' "$t/sayauto.tsv" \
   && ok "--say with toned pinyin is Mandarin" || bad "--say auto zh: $(cat "$t/autolog")"
