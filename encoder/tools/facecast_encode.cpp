@@ -443,33 +443,28 @@ std::vector<float> identify_language(Args& a, AudioFileReader& reader) {
 }
 
 // --lang auto on a recording with --threads 2: the English recognizer (the commoner answer, and
-// the longer load) is made on a second thread while the identifier listens; a Mandarin file
-// drops it, and a failure to make it, and makes its own. The same recognizer as make_recognizer
-// after the identification, made from the same arguments.
-std::unique_ptr<PhoneRecognizer> identify_and_make_recognizer(Args& a, AudioFileReader& reader,
-                                                              std::vector<float>& head) {
-    std::future<std::unique_ptr<PhoneRecognizer>> english;
-    if (a.threads > 1) {
-        Args en = a;
-        en.lang = "en";
-        english = std::async(std::launch::async, [en] { return make_recognizer(en); });
-    }
-    head = identify_language(a, reader);  // (a throw waits for the load, in ~future)
-    if (!english.valid()) return make_recognizer(a);
-    if (a.lang == "en") return english.get();  // rethrows what the load threw
-    try {
-        english.get();
-    } catch (const std::exception&) {
-        // Not needed: the Mandarin recognizer is made below, and says what is wrong with it.
-    }
-    return make_recognizer(a);
+// the longer load) is made on a second thread while the identifier listens, from the same
+// arguments as make_recognizer after it. Nothing (not valid) with --threads 1.
+std::future<std::unique_ptr<PhoneRecognizer>> start_english_recognizer(const Args& a) {
+    if (a.threads < 2) return {};
+    Args en = a;
+    en.lang = "en";
+    return std::async(std::launch::async, [en] { return make_recognizer(en); });
 }
 
 int encode_wav(Args a) {
     AudioFileReader reader(a.input, kRate);
     std::vector<float> head;
-    std::unique_ptr<PhoneRecognizer> recognizer =
-        a.lang == "auto" ? identify_and_make_recognizer(a, reader, head) : make_recognizer(a);
+    // A Mandarin file leaves the English recognizer unused (and a failure to make it unsaid):
+    // it is waited for and freed when the file is done, not before its own recognizer is made.
+    std::future<std::unique_ptr<PhoneRecognizer>> english;
+    std::unique_ptr<PhoneRecognizer> recognizer;
+    if (a.lang == "auto") {
+        english = start_english_recognizer(a);
+        head = identify_language(a, reader);  // (a throw waits for the load, in ~future)
+        if (a.lang == "en" && english.valid()) recognizer = english.get();  // rethrows its error
+    }
+    if (!recognizer) recognizer = make_recognizer(a);
     SpeechEncoderOptions so;
     so.face = face_options(a);
     so.opus = opus_options(a);
