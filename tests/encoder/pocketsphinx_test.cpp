@@ -414,13 +414,20 @@ TEST_CASE("pocketsphinx: heard() is the phone after the final ones, and mostly c
     CHECK(mouth > judged * 3 / 5);  // 232 of 352 (66%) on this recording
 }
 
+// Two librivox sentences joined, with the pause between them; first_len: the first's samples.
+static Audio two_librivox_sentences(std::size_t& first_len) {
+    Audio a = read_wav(kLibrivox);
+    const Audio b = read_wav(kData / "librivox" / "sense_and_sensibility_01_austen_64kb-0880.wav");
+    first_len = a.samples.size();
+    a.samples.insert(a.samples.end(), b.samples.begin(), b.samples.end());
+    return a;
+}
+
 TEST_CASE("pocketsphinx: utterances end at pauses without a stability lag",
           "[pocketsphinx][slow]") {
     // Two sentences with the pause between them: the first is final before the second ends.
-    Audio a = read_wav(kLibrivox);
-    const Audio b = read_wav(kData / "librivox" / "sense_and_sensibility_01_austen_64kb-0880.wav");
-    const std::size_t first_len = a.samples.size();
-    a.samples.insert(a.samples.end(), b.samples.begin(), b.samples.end());
+    std::size_t first_len = 0;
+    const Audio a = two_librivox_sentences(first_len);
     PocketSphinxOptions o;
     o.stability_lag_seconds = 0;
     o.max_utterance_seconds = 20;
@@ -432,7 +439,8 @@ TEST_CASE("pocketsphinx: utterances end at pauses without a stability lag",
         const std::size_t n = std::min(chunk, a.samples.size() - i);
         r->push(std::span<const float>(a.samples.data() + i, n));
         for (auto& s : r->take_final()) {
-            if (i + n <= first_len + b.samples.size() / 2) final_by_second_half = s.end;
+            if (i + n <= first_len + (a.samples.size() - first_len) / 2)
+                final_by_second_half = s.end;
             all.push_back(std::move(s));
         }
     }
@@ -682,10 +690,8 @@ TEST_CASE("pocketsphinx: word recognition aligning on a second thread finds the 
           "[pocketsphinx][slow]") {
     // Two sentences with the pause between them, so that one utterance is aligned while the
     // word search decodes the next.
-    Audio a = read_wav(kLibrivox);
-    const Audio b = read_wav(kData / "librivox" / "sense_and_sensibility_01_austen_64kb-0880.wav");
-    const std::size_t first_len = a.samples.size();
-    a.samples.insert(a.samples.end(), b.samples.begin(), b.samples.end());
+    std::size_t first_len = 0;
+    const Audio a = two_librivox_sentences(first_len);
     PocketSphinxOptions o;
     o.word_lm = kEnglishWordLm;
     o.dictionary = english_word_dictionary();

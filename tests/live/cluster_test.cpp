@@ -121,6 +121,35 @@ void check_same_frames(const Stream& whole, const Stream& part) {
     }
 }
 
+// What a viewer decoded from face `from` on, with the audio from the first frame it showed
+// there (what came before it was lost): to compare with a viewer that lost nothing.
+Stream decoded_from(const Stream& s, std::size_t from) {
+    Stream part;
+    part.face.assign(s.face.begin() + static_cast<long>(from), s.face.end());
+    const auto shown = std::find_if(part.face.begin(), part.face.end(),
+                                    [](const Stream::Face& f) { return !f.catch_up; });
+    REQUIRE(shown != part.face.end());
+    for (const auto& p : s.audio)
+        if (p.first > shown->ts) part.audio.push_back(p);
+    return part;
+}
+
+// Two nodes with a viewer each, and a say published on a, its first second seen on b.
+struct SayOnTwoNodes {
+    RedisServer redis;
+    Node a{redis, "a"}, b{redis, "b"};
+    std::unique_ptr<live::Client> va = connect(a.server, "view"), vb = connect(b.server, "view");
+    Stream sa, sb;
+    std::unique_ptr<live::Client> pub;
+    SayOnTwoNodes() {
+        REQUIRE(await_hello(*va, sa));
+        REQUIRE(await_hello(*vb, sb));
+        pub = publisher_at(a.server.port());
+        pub->send(wire::Say{kSentence + " " + kSentence, "en"});
+        REQUIRE(await_faces(*vb, sb, 25));
+    }
+};
+
 }  // namespace
 
 TEST_CASE("cluster: the broker's URL and the envelope", "[cluster]") {
@@ -295,15 +324,8 @@ TEST_CASE("cluster: the publishing node is killed: the publisher moves, viewers 
 
 TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, remote ones catch up",
           "[cluster][fault]") {
-    RedisServer redis;
-    Node a(redis, "a"), b(redis, "b");
-    auto va = connect(a.server, "view"), vb = connect(b.server, "view");
-    Stream sa, sb;
-    REQUIRE(await_hello(*va, sa));
-    REQUIRE(await_hello(*vb, sb));
-    auto pub = publisher_at(a.server.port());
-    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
-    REQUIRE(await_faces(*vb, sb, 25));
+    SayOnTwoNodes say;
+    auto& [redis, a, b, va, vb, sa, sb, pub] = say;
     redis.stop();
     // The remote viewer is told; the local one sees nothing of it.
     REQUIRE(eventually(
@@ -331,11 +353,7 @@ TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, rem
     check_healthy(*va, sa);
     REQUIRE(sb.until(*vb, wire::PublisherState::Idle, 30));
     // What b's viewer decoded after the outage is what a's did.
-    Stream after;
-    after.face.assign(sb.face.begin() + static_cast<long>(before), sb.face.end());
-    for (const auto& p : sb.audio)
-        if (p.first > after.face.front().ts) after.audio.push_back(p);
-    check_same_frames(sa, after);
+    check_same_frames(sa, decoded_from(sb, before));
     CHECK(a.server.stats().peak_queued_bytes < (4u << 20));
     CHECK(b.server.stats().peak_queued_bytes < (4u << 20));
     CHECK(b.server.stats().cluster_gaps >= 1);
@@ -344,15 +362,8 @@ TEST_CASE("cluster: redis-server restarts mid-stream: local viewers keep on, rem
 TEST_CASE(
     "cluster: a node whose subscription the broker cuts catches its viewers up from the late list",
     "[cluster][fault]") {
-    RedisServer redis;
-    Node a(redis, "a"), b(redis, "b");
-    auto va = connect(a.server, "view"), vb = connect(b.server, "view");
-    Stream sa, sb;
-    REQUIRE(await_hello(*va, sa));
-    REQUIRE(await_hello(*vb, sb));
-    auto pub = publisher_at(a.server.port());
-    pub->send(wire::Say{kSentence + " " + kSentence, "en"});
-    REQUIRE(await_faces(*vb, sb, 25));
+    SayOnTwoNodes say;
+    auto& [redis, a, b, va, vb, sa, sb, pub] = say;
     // The broker drops every subscriber (as it does one that falls behind): node b loses what
     // came meanwhile, subscribes again and reads the late list, which the broker kept.
     const std::string kill =
@@ -370,16 +381,9 @@ TEST_CASE(
     CHECK(sb.face[before].catch_up);
     REQUIRE(sb.until(*vb, wire::PublisherState::Idle, 30));
     check_healthy(*va, sa);
-    Stream after;
-    after.face.assign(sb.face.begin() + static_cast<long>(before), sb.face.end());
+    const Stream after = decoded_from(sb, before);
     for (std::size_t k = 1; k < after.face.size(); ++k)
         CHECK(after.face[k].frame == after.face[k - 1].next());
-    // The audio from the first frame shown after the cut on (what came before it was lost).
-    const auto shown = std::find_if(after.face.begin(), after.face.end(),
-                                    [](const Stream::Face& f) { return !f.catch_up; });
-    REQUIRE(shown != after.face.end());
-    for (const auto& p : sb.audio)
-        if (p.first > shown->ts) after.audio.push_back(p);
     check_same_frames(sa, after);
 }
 

@@ -515,21 +515,34 @@ TEST_CASE("fault: a subscriber that never reads is dropped, memory stays bounded
     CHECK(st.peak_viewer_queue_bytes < 64 * 1024);
 }
 
-TEST_CASE("fault: a slow subscriber skips to the next intra plane and is told so",
-          "[server][fault]") {
-    ServerOptions o = test_options();
+namespace {
+// A whole sentence said at once to a viewer whose queue holds half a second of media: it skips.
+struct SlowViewer {
+    Stream s;
+    ServerStats stats;
+};
+SlowViewer say_to_a_slow_viewer(ServerOptions o) {
     o.viewer_queue_seconds = 0.5;
-    o.intra_seconds = 0.2;  // an intra plane in every queue's worth
-    o.pace_text = false;    // the whole sentence at once: more than any queue holds
+    o.pace_text = false;  // the whole sentence at once: more than any queue holds
     Server server(o);
     server.start();
     auto viewer = connect(server, "view");
     auto pub = connect(server, "publish");
     pub->send(wire::Say{kSentence, "en"});
-    Stream s;
-    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
-    REQUIRE(!s.skips.empty());
-    CHECK(server.stats().skips >= 1);
+    SlowViewer v;
+    REQUIRE(v.s.until(*viewer, wire::PublisherState::Idle));
+    REQUIRE(!v.s.skips.empty());
+    v.stats = server.stats();
+    return v;
+}
+}  // namespace
+
+TEST_CASE("fault: a slow subscriber skips to the next intra plane and is told so",
+          "[server][fault]") {
+    ServerOptions o = test_options();
+    o.intra_seconds = 0.2;  // an intra plane in every queue's worth
+    const auto [s, stats] = say_to_a_slow_viewer(o);
+    CHECK(stats.skips >= 1);
     // After a skip, media resume at an intra plane (the decoder restarted there and decoded).
     CHECK(s.first_face_intra);
     CHECK(!s.face.empty());
@@ -537,20 +550,11 @@ TEST_CASE("fault: a slow subscriber skips to the next intra plane and is told so
 
 TEST_CASE("fault: a slow subscriber with no intra plane left to resume at catches up instead",
           "[server][fault]") {
-    ServerOptions o = test_options();
-    o.viewer_queue_seconds = 0.5;
-    o.pace_text = false;  // the whole sentence at once: more than any queue holds
-    Server server(o);     // (a say's face has an intra plane every 5 s: kSayIntraSeconds)
-    server.start();
-    auto viewer = connect(server, "view");
-    auto pub = connect(server, "publish");
-    pub->send(wire::Say{kSentence, "en"});
-    Stream s;
-    REQUIRE(s.until(*viewer, wire::PublisherState::Idle));
-    REQUIRE(!s.skips.empty());
+    // (A say's face has an intra plane every 5 s: kSayIntraSeconds.)
+    const auto [s, stats] = say_to_a_slow_viewer(test_options());
     // Half a second after an intra plane a skip has none left within the limit: the planes since
     // it came again, marked catch-up, and the decoder went on from them without waiting.
-    CHECK(server.stats().catch_ups >= 1);
+    CHECK(stats.catch_ups >= 1);
     CHECK(s.first_face_intra);
     std::size_t caught_up = 0, shown_after = 0;
     for (std::size_t k = 0; k < s.face.size(); ++k) {
