@@ -60,6 +60,11 @@ FaceEncoderOptions live_face_options(const LiveSessionOptions& o, const std::str
 
 FaceEncoderOptions say_face_options(const LiveSessionOptions& o, const std::string& lang) {
     FaceEncoderOptions f = live_face_options(o, lang);
+    const FaceEncoderOptions file = file_face_options();
+    f.planning = file.planning;
+    f.fap_quant = file.fap_quant;
+    f.error_percent = file.error_percent;
+    f.plan_max_skip = 0;  // the players' live paths take a gap in the frame numbers for a loss
     f.intra_seconds = std::min(f.intra_seconds, kSayIntraSeconds);
     return f;
 }

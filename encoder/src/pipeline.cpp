@@ -149,6 +149,7 @@ struct FaceEncoder::Impl {
         // three candidates (bench/RESULTS.md), at a quarter of the planning time.
         plan_options.passes = 1;
         plan_options.search = 2;
+        plan_options.max_gap = o.plan_max_skip;
         derived = derivable_faps(o.interpolation, params, o.nonverbal.expression);
         finer_helps = finer_could_help();
         period.fps = o.model.fps;

@@ -44,7 +44,7 @@ constexpr const char* kUsage =
     "                  [--fps N] [--fap OUT.fap] [--fba OUT.fba] [--visemes OUT.tsv]\n"
     "                  [--viseme-set mpeg4|zh] [--plot OUT.png|OUT.svg] [--fap-quant N]\n"
     "                  [--kbps N] [--opus-frame-ms 10|20|40|60] [--intra-seconds S]\n"
-    "                  [--unplanned] [--lookahead SECONDS]\n"
+    "                  [--unplanned] [--max-skip 0..12] [--lookahead SECONDS]\n"
     "                  [--params DOMINANCE.json] [--visemes-only]\n"
     "                  [--recognizer auto|words|phones] [--word-lm FILE] [--model DIR]\n"
     "                  [--dict FILE] [--phone-lm FILE] [--phone-map FILE]\n"
@@ -76,6 +76,7 @@ struct Args {
     double fps = 25, lookahead = file_face_options().model.lookahead_seconds;
     int fap_quant = file_face_options().fap_quant;
     double intra_seconds = file_face_options().intra_seconds;
+    int max_skip = file_face_options().plan_max_skip;
     bool planned = true;         // --unplanned: each frame coded as it settles, as live rooms do
     std::optional<double> kbps;  // --kbps: the whole file's bitrate, audio and face
     std::optional<int> opus_frame_ms;
@@ -132,6 +133,8 @@ Args parse(int argc, char** argv) {
             a.intra_seconds = args.number(0.04, 3600);
         else if (args.is("--unplanned"))
             a.planned = false;
+        else if (args.is("--max-skip"))
+            a.max_skip = static_cast<int>(args.integer(0, 12));
         else if (args.is("--kbps"))
             a.kbps = args.number(8, 128);
         else if (args.is("--opus-frame-ms"))
@@ -322,6 +325,7 @@ FaceEncoderOptions face_options(const Args& a) {
     // A raw .fba has no header to carry the interpolation table: send every FAP then.
     if (!a.fba.empty()) f.interpolation = {};
     f.intra_seconds = a.intra_seconds;
+    f.plan_max_skip = a.max_skip;
     f.error_percent = face_error_percent(a);
     return f;
 }

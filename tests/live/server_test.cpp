@@ -164,8 +164,13 @@ namespace {
 std::string as_a_room(bool say = false) {
     const LiveSessionOptions room;
     const std::string opus = " --opus-frame-ms " + std::to_string(OpusAudioOptions{}.frame_ms);
-    const double intra = say ? say_face_options(room, "en").intra_seconds : room.intra_seconds;
-    return " --unplanned --intra-seconds " + std::to_string(intra) + " --fap-quant " +
+    if (say) {
+        const FaceEncoderOptions f = say_face_options(room, "en");
+        return " --intra-seconds " + std::to_string(f.intra_seconds) + " --fap-quant " +
+               std::to_string(f.fap_quant) + " --max-skip " + std::to_string(f.plan_max_skip) +
+               opus;
+    }
+    return " --unplanned --intra-seconds " + std::to_string(room.intra_seconds) + " --fap-quant " +
            std::to_string(room.fap_quant) + opus;
 }
 
@@ -320,8 +325,9 @@ TEST_CASE("with facecast-encode's settings the room carries what facecast-encode
     for (const auto& f : u.face) {
         REQUIRE(f.decoded.has(2));
         CHECK(f.decoded.expression.select1 == static_cast<int>(codec::Expression::Joy));
-        CHECK(f.decoded.expression.intensity1 == 38);  // 0.6 of 63
-        CHECK(f.decoded.has(41));                      // the cheeks lift
+        // 0.6 of 63 (38), on the steps of the say's fap_quant (3, or a finer one: 39 or 38)
+        CHECK(std::abs(f.decoded.expression.intensity1 - 38) <= 1);
+        CHECK(f.decoded.has(41));  // the cheeks lift
     }
     std::filesystem::remove_all(dir);
 }

@@ -81,13 +81,14 @@ int live_latency_ms(const LiveSessionOptions& options);
 std::shared_ptr<live::SessionFactory> make_live_session_factory(
     LiveSessionOptions options, std::function<void(const std::string&)> log = {});
 
-// A room's "say" is coded as the room codes speech, each frame, with an intra plane at least
-// every kSayIntraSeconds. It is coded whole before it is paced out, so a request for an intra
-// plane cannot be met before it ends: a viewer that joins or skips during it catches up from the
-// planes since the last intra plane (the server's), but a cluster node that lost messages while
-// the broker was away (its late-join list starts again at an intra plane) waits for the next.
-// (Planned as a file's face, a say would cost a third less, but its planes skip frames, which
-// the players' live paths take for losses.)
+// A room's "say": its face is known whole before it is paced out, so each of its intra periods
+// (at most kSayIntraSeconds) is planned as a file's is (file_face_options()'s fap_quant and
+// budget), but with every frame coded (plan_max_skip 0): the players' live paths take a gap in
+// the frame numbers for a loss. It is coded whole before it is paced out, so a request for an
+// intra plane cannot be met before it ends: a viewer that joins or skips during it catches up
+// from the planes since the last intra plane (the server's), but a cluster node that lost
+// messages while the broker was away (its late-join list starts again at an intra plane) waits
+// for the next.
 inline constexpr double kSayIntraSeconds = 5.0;
 FaceEncoderOptions say_face_options(const LiveSessionOptions& options, const std::string& lang);
 

@@ -42,6 +42,9 @@ struct FaceEncoderOptions {
     bool symmetric = true;        // leave right-side FAPs to the decoder's symmetry fill
     double intra_seconds = 2.0;   // an intra frame at least this often (late joiners start there)
     FacePlanning planning = FacePlanning::EachFrame;
+    // A planned face: frames skipped in a row at most (players interpolate them back); 0 codes
+    // every frame, for players that take a gap in the frame numbers for a loss (a room's).
+    int plan_max_skip = 12;
     bool low_level = true;  // the jaw and lip FAPs; false = FAP 1 (visemes) alone
     // FAP 1 too beside the jaw and lip FAPs, for a player that shows visemes alone; facecast's
     // players show the low-level FAPs where both are sent, so by default FAP 1 is left out.
