@@ -37,6 +37,7 @@ void Server::Impl::update_watch(Room& r) {
     const bool want = !r.viewers.empty() && !r.lease_held && !r.publisher;
     if (want == r.watching) return;
     r.watching = want;
+    r.held.clear();
     if (want) {
         // What it was here stays known (its state after a publisher here left); a room new
         // here is known once the broker has told its state.
@@ -140,6 +141,13 @@ void Server::Impl::adopt_stream(Room& r, const ClusterMessage& m) {
 
 void Server::Impl::on_message(Room& r, const ClusterMessage& m) {
     if (!r.watching) return;
+    if (!r.known || r.gap) {
+        if (r.held.size() < kHeldMessages) {
+            r.held.push_back(m);  // until Watching: on_watching() takes them after the list
+            return;
+        }
+        r.held.clear();  // no list came: go on without it
+    }
     if (m.instance != r.remote_instance || m.stream != r.remote_stream) adopt_stream(r, m);
     if (r.resync) {
         r.resync = false;
@@ -221,6 +229,10 @@ void Server::Impl::on_watching(Room& r, const std::vector<ClusterMessage>& late)
     }
     if (ask) want_intra(r);
     count_roles();
+    // Then what the subscription brought meanwhile, in order (what the list held is had).
+    std::vector<ClusterMessage> held = std::move(r.held);
+    r.held.clear();
+    for (const ClusterMessage& m : held) on_message(r, m);
 }
 
 bool Server::Impl::seed_catch_up(Room& r, const std::vector<ClusterMessage>& late) {

@@ -84,6 +84,9 @@ struct Conn {
 // What a room keeps of its planes since the last intra plane for joiners (Room::since_intra):
 // 30 s of a face at 2-5 kbit/s, with the messages' headers, is 8-20 KiB.
 inline constexpr std::size_t kCatchUpBytes = 64 * 1024;
+// Messages of a watched room held until its late-join list is read (Room::held): 10 s of a
+// room's media, more than the broker takes to answer.
+inline constexpr std::size_t kHeldMessages = 512;
 
 struct Room {
     std::string name;
@@ -110,6 +113,10 @@ struct Room {
     std::string remote_instance;
     std::uint64_t remote_stream = 0, remote_seq = 0;
     std::uint64_t state_seq = 0;  // the sequence number of the last state taken
+    // What the subscription brings before the late-join list is read (the room not known yet,
+    // or the broker back after a gap), taken after it (at most kHeldMessages): the list may
+    // have been read before some of them were sent.
+    std::vector<ClusterMessage> held;
     std::int64_t mono_offset = 0, last_mono = 0, last_ts = 0;
     SteadyClock::time_point last_remote_intra{};
     bool remote_intra_due = false;
@@ -139,6 +146,7 @@ struct Pss {
 
 using server_detail::Conn;
 using server_detail::kCatchUpBytes;
+using server_detail::kHeldMessages;
 using server_detail::new_instance_id;
 using server_detail::Pss;
 using server_detail::Room;

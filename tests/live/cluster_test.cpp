@@ -43,8 +43,7 @@ bool eventually(F&& f, double seconds) {
 }
 
 struct Node {
-    explicit Node(const RedisServer& redis, const std::string& name)
-        : server(node_options(redis, name)) {
+    explicit Node(const RedisServer& r, const std::string& name) : server(node_options(r, name)) {
         server.start();
         REQUIRE(eventually([&] { return server.stats().cluster_up; }, 20));
     }
@@ -137,11 +136,13 @@ Stream decoded_from(const Stream& s, std::size_t from) {
 // Two nodes with a viewer each, and a say published on a, its first second seen on b.
 struct SayOnTwoNodes {
     RedisServer redis;
-    Node a{redis, "a"}, b{redis, "b"};
-    std::unique_ptr<live::Client> va = connect(a.server, "view"), vb = connect(b.server, "view");
+    Node a, b;
+    std::unique_ptr<live::Client> va, vb;
     Stream sa, sb;
     std::unique_ptr<live::Client> pub;
-    SayOnTwoNodes() {
+    SayOnTwoNodes() : a(redis, "a"), b(redis, "b") {
+        va = connect(a.server, "view");
+        vb = connect(b.server, "view");
         REQUIRE(await_hello(*va, sa));
         REQUIRE(await_hello(*vb, sb));
         pub = publisher_at(a.server.port());
