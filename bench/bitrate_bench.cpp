@@ -61,6 +61,8 @@ struct Config {
     const char* name;
     Kind kind;
     FaceEncoderOptions face;
+    // A room's text is a "say" (say_face_options()), not speech it recognizes: its face then.
+    std::optional<FaceEncoderOptions> say_face;
 };
 
 std::vector<Config> configs() {
@@ -79,13 +81,16 @@ std::vector<Config> configs() {
     still.nonverbal.enabled = false;
     FaceEncoderOptions live_still = live_face_options(LiveSessionOptions{}, "en");
     live_still.nonverbal.enabled = false;  // what the non-verbal FAPs add in a room
-    return {{"default (facecast-encode)", Kind::File, file_face_options()},
-            {"default, --still", Kind::File, still},
-            {"before (2026-12-21 default)", Kind::File, before},
-            {"planned, no table", Kind::File, no_table},
-            {"visemes only", Kind::File, visemes},
-            {"live room", Kind::Live, live_face_options(LiveSessionOptions{}, "en")},
-            {"live room, --still", Kind::Live, live_still}};
+    const FaceEncoderOptions say = say_face_options(LiveSessionOptions{}, "en");
+    FaceEncoderOptions say_still = say;
+    say_still.nonverbal.enabled = false;
+    return {{"default (facecast-encode)", Kind::File, file_face_options(), std::nullopt},
+            {"default, --still", Kind::File, still, std::nullopt},
+            {"before (2026-12-21 default)", Kind::File, before, std::nullopt},
+            {"planned, no table", Kind::File, no_table, std::nullopt},
+            {"visemes only", Kind::File, visemes, std::nullopt},
+            {"live room", Kind::Live, live_face_options(LiveSessionOptions{}, "en"), say},
+            {"live room, --still", Kind::Live, live_still, say_still}};
 }
 
 // facecast-encode's recognizer for English without a transcript (its make_recognizer(), which
@@ -119,12 +124,13 @@ Encoded take_face(FaceEncoder& face, const FaceEncoderOptions& options) {
 }
 
 Encoded encode(const Material& m, const Config& c) {
-    if (m.spoken) {  // facecast-encode --say (a room's "say" is the same with its options)
-        FaceEncoder face(PhoneSet::Espeak, c.face);
+    if (m.spoken) {  // facecast-encode --say, or a room's "say"
+        const FaceEncoderOptions& fo = c.say_face ? *c.say_face : c.face;
+        FaceEncoder face(PhoneSet::Espeak, fo);
         OpusAudioEncoder opus(file_opus_options());
         push_spoken(face, m.pcm, kRate, *m.spoken);
         face.finish();
-        Encoded e = take_face(face, c.face);
+        Encoded e = take_face(face, fo);
         e.pre_skip = opus.pre_skip();
         e.audio = opus.push(m.pcm);
         for (OpusPacket& p : opus.finish()) e.audio.push_back(std::move(p));
